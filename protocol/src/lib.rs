@@ -1,0 +1,51 @@
+//! The exchange protocol of the FSI co-simulation.
+//!
+//! Everything the three processes (`coupler`, `fluid-proc`, `struct-proc`, or a user's own
+//! structure solver) must agree on lives here, and only here, so that a type is never defined
+//! twice (iceoryx2 matches payload types across processes by layout and name):
+//!
+//! - [`codec`]: the one place that knows bincode; setup and control messages are bincode bytes.
+//! - [`naming`]: per-run unique service prefixes and the service names under them.
+//! - [`wire`]: the `#[repr(C)]` zero-copy headers that travel with every per-step sample.
+//! - [`messages`]: control messages (handshake, setup, shutdown, error, checkpoint).
+//! - [`setup`]: the structure participant's part of the scene, public for external solvers.
+//! - [`participant`]: the IPC-agnostic [`participant::Participant`] trait a solver implements;
+//!   the coupler drives it in-process or through the transport, with identical results.
+//! - [`geometry`]: small shared geometric types (boxes, meshes) used on both sides.
+
+pub mod codec;
+pub mod geometry;
+pub mod messages;
+pub mod naming;
+pub mod participant;
+pub mod setup;
+pub mod wire;
+
+/// Version of the exchange protocol. Bumped on any change to a wire type, a control message
+/// or the step sequence; participants and coupler refuse a peer with another version.
+pub const PROTOCOL_VERSION: u32 = 1;
+
+/// The two participant roles of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Role {
+    /// The gas solver (`fluid-proc`).
+    Fluid,
+    /// The structure solver (`struct-proc` or a user's own).
+    Structure,
+}
+
+impl Role {
+    /// Short lowercase name used in service names and messages.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Role::Fluid => "fluid",
+            Role::Structure => "structure",
+        }
+    }
+}
+
+impl std::fmt::Display for Role {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}

@@ -1,0 +1,223 @@
+//! The participant side of the protocol, independent of any transport.
+//!
+//! A solver implements [`Participant`]. The coupler drives it through the same sequence whether
+//! it runs in-process (the trait called directly) or in its own process (the transport carries
+//! the same values over iceoryx2), which is what makes the two modes bit-identical.
+//!
+//! Step sequence for step n (t_n = n·dt), seen by one participant:
+//!
+//! 1. after [`Participant::setup`] (n = 0) or after an advance: [`Participant::report`] fills a
+//!    [`StateReport`] with its state at t_n (positions, velocities, diagnostics);
+//! 2. the coupler runs the contact search on both reports and sends a [`StepInput`] holding the
+//!    penalty forces, held constant over [t_n, t_{n+1});
+//! 3. [`Participant::advance`] integrates to t_{n+1}; both participants do this concurrently.
+
+use crate::geometry::{Aabb, TriMesh};
+use iceoryx2::prelude::ZeroCopySend;
+use serde::{Deserialize, Serialize};
+
+/// Error raised by a participant; travels to the coupler as a message before it gives up.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, thiserror::Error)]
+#[non_exhaustive]
+pub enum ParticipantError {
+    /// The setup is not acceptable (out of range, inconsistent, unsupported).
+    #[error("invalid setup: {0}")]
+    Setup(String),
+    /// A stability guard stopped the integration (NaN, ρ ≤ 0, CFL violated, …).
+    #[error("unstable at step {step}: {message}")]
+    Unstable { step: u64, message: String },
+    /// The input of a step is inconsistent (wrong length, wrong step index).
+    #[error("bad step input at step {step}: {message}")]
+    Input { step: u64, message: String },
+    /// Anything else.
+    #[error("{0}")]
+    Other(String),
+}
+
+/// What a participant tells the coupler after setup.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct SetupReply {
+    /// Number of moving points it reports each step (fluid particles, structure nodes).
+    pub points: u64,
+    /// Fluid: fixed wall particles; structure: elements.
+    pub secondary: u64,
+    /// Largest stable time step of the participant alone [s] (informational; the participant
+    /// sub-cycles or refuses if the coupling step exceeds it).
+    pub stable_dt: f64,
+    /// Sub-steps per coupling step it will take.
+    pub substeps: u32,
+    /// Structure: the mesh it simulates (authoritative; the coupler's contact search uses it).
+    pub mesh: Option<TriMesh>,
+    /// Lines for the run plan (what is on, what is skipped and why).
+    pub plan: Vec<String>,
+    /// Diagnostics of the initial state.
+    pub initial: Diagnostics,
+}
+
+/// Diagnostics reported with every state. One layout for both roles; a field that does not
+/// apply to a role stays 0. `#[repr(C)]` so that it travels in the zero-copy header.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ZeroCopySend)]
+#[repr(C)]
+pub struct Diagnostics {
+    /// Total mass [kg].
+    pub mass: f64,
+    /// Total linear momentum [kg m/s].
+    pub momentum: [f64; 3],
+    /// Gas internal energy Σ m e [J].
+    pub internal_energy: f64,
+    /// Kinetic energy Σ ½ m v² [J].
+    pub kinetic_energy: f64,
+    /// Membrane strain energy [J].
+    pub strain_energy: f64,
+    /// Work done on the participant by the coupler's forces, accumulated [J].
+    pub external_work: f64,
+    /// Energy removed by damping / artificial viscosity heating is internal, not lost [J].
+    pub damping_loss: f64,
+    /// Work of a uniform pressure load (control-volume model), accumulated [J].
+    pub pressure_work: f64,
+    /// Mass-weighted mean pressure, min and max [Pa].
+    pub pressure_mean: f64,
+    pub pressure_min: f64,
+    pub pressure_max: f64,
+    /// Particle number density Σ_j W_ij: mean, min, max [1/m³].
+    pub number_density_mean: f64,
+    pub number_density_min: f64,
+    pub number_density_max: f64,
+    /// Neighbour count: mean, min, max.
+    pub neighbours_mean: f64,
+    pub neighbours_min: f64,
+    pub neighbours_max: f64,
+    /// Smoothing length range [m].
+    pub h_min: f64,
+    pub h_max: f64,
+    /// Entropy function A = p/ρ^κ relative to its initial value: min and max over particles.
+    pub entropy_ratio_min: f64,
+    pub entropy_ratio_max: f64,
+    /// The tracked particle of the paper's figures: pressure [Pa], number density [1/m³],
+    /// position [m].
+    pub tracked_pressure: f64,
+    pub tracked_number_density: f64,
+    pub tracked_position: [f64; 3],
+    /// Wrinkle model element counts.
+    pub taut: f64,
+    pub wrinkled: f64,
+    pub slack: f64,
+    /// Volume enclosed by the membrane (with its open end capped) [m³].
+    pub enclosed_volume: f64,
+    /// Largest membrane principal stress [Pa].
+    pub stress_max: f64,
+}
+
+/// State reported at t_n. Buffers are reused from step to step (no allocation in the loop).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct StateReport {
+    pub step: u64,
+    pub time: f64,
+    /// Positions of the reported points [m].
+    pub positions: Vec<[f64; 3]>,
+    /// Velocities of the reported points [m/s].
+    pub velocities: Vec<[f64; 3]>,
+    /// Fluid: global indices of the reported particles (only those inside the requested
+    /// contact box); empty for the structure, which reports every node in order.
+    pub ids: Vec<u32>,
+    pub diagnostics: Diagnostics,
+}
+
+impl StateReport {
+    pub fn clear(&mut self) {
+        self.positions.clear();
+        self.velocities.clear();
+        self.ids.clear();
+    }
+}
+
+/// Flags of a [`StepInput`].
+pub mod flags {
+    /// With the report that follows this step, also prepare an output frame.
+    pub const OUTPUT_NEXT: u32 = 1;
+    /// This is the last step of the run.
+    pub const FINAL: u32 = 2;
+}
+
+/// The coupler's input for the step [t_n, t_{n+1}).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct StepInput {
+    pub step: u64,
+    pub time: f64,
+    pub dt: f64,
+    pub flags: u32,
+    /// Penalty forces [N]. Structure: one per node, in node order. Fluid: one per entry of
+    /// `force_ids`.
+    pub forces: Vec<[f64; 3]>,
+    /// Fluid only: global particle indices the forces act on (sparse: only particles in contact).
+    pub force_ids: Vec<u32>,
+    /// Fluid only, when the membrane-side boundary treatment is on: the membrane node positions
+    /// at t_n (topology came with the setup).
+    pub mesh_positions: Vec<[f64; 3]>,
+    /// Fluid only: report only particles inside this box next time (None: report all).
+    pub report_box: Option<Aabb>,
+}
+
+impl StepInput {
+    pub fn clear(&mut self) {
+        self.forces.clear();
+        self.force_ids.clear();
+        self.mesh_positions.clear();
+    }
+}
+
+/// One field of an output frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Field {
+    pub name: String,
+    /// Components per point/cell (1 scalar, 3 vector).
+    pub components: u8,
+    pub values: Vec<f64>,
+}
+
+/// Full fields for visualisation, produced at output steps.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct OutputFrame {
+    pub step: u64,
+    pub time: f64,
+    /// Point positions (all particles, or all nodes).
+    pub positions: Vec<[f64; 3]>,
+    /// Fluid: wall particle positions (first frame only; they never move). Empty otherwise.
+    pub fixed_points: Vec<[f64; 3]>,
+    pub point_fields: Vec<Field>,
+    /// Structure: per-element fields (stress, strain, wrinkle state).
+    pub cell_fields: Vec<Field>,
+}
+
+/// A solver taking part in the co-simulation. See the module documentation for the sequence.
+pub trait Participant {
+    /// The participant's part of the scene (decoded from bincode bytes by the transport).
+    type Setup: Serialize + serde::de::DeserializeOwned;
+
+    fn role(&self) -> crate::Role;
+    /// Name and version of the solver, e.g. `"struct-proc membrane 0.1.0"`.
+    fn solver_name(&self) -> String;
+    /// Optional features: `"checkpoint"`, `"output"`, `"mesh-boundary"`.
+    fn capabilities(&self) -> Vec<String> {
+        Vec::new()
+    }
+    /// Build the initial state. `report_box` (fluid) limits the first report.
+    fn setup(&mut self, setup: Self::Setup) -> Result<SetupReply, ParticipantError>;
+    /// Fill `out` with the state at the current time (called once after setup and once after
+    /// every advance). `report_box`: report only points inside (fluid).
+    fn report(&mut self, report_box: Option<&Aabb>, out: &mut StateReport);
+    /// Integrate over one coupling step with the forces of `input` held constant.
+    fn advance(&mut self, input: &StepInput) -> Result<(), ParticipantError>;
+    /// Full fields of the current state.
+    fn output_frame(&self) -> OutputFrame;
+    /// Complete state as bytes, for checkpoints (None: not supported).
+    fn checkpoint(&self) -> Option<Vec<u8>> {
+        None
+    }
+    /// Restore a state written by [`Participant::checkpoint`] (after setup with the same setup).
+    fn restore(&mut self, _bytes: &[u8]) -> Result<(), ParticipantError> {
+        Err(ParticipantError::Other(
+            "this participant does not support checkpoints".into(),
+        ))
+    }
+}

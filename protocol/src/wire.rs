@@ -1,0 +1,48 @@
+//! Zero-copy headers of the per-step samples. Payloads are `[[f64; 3]]` slices; these headers
+//! say what the slice holds. Every sample carries run id, step index and time, checked on receipt.
+
+use crate::participant::Diagnostics;
+use iceoryx2::prelude::*;
+
+/// Header of a coupler → participant step sample ([`crate::participant::StepInput`]).
+///
+/// Slice layout: `n_forces` forces, then `n_mesh` mesh positions, then `ceil(n_ids / 3)`
+/// elements carrying the force ids as exact f64 integers (three per element).
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct StepHeader {
+    pub run_id: u64,
+    pub step: u64,
+    pub time: f64,
+    pub dt: f64,
+    pub flags: u32,
+    pub has_report_box: u32,
+    pub report_box_min: [f64; 3],
+    pub report_box_max: [f64; 3],
+    pub n_forces: u64,
+    pub n_ids: u64,
+    pub n_mesh: u64,
+}
+
+/// Header of a participant → coupler state sample ([`crate::participant::StateReport`]).
+///
+/// Slice layout: `n_points` positions, `n_points` velocities, then `ceil(n_ids / 3)` elements of
+/// ids as exact f64 integers.
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct StateHeader {
+    pub run_id: u64,
+    pub step: u64,
+    pub time: f64,
+    pub n_points: u64,
+    pub n_ids: u64,
+    pub diagnostics: Diagnostics,
+}
+
+/// Header of a control sample (bincode bytes of [`crate::messages`]).
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct ControlHeader {
+    pub run_id: u64,
+    pub sequence: u64,
+}
