@@ -11,6 +11,7 @@
 //! - [`setup`]: the structure participant's part of the scene, public for external solvers.
 //! - [`participant`]: the IPC-agnostic [`participant::Participant`] trait a solver implements;
 //!   the coupler drives it in-process or through the transport, with identical results.
+//! - [`verify`]: the result type of a verification case.
 //! - [`geometry`]: small shared geometric types (boxes, meshes) used on both sides.
 
 pub mod codec;
@@ -19,6 +20,7 @@ pub mod messages;
 pub mod naming;
 pub mod participant;
 pub mod setup;
+pub mod verify;
 pub mod wire;
 
 /// Version of the exchange protocol. Bumped on any change to a wire type, a control message

@@ -1,0 +1,1 @@
+//! Contact search and penalty coupling (SPEC §4).

@@ -1,0 +1,1 @@
+//! Writers of the run folder: VTK files and PNG plots.

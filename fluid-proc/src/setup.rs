@@ -1,0 +1,140 @@
+//! The fluid participant's part of the scene, built by the coupler from the scene file and sent
+//! as bincode bytes. Every physics option of SPEC §1–2 is a field here, so that the `paper`
+//! configuration and the improved ones can be compared run against run.
+
+use protocol::geometry::{Aabb, TriMesh};
+use serde::{Deserialize, Serialize};
+
+/// Ideal gas p = (κ − 1) ρ e, T = p / (ρ R).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Gas {
+    /// Ratio of specific heats κ (> 1).
+    pub kappa: f64,
+    /// Specific gas constant R [J/(kg K)].
+    pub gas_constant: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum KernelKind {
+    /// Cubic B-spline M4, support 2h (the paper).
+    CubicSpline,
+    /// Wendland C2, support 2h (pairing-stable).
+    WendlandC2,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum SmoothingLength {
+    /// Fixed h [m] for every particle (the paper).
+    Fixed { h: f64 },
+    /// h_i = η (m_i/ρ_i)^(1/d), with grad-h terms; density by summation is implied.
+    Variable { eta: f64 },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum DensityMode {
+    /// dρ/dt by the continuity equation (the paper).
+    Continuity,
+    /// ρ_i = Σ_j m_j W_ij.
+    Summation,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Integrator {
+    /// Classical 4th-order Runge–Kutta (the paper).
+    Rk4,
+    /// Kick–drift–kick leapfrog, one force evaluation per step.
+    Leapfrog,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum ViscositySwitch {
+    /// Constant α.
+    None,
+    /// Balsara factor |∇·v| / (|∇·v| + |∇×v| + 0.0001 c/h).
+    Balsara,
+    /// Morris–Monaghan time-dependent α_i in [alpha_min, alpha], decay constant `decay` (≈0.1).
+    MorrisMonaghan { alpha_min: f64, decay: f64 },
+}
+
+/// Monaghan artificial viscosity Π_ij with β = 2α by default. `alpha = 0` switches it off.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Viscosity {
+    pub alpha: f64,
+    pub beta: f64,
+    pub switch: ViscositySwitch,
+    /// Artificial conductivity coefficient α_u (0 = off).
+    pub conductivity: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum MembraneBoundary {
+    /// No treatment (the paper): one-sided kernel next to the film.
+    None,
+    /// Mirror (ghost) particles reflected across the membrane triangles each evaluation.
+    Mirror,
+}
+
+/// Numerical scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Scheme {
+    pub kernel: KernelKind,
+    pub smoothing: SmoothingLength,
+    pub density: DensityMode,
+    pub integrator: Integrator,
+    pub viscosity: Viscosity,
+    /// Solve the energy equation; false: isothermal (e held constant per particle).
+    pub energy_equation: bool,
+    /// Courant number for the CFL check (signal velocity) and sub-cycling.
+    pub courant: f64,
+    pub membrane_boundary: MembraneBoundary,
+    /// Number of rayon threads for the physics (0: rayon's default; 1: serial). Results are
+    /// identical for any value.
+    pub threads: u32,
+}
+
+/// Initial state of one fluid particle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ParticleInit {
+    pub position: [f64; 3],
+    pub velocity: [f64; 3],
+    pub mass: f64,
+    pub density: f64,
+    /// Specific internal energy e [J/kg].
+    pub internal_energy: f64,
+}
+
+/// One fixed wall particle (SPEC §2): it never moves; velocity and pressure are extrapolated.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WallParticle {
+    pub position: [f64; 3],
+    /// Unit normal of its wall, pointing into the fluid.
+    pub normal: [f64; 3],
+    /// 1 = the layer next to the fluid, 2, 3 further out.
+    pub layer: u8,
+    pub mass: f64,
+    pub density: f64,
+}
+
+/// Everything the fluid participant needs to start.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FluidSetup {
+    pub scene: String,
+    /// Spatial dimension 1, 2 or 3 (unused coordinates are 0).
+    pub dim: u8,
+    pub gas: Gas,
+    pub scheme: Scheme,
+    pub particles: Vec<ParticleInit>,
+    pub walls: Vec<WallParticle>,
+    /// Periodic box per axis (None on an axis: not periodic).
+    pub periodic: [Option<(f64, f64)>; 3],
+    /// Membrane topology for the membrane-side boundary treatment (positions follow each step).
+    pub mesh: Option<TriMesh>,
+    /// Indices of the tracked particles of the paper's figures.
+    pub tracked: Vec<u32>,
+    /// Coupling time step [s]; the fluid sub-cycles if its stable step is smaller.
+    pub dt: f64,
+    /// Sub-steps allowed per coupling step before refusing.
+    pub max_substeps: u32,
+    /// Optional bounding box limiting where particles may be (outside → unstable); None: none.
+    pub domain: Option<Aabb>,
+}
