@@ -69,6 +69,8 @@ pub struct Diagnostics {
     pub kinetic_energy: f64,
     /// Membrane strain energy [J].
     pub strain_energy: f64,
+    /// Total coupler force received over the last step [N] (the reaction a rigid model reports).
+    pub external_force: [f64; 3],
     /// Work done on the participant by the coupler's forces, accumulated [J].
     pub external_work: f64,
     /// Energy removed by damping / artificial viscosity heating is internal, not lost [J].
