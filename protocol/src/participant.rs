@@ -123,6 +123,9 @@ pub struct StateReport {
     /// contact box); empty for the structure, which reports every node in order.
     pub ids: Vec<u32>,
     pub diagnostics: Diagnostics,
+    /// Seconds the participant spent computing this state (advance + report). Filled by the
+    /// driver (in-process) or the SDK (remote), not by the solver; timing only, never compared.
+    pub compute_seconds: f64,
 }
 
 impl StateReport {

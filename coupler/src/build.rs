@@ -1,0 +1,256 @@
+//! From a scene to the participants' setups: the tank lattice and its wall particles, the tube
+//! mesh glued on the outlet, the scheme options, and the closed-form estimates.
+
+use crate::scene::{Derived, Scene};
+use fluid::geometry::{box_walls, cubic_lattice, WallHole};
+use fluid::setup::*;
+use protocol::geometry::{Aabb, TriMesh};
+use protocol::setup::{Material, PressureLoad, StructureSetup};
+
+/// Everything built from a scene.
+#[derive(Debug, Clone)]
+pub struct Built {
+    pub derived: Derived,
+    pub fluid: FluidSetup,
+    /// None when the scene has no tube (no structure process).
+    pub structure: Option<StructureSetup>,
+    /// The tank's inner box (gas domain part 1).
+    pub tank: Aabb,
+    /// Volume enclosed by the initial tube mesh, open end capped [m³].
+    pub tube_volume: f64,
+    /// Closed-form estimates after expansion [Pa].
+    pub p_adiabatic: f64,
+    pub p_isothermal: f64,
+}
+
+/// Tank geometry: a cube of edge a with its top face at z = 0, centred on the z axis;
+/// the outlet (and the tube's open end) is centred at the origin.
+pub fn tank_box(edge: f64) -> Aabb {
+    Aabb {
+        min: [-0.5 * edge, -0.5 * edge, -edge],
+        max: [0.5 * edge, 0.5 * edge, 0.0],
+    }
+}
+
+pub fn build(scene: &Scene) -> Result<Built, String> {
+    let d = scene.derived();
+    let tank = tank_box(d.edge);
+    let n = scene.tank.particles_per_edge as usize;
+    let positions = cubic_lattice(tank.min, [n, n, n], d.dx);
+    let particles: Vec<ParticleInit> = positions
+        .iter()
+        .map(|&position| ParticleInit {
+            position,
+            velocity: [0.0; 3],
+            mass: d.particle_mass,
+            density: d.density,
+            internal_energy: d.internal_energy,
+        })
+        .collect();
+    let holes = if scene.tube.enabled {
+        vec![WallHole {
+            axis: 2,
+            positive_side: true,
+            center: [0.0, 0.0],
+            radius: scene.tank.outlet_radius,
+        }]
+    } else {
+        Vec::new()
+    };
+    let walls: Vec<WallParticle> = box_walls(tank.min, tank.max, d.dx, scene.tank.wall_layers, &holes)
+        .into_iter()
+        .map(|w| WallParticle {
+            position: w.position,
+            normal: w.normal,
+            layer: w.layer,
+            mass: d.particle_mass,
+            density: d.density,
+        })
+        .collect();
+
+    let mesh = if scene.tube.enabled {
+        Some(tube_mesh(scene)?)
+    } else {
+        None
+    };
+    let s = &scene.sph;
+    let scheme = Scheme {
+        kernel: match s.kernel.as_str() {
+            "wendland-c2" => KernelKind::WendlandC2,
+            _ => KernelKind::CubicSpline,
+        },
+        smoothing: if s.smoothing == "variable" {
+            SmoothingLength::Variable { eta: s.h_factor }
+        } else {
+            SmoothingLength::Fixed { h: d.h }
+        },
+        density: if s.density == "summation" {
+            DensityMode::Summation
+        } else {
+            DensityMode::Continuity
+        },
+        integrator: if s.integrator == "leapfrog" {
+            Integrator::Leapfrog
+        } else {
+            Integrator::Rk4
+        },
+        viscosity: Viscosity {
+            alpha: s.viscosity_alpha,
+            beta: 2.0 * s.viscosity_alpha,
+            switch: match s.viscosity_switch.as_str() {
+                "balsara" => ViscositySwitch::Balsara,
+                "morris-monaghan" => ViscositySwitch::MorrisMonaghan {
+                    alpha_min: 0.1 * s.viscosity_alpha,
+                    decay: 0.1,
+                },
+                _ => ViscositySwitch::None,
+            },
+            conductivity: s.conductivity,
+        },
+        energy_equation: s.energy_equation,
+        courant: s.courant,
+        membrane_boundary: if s.membrane_boundary == "mirror" && mesh.is_some() {
+            MembraneBoundary::Mirror
+        } else {
+            MembraneBoundary::None
+        },
+        threads: s.threads,
+    };
+    let tracked = tracked_particles(&positions, &tank);
+    // Particles may be anywhere inside the tank or the tube's possible extent; well outside that
+    // a particle has leaked through the film and the run is unstable.
+    let mut domain = tank;
+    if scene.tube.enabled {
+        let r = scene.tube.radius;
+        domain.include([-3.0 * r, -3.0 * r, 3.0 * scene.tube.length]);
+        domain.include([3.0 * r, 3.0 * r, 0.0]);
+    }
+    let domain = domain.grown(d.edge);
+    let fluid = FluidSetup {
+        scene: scene.name.clone(),
+        dim: 3,
+        gas: Gas {
+            kappa: scene.gas.kappa,
+            gas_constant: scene.gas.gas_constant,
+        },
+        scheme,
+        particles,
+        walls,
+        periodic: [None, None, None],
+        mesh: if scheme.membrane_boundary == MembraneBoundary::Mirror {
+            mesh.clone()
+        } else {
+            None
+        },
+        tracked,
+        dt: scene.run.dt,
+        max_substeps: s.max_substeps,
+        domain: Some(domain),
+    };
+    let v0 = scene.tank.volume;
+    let (structure, tube_volume) = match mesh {
+        Some(mesh) => {
+            let ring = ring_nodes(&mesh);
+            let volume =
+                membrane::mesh::enclosed_volume(&mesh.positions, &mesh.triangles, Some(&ring));
+            let f = &scene.film;
+            let load = match scene.structure.pressure_load.as_deref() {
+                Some("constant") => PressureLoad::Constant {
+                    pressure: scene.structure.load_pressure.unwrap_or(0.0),
+                },
+                Some("control-volume") => PressureLoad::ControlVolume {
+                    pressure0: scene.gas.pressure,
+                    volume0: v0,
+                    tank_volume: v0,
+                    kappa: scene.gas.kappa,
+                },
+                _ => PressureLoad::None,
+            };
+            let setup = StructureSetup {
+                scene: scene.name.clone(),
+                mesh,
+                material: Material {
+                    young: f.young,
+                    poisson: f.poisson,
+                    thickness: f.thickness,
+                    density: f.density,
+                },
+                dt: scene.run.dt,
+                damping: f.damping,
+                prestress: f.prestress,
+                pressure_load: load,
+                wrinkling: f.wrinkling,
+                options: scene.structure.options.clone(),
+            };
+            (Some(setup), volume.abs())
+        }
+        None => (None, 0.0),
+    };
+    let p0 = scene.gas.pressure;
+    let ratio = v0 / (v0 + tube_volume);
+    Ok(Built {
+        derived: d,
+        fluid,
+        structure,
+        tank,
+        tube_volume,
+        p_adiabatic: p0 * ratio.powf(scene.gas.kappa),
+        p_isothermal: p0 * ratio,
+    })
+}
+
+/// The tube mesh: generated from the scene, or read from `tube.mesh_file`.
+fn tube_mesh(scene: &Scene) -> Result<TriMesh, String> {
+    let t = &scene.tube;
+    if let Some(path) = &t.mesh_file {
+        let p = std::path::Path::new(path);
+        let mesh = match p.extension().and_then(|e| e.to_str()) {
+            Some("msh") => membrane::mesh::read_msh(p),
+            Some("obj") => membrane::mesh::read_obj(p),
+            _ => Err(format!(
+                "tube.mesh_file '{path}': unknown mesh format; allowed: .msh (Gmsh), .obj (Wavefront)"
+            )),
+        }?;
+        mesh.validate()
+            .map_err(|e| format!("tube.mesh_file '{path}': {e}"))?;
+        return Ok(mesh);
+    }
+    Ok(membrane::mesh::tube(
+        t.radius,
+        t.length,
+        t.segments_around as usize,
+        t.segments_along as usize,
+        t.closed_end,
+        [0.0, 0.0, 0.0],
+    ))
+}
+
+/// The fixed nodes (the ring glued to the outlet), in mesh order.
+pub fn ring_nodes(mesh: &TriMesh) -> Vec<u32> {
+    let mut ring = mesh.fixed.clone();
+    ring.sort_unstable();
+    ring.dedup();
+    ring
+}
+
+/// The paper's figures follow a particle in the tank; we track the particle of the top layer
+/// nearest the outlet axis (it leaves first) and report its pressure and number density.
+fn tracked_particles(positions: &[[f64; 3]], tank: &Aabb) -> Vec<u32> {
+    let top = positions
+        .iter()
+        .map(|p| p[2])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let mut best = 0usize;
+    let mut best_d = f64::INFINITY;
+    for (i, p) in positions.iter().enumerate() {
+        if (p[2] - top).abs() > 1e-12 * (tank.max[2] - tank.min[2]) {
+            continue;
+        }
+        let d = p[0] * p[0] + p[1] * p[1];
+        if d < best_d - 1e-30 {
+            best_d = d;
+            best = i;
+        }
+    }
+    vec![best as u32]
+}

@@ -1,0 +1,579 @@
+//! Scene files (TOML): the paper's reference scene and variations of it.
+//!
+//! Every section may be omitted and then takes the paper scene's values (SPEC §5); unknown keys
+//! are errors; every value is range-checked and an error names the file, the line, the key and
+//! the allowed range. The shipped scenes live in `coupler/scenes/` and are embedded in the binary.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Shipped scenes: (name, TOML source). The first is the default.
+pub const SHIPPED: &[(&str, &str)] = &[
+    ("paper", include_str!("../scenes/paper.toml")),
+    ("improved", include_str!("../scenes/improved.toml")),
+    ("free-expansion", include_str!("../scenes/free-expansion.toml")),
+];
+
+/// The source of a shipped scene by name.
+pub fn shipped(name: &str) -> Option<&'static str> {
+    SHIPPED.iter().find(|(n, _)| *n == name).map(|(_, s)| *s)
+}
+
+/// A scene error: where, what, and what would be allowed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneError {
+    pub file: String,
+    pub line: Option<usize>,
+    pub key: String,
+    pub message: String,
+}
+
+impl fmt::Display for SceneError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.line {
+            Some(l) => write!(f, "{}:{}: ", self.file, l)?,
+            None => write!(f, "{}: ", self.file)?,
+        }
+        if self.key.is_empty() {
+            write!(f, "{}", self.message)
+        } else {
+            write!(f, "key '{}': {}", self.key, self.message)
+        }
+    }
+}
+
+impl std::error::Error for SceneError {}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Run {
+    /// Coupling steps to run.
+    pub steps: u64,
+    /// Coupling time step [s].
+    pub dt: f64,
+    /// Steps between rows of history.csv.
+    pub history_every: u64,
+    /// Steps between ParaView frames (0: none besides the first and last).
+    pub vtk_every: u64,
+}
+
+impl Default for Run {
+    fn default() -> Self {
+        Run {
+            steps: 10_000,
+            dt: 1.0e-6,
+            history_every: 10,
+            vtk_every: 500,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GasSection {
+    /// Initial tank pressure [Pa].
+    pub pressure: f64,
+    /// Initial tank temperature [K].
+    pub temperature: f64,
+    pub kappa: f64,
+    pub gas_constant: f64,
+}
+
+impl Default for GasSection {
+    fn default() -> Self {
+        GasSection {
+            pressure: 100.0e3,
+            temperature: 293.15,
+            kappa: 1.4,
+            gas_constant: 287.05,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TankSection {
+    /// Tank volume [m³]; the tank is a cube.
+    pub volume: f64,
+    /// Fluid particles along one edge (n³ in all).
+    pub particles_per_edge: u32,
+    /// Layers of fixed wall particles behind every face.
+    pub wall_layers: u32,
+    /// Radius of the circular outlet in the top face [m].
+    pub outlet_radius: f64,
+}
+
+impl Default for TankSection {
+    fn default() -> Self {
+        TankSection {
+            volume: 19.7e-6,
+            particles_per_edge: 6,
+            wall_layers: 3,
+            outlet_radius: 0.010,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TubeSection {
+    /// false: no tube, the gas stays in the (then closed) tank; no structure process.
+    pub enabled: bool,
+    pub radius: f64,
+    pub length: f64,
+    pub closed_end: bool,
+    pub segments_around: u32,
+    pub segments_along: u32,
+    /// Optional mesh file (.msh or .obj) replacing the generated tube.
+    pub mesh_file: Option<String>,
+}
+
+impl Default for TubeSection {
+    fn default() -> Self {
+        TubeSection {
+            enabled: true,
+            radius: 0.010,
+            length: 0.058,
+            closed_end: true,
+            segments_around: 24,
+            segments_along: 28,
+            mesh_file: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FilmSection {
+    pub young: f64,
+    pub poisson: f64,
+    pub thickness: f64,
+    pub density: f64,
+    pub damping: f64,
+    pub wrinkling: bool,
+    /// Isotropic pre-tension [N/m].
+    pub prestress: f64,
+}
+
+impl Default for FilmSection {
+    fn default() -> Self {
+        FilmSection {
+            young: 3.0e9,
+            poisson: 0.34,
+            thickness: 50.0e-6,
+            density: 1420.0,
+            damping: 0.0,
+            wrinkling: true,
+            prestress: 0.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SphSection {
+    pub kernel: String,
+    pub smoothing: String,
+    pub h_factor: f64,
+    pub density: String,
+    pub integrator: String,
+    pub viscosity_alpha: f64,
+    pub viscosity_switch: String,
+    pub conductivity: f64,
+    pub energy_equation: bool,
+    pub courant: f64,
+    pub membrane_boundary: String,
+    /// Threads for the fluid physics (0: all cores, 1: serial; results identical).
+    pub threads: u32,
+    pub max_substeps: u32,
+}
+
+impl Default for SphSection {
+    fn default() -> Self {
+        SphSection {
+            kernel: "cubic-spline".into(),
+            smoothing: "fixed".into(),
+            h_factor: 1.2,
+            density: "continuity".into(),
+            integrator: "rk4".into(),
+            viscosity_alpha: 0.0,
+            viscosity_switch: "none".into(),
+            conductivity: 0.0,
+            energy_equation: true,
+            courant: 0.3,
+            membrane_boundary: "none".into(),
+            threads: 0,
+            max_substeps: 16,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContactSection {
+    pub penalty: f64,
+    pub offset: f64,
+}
+
+impl Default for ContactSection {
+    fn default() -> Self {
+        ContactSection {
+            penalty: 7000.0,
+            offset: 0.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StructureSection {
+    /// Bundled model: "membrane", "rigid", "mass-spring".
+    pub model: Option<String>,
+    /// External structure solver command (replaces `struct-proc --model …`).
+    pub command: Option<String>,
+    /// "none", "constant", "control-volume".
+    pub pressure_load: Option<String>,
+    /// Pressure of the "constant" load [Pa].
+    pub load_pressure: Option<f64>,
+    /// Extra `key=value` options passed to the structure model.
+    pub options: Vec<String>,
+}
+
+/// A whole scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    pub name: String,
+    #[serde(default)]
+    pub run: Run,
+    #[serde(default)]
+    pub gas: GasSection,
+    #[serde(default)]
+    pub tank: TankSection,
+    #[serde(default)]
+    pub tube: TubeSection,
+    #[serde(default)]
+    pub film: FilmSection,
+    #[serde(default)]
+    pub sph: SphSection,
+    #[serde(default)]
+    pub contact: ContactSection,
+    #[serde(default)]
+    pub structure: StructureSection,
+}
+
+/// Quantities derived from a scene (SPEC §5 "Derived").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Derived {
+    /// Tank edge [m].
+    pub edge: f64,
+    /// Lattice spacing [m].
+    pub dx: f64,
+    /// Initial density ρ0 = p/(R T) [kg/m³].
+    pub density: f64,
+    /// Initial specific internal energy e0 = p/((κ−1)ρ0) [J/kg].
+    pub internal_energy: f64,
+    /// Sound speed c0 = sqrt(κ p/ρ0) [m/s].
+    pub sound_speed: f64,
+    /// Particle mass ρ0 dx³ [kg].
+    pub particle_mass: f64,
+    /// Smoothing length h = h_factor dx [m].
+    pub h: f64,
+    /// Tube volume of the ideal cylinder π r² L [m³] (0 without tube).
+    pub tube_volume: f64,
+}
+
+impl Scene {
+    /// Parse and validate TOML source; `file` names the source in errors.
+    pub fn parse(source: &str, file: &str) -> Result<Scene, SceneError> {
+        let scene: Scene = toml::from_str(source).map_err(|e| {
+            let line = e.span().map(|s| line_at(source, s.start));
+            SceneError {
+                file: file.to_string(),
+                line,
+                key: String::new(),
+                message: e.message().trim().to_string(),
+            }
+        })?;
+        scene.validate(source, file)?;
+        Ok(scene)
+    }
+
+    /// Read, parse and validate a scene file.
+    pub fn load(path: &std::path::Path) -> Result<Scene, SceneError> {
+        let file = path.display().to_string();
+        let source = std::fs::read_to_string(path).map_err(|e| SceneError {
+            file: file.clone(),
+            line: None,
+            key: String::new(),
+            message: format!("cannot read the scene file: {e}"),
+        })?;
+        Scene::parse(&source, &file)
+    }
+
+    /// The default scene (the paper's example).
+    pub fn default_scene() -> Scene {
+        Scene::parse(SHIPPED[0].1, "<built-in paper scene>").expect("shipped scene is valid")
+    }
+
+    pub fn derived(&self) -> Derived {
+        let g = &self.gas;
+        let edge = self.tank.volume.cbrt();
+        let dx = edge / self.tank.particles_per_edge as f64;
+        let density = g.pressure / (g.gas_constant * g.temperature);
+        let tube_volume = if self.tube.enabled {
+            std::f64::consts::PI * self.tube.radius.powi(2) * self.tube.length
+        } else {
+            0.0
+        };
+        Derived {
+            edge,
+            dx,
+            density,
+            internal_energy: g.pressure / ((g.kappa - 1.0) * density),
+            sound_speed: (g.kappa * g.pressure / density).sqrt(),
+            particle_mass: density * dx.powi(3),
+            h: self.sph.h_factor * dx,
+            tube_volume,
+        }
+    }
+
+    /// The structure model actually used ("membrane" unless set).
+    pub fn structure_model(&self) -> &str {
+        self.structure.model.as_deref().unwrap_or("membrane")
+    }
+
+    fn validate(&self, source: &str, file: &str) -> Result<(), SceneError> {
+        let err = |section: &str, key: &str, message: String| SceneError {
+            file: file.to_string(),
+            line: line_of_key(source, section, key),
+            key: if section.is_empty() {
+                key.to_string()
+            } else {
+                format!("{section}.{key}")
+            },
+            message,
+        };
+        let range = |section: &str, key: &str, v: f64, lo: f64, hi: f64, unit: &str| {
+            if v.is_finite() && v >= lo && v <= hi {
+                Ok(())
+            } else {
+                Err(err(
+                    section,
+                    key,
+                    format!("value {v} is out of range; allowed {lo} to {hi}{unit}"),
+                ))
+            }
+        };
+        let open_low = |section: &str, key: &str, v: f64, lo: f64, hi: f64, unit: &str| {
+            if v.is_finite() && v > lo && v <= hi {
+                Ok(())
+            } else {
+                Err(err(
+                    section,
+                    key,
+                    format!("value {v} is out of range; allowed > {lo} and ≤ {hi}{unit}"),
+                ))
+            }
+        };
+        let choice = |section: &str, key: &str, v: &str, allowed: &[&str]| {
+            if allowed.contains(&v) {
+                Ok(())
+            } else {
+                Err(err(
+                    section,
+                    key,
+                    format!("'{v}' is not allowed; choose one of {}", allowed.join(", ")),
+                ))
+            }
+        };
+        if self.name.is_empty()
+            || !self
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+        {
+            return Err(err(
+                "",
+                "name",
+                format!(
+                    "'{}' must be 1 or more ASCII letters, digits, '-' or '_' (it names the run folder)",
+                    self.name
+                ),
+            ));
+        }
+        let r = &self.run;
+        range("run", "steps", r.steps as f64, 1.0, 1e9, "")?;
+        open_low("run", "dt", r.dt, 0.0, 1.0, " s")?;
+        range("run", "history_every", r.history_every as f64, 1.0, 1e9, "")?;
+        range("run", "vtk_every", r.vtk_every as f64, 0.0, 1e9, "")?;
+        let g = &self.gas;
+        open_low("gas", "pressure", g.pressure, 0.0, 1e9, " Pa")?;
+        open_low("gas", "temperature", g.temperature, 0.0, 1e5, " K")?;
+        open_low("gas", "kappa", g.kappa, 1.0, 3.0, "")?;
+        open_low("gas", "gas_constant", g.gas_constant, 0.0, 1e5, " J/(kg K)")?;
+        let t = &self.tank;
+        open_low("tank", "volume", t.volume, 0.0, 1e3, " m³")?;
+        range("tank", "particles_per_edge", t.particles_per_edge as f64, 2.0, 200.0, "")?;
+        range("tank", "wall_layers", t.wall_layers as f64, 1.0, 4.0, "")?;
+        let edge = t.volume.cbrt();
+        let tb = &self.tube;
+        if tb.enabled {
+            open_low("tank", "outlet_radius", t.outlet_radius, 0.0, 0.5 * edge, " m (half the tank edge)")?;
+            open_low("tube", "radius", tb.radius, 0.0, 0.5 * edge, " m (half the tank edge)")?;
+            if (tb.radius - t.outlet_radius).abs() > 1e-9 * edge {
+                return Err(err(
+                    "tube",
+                    "radius",
+                    format!(
+                        "{} m must equal tank.outlet_radius = {} m (the tube is glued over the outlet)",
+                        tb.radius, t.outlet_radius
+                    ),
+                ));
+            }
+            open_low("tube", "length", tb.length, 0.0, 1e3, " m")?;
+            range("tube", "segments_around", tb.segments_around as f64, 6.0, 2000.0, "")?;
+            range("tube", "segments_along", tb.segments_along as f64, 1.0, 20000.0, "")?;
+            let f = &self.film;
+            open_low("film", "young", f.young, 0.0, 1e13, " Pa")?;
+            range("film", "poisson", f.poisson, 0.0, 0.499, "")?;
+            open_low("film", "thickness", f.thickness, 0.0, 1.0, " m")?;
+            open_low("film", "density", f.density, 0.0, 1e5, " kg/m³")?;
+            range("film", "damping", f.damping, 0.0, 1e9, " 1/s")?;
+            range("film", "prestress", f.prestress, 0.0, 1e9, " N/m")?;
+        }
+        let s = &self.sph;
+        choice("sph", "kernel", &s.kernel, &["cubic-spline", "wendland-c2"])?;
+        choice("sph", "smoothing", &s.smoothing, &["fixed", "variable"])?;
+        range("sph", "h_factor", s.h_factor, 0.8, 2.5, "")?;
+        choice("sph", "density", &s.density, &["continuity", "summation"])?;
+        if s.smoothing == "variable" && s.density != "summation" {
+            return Err(err(
+                "sph",
+                "density",
+                "variable smoothing length needs density = \"summation\" (h follows ρ through the summation)".into(),
+            ));
+        }
+        choice("sph", "integrator", &s.integrator, &["rk4", "leapfrog"])?;
+        range("sph", "viscosity_alpha", s.viscosity_alpha, 0.0, 10.0, "")?;
+        choice(
+            "sph",
+            "viscosity_switch",
+            &s.viscosity_switch,
+            &["none", "balsara", "morris-monaghan"],
+        )?;
+        range("sph", "conductivity", s.conductivity, 0.0, 10.0, "")?;
+        open_low("sph", "courant", s.courant, 0.0, 1.0, "")?;
+        choice("sph", "membrane_boundary", &s.membrane_boundary, &["none", "mirror"])?;
+        range("sph", "threads", s.threads as f64, 0.0, 256.0, "")?;
+        range("sph", "max_substeps", s.max_substeps as f64, 1.0, 10000.0, "")?;
+        let c = &self.contact;
+        open_low("contact", "penalty", c.penalty, 0.0, 1e15, " N/m")?;
+        range("contact", "offset", c.offset, 0.0, edge, " m")?;
+        let st = &self.structure;
+        if let Some(m) = &st.model {
+            choice("structure", "model", m, &["membrane", "rigid", "mass-spring"])?;
+        }
+        if let Some(l) = &st.pressure_load {
+            choice(
+                "structure",
+                "pressure_load",
+                l,
+                &["none", "constant", "control-volume"],
+            )?;
+            if l == "constant" && st.load_pressure.is_none() {
+                return Err(err(
+                    "structure",
+                    "load_pressure",
+                    "is required when pressure_load = \"constant\" (Pa, > 0)".into(),
+                ));
+            }
+        }
+        if let Some(p) = st.load_pressure {
+            open_low("structure", "load_pressure", p, 0.0, 1e9, " Pa")?;
+        }
+        if let Some(cmd) = &st.command {
+            if cmd.trim().is_empty() {
+                return Err(err("structure", "command", "must not be empty".into()));
+            }
+        }
+        // Memory guard: particles + wall particles (≈ 6·layers·n² for n per edge).
+        let n = t.particles_per_edge as f64;
+        let total = n.powi(3) + 6.0 * t.wall_layers as f64 * (n + 2.0 * t.wall_layers as f64).powi(2);
+        if total > 5.0e7 {
+            return Err(err(
+                "tank",
+                "particles_per_edge",
+                format!("{} gives ≈{total:.2e} particles, beyond the 5e7 this machine's memory allows", t.particles_per_edge),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// 1-based line number of a byte offset.
+fn line_at(source: &str, offset: usize) -> usize {
+    source[..offset.min(source.len())].matches('\n').count() + 1
+}
+
+/// Line of `key = …` inside `[section]` (or at the top for section ""), if present.
+pub fn line_of_key(source: &str, section: &str, key: &str) -> Option<usize> {
+    let mut current = String::new();
+    for (i, raw) in source.lines().enumerate() {
+        let line = raw.trim();
+        if line.starts_with('[') {
+            current = line.trim_matches(|c| c == '[' || c == ']').trim().to_string();
+            continue;
+        }
+        if current == section {
+            if let Some((k, _)) = line.split_once('=') {
+                if k.trim() == key {
+                    return Some(i + 1);
+                }
+            }
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_scenes_parse() {
+        for (name, src) in SHIPPED {
+            let s = Scene::parse(src, name).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(&s.name, name);
+        }
+    }
+
+    #[test]
+    fn derived_values_match_spec() {
+        let d = Scene::default_scene().derived();
+        assert!((d.edge - 27.01e-3).abs() < 0.01e-3);
+        assert!((d.dx - 4.501e-3).abs() < 0.001e-3);
+        assert!((d.density - 1.1884).abs() < 1e-4);
+        assert!((d.internal_energy - 210_372.0).abs() / 210_372.0 < 1e-4);
+        assert!((d.sound_speed - 343.2).abs() < 0.1);
+        assert!((d.particle_mass - 1.084e-7).abs() < 0.001e-7);
+    }
+
+    #[test]
+    fn unknown_key_names_line_and_key() {
+        let src = "name = \"x\"\n[gas]\npresure = 1.0\n";
+        let e = Scene::parse(src, "s.toml").unwrap_err();
+        assert_eq!(e.line, Some(3));
+        assert!(e.to_string().contains("presure"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_names_key_and_range() {
+        let src = "name = \"x\"\n[gas]\npressure = -5.0\n";
+        let e = Scene::parse(src, "s.toml").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "s.toml:3: key 'gas.pressure': value -5 is out of range; allowed > 0 and ≤ 1000000000 Pa"
+        );
+    }
+}
