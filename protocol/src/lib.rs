@@ -11,6 +11,10 @@
 //! - [`setup`]: the structure participant's part of the scene, public for external solvers.
 //! - [`participant`]: the IPC-agnostic [`participant::Participant`] trait a solver implements;
 //!   the coupler drives it in-process or through the transport, with identical results.
+//! - [`transport`]: the iceoryx2 services of a run, the coupler's [`transport::CouplerLink`],
+//!   a participant's [`transport::ParticipantLink`], cleanup of a run's shared memory.
+//! - [`sdk`]: [`sdk::run_participant`], the whole participant side of the protocol for any
+//!   [`participant::Participant`].
 //! - [`verify`]: the result type of a verification case.
 //! - [`geometry`]: small shared geometric types (boxes, meshes) used on both sides.
 
@@ -19,7 +23,9 @@ pub mod geometry;
 pub mod messages;
 pub mod naming;
 pub mod participant;
+pub mod sdk;
 pub mod setup;
+pub mod transport;
 pub mod verify;
 pub mod wire;
 

@@ -36,6 +36,8 @@ pub struct StateHeader {
     pub time: f64,
     pub n_points: u64,
     pub n_ids: u64,
+    /// Seconds the participant spent on this state (advance + report), measured by the SDK.
+    pub compute_seconds: f64,
     pub diagnostics: Diagnostics,
 }
 

@@ -1,0 +1,269 @@
+//! Packing of [`StepInput`] and [`StateReport`] into the `[[f64; 3]]` slice payloads and their
+//! headers, and the consistency checks on receipt (layouts documented in [`crate::wire`]).
+//!
+//! Ids travel as exact f64 integers, three per element (u32 < 2⁵³, so the conversion is exact).
+
+use crate::geometry::Aabb;
+use crate::participant::{StateReport, StepInput};
+use crate::wire::{StateHeader, StepHeader};
+use std::mem::MaybeUninit;
+
+/// Elements needed for `n` ids packed three per element.
+pub(crate) fn id_elements(n: usize) -> usize {
+    n.div_ceil(3)
+}
+
+/// Slice length of a step sample.
+pub(crate) fn step_len(input: &StepInput) -> usize {
+    input.forces.len() + input.mesh_positions.len() + id_elements(input.force_ids.len())
+}
+
+/// Slice length of a state sample.
+pub(crate) fn state_len(report: &StateReport) -> usize {
+    2 * report.positions.len() + id_elements(report.ids.len())
+}
+
+fn write_points(dst: &mut [MaybeUninit<[f64; 3]>], src: &[[f64; 3]]) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        d.write(*s);
+    }
+}
+
+fn write_ids(dst: &mut [MaybeUninit<[f64; 3]>], ids: &[u32]) {
+    for (d, chunk) in dst.iter_mut().zip(ids.chunks(3)) {
+        let mut e = [0.0; 3];
+        for (k, &id) in chunk.iter().enumerate() {
+            e[k] = id as f64;
+        }
+        d.write(e);
+    }
+}
+
+fn read_ids(src: &[[f64; 3]], n: usize, out: &mut Vec<u32>) -> Result<(), String> {
+    out.clear();
+    out.reserve(n);
+    for (k, e) in src.iter().enumerate() {
+        for (j, &v) in e.iter().enumerate() {
+            if 3 * k + j >= n {
+                break;
+            }
+            let id = v as u32;
+            if id as f64 != v {
+                return Err(format!(
+                    "id {} is not an unsigned 32-bit integer: {v}",
+                    3 * k + j
+                ));
+            }
+            out.push(id);
+        }
+    }
+    Ok(())
+}
+
+/// Fills a step header and its (uninitialised) slice of length [`step_len`].
+pub(crate) fn write_step(
+    input: &StepInput,
+    run_id: u64,
+    header: &mut StepHeader,
+    slice: &mut [MaybeUninit<[f64; 3]>],
+) {
+    let (nf, nm) = (input.forces.len(), input.mesh_positions.len());
+    *header = StepHeader {
+        run_id,
+        step: input.step,
+        time: input.time,
+        dt: input.dt,
+        flags: input.flags,
+        has_report_box: input.report_box.is_some() as u32,
+        report_box_min: input.report_box.map_or([0.0; 3], |b| b.min),
+        report_box_max: input.report_box.map_or([0.0; 3], |b| b.max),
+        n_forces: nf as u64,
+        n_ids: input.force_ids.len() as u64,
+        n_mesh: nm as u64,
+    };
+    write_points(&mut slice[..nf], &input.forces);
+    write_points(&mut slice[nf..nf + nm], &input.mesh_positions);
+    write_ids(&mut slice[nf + nm..], &input.force_ids);
+}
+
+/// Decodes a step sample into `out` (buffers reused). Checks that the slice length matches
+/// the header's counts.
+pub(crate) fn read_step(
+    header: &StepHeader,
+    slice: &[[f64; 3]],
+    out: &mut StepInput,
+) -> Result<(), String> {
+    let (nf, nm, ni) = (
+        header.n_forces as usize,
+        header.n_mesh as usize,
+        header.n_ids as usize,
+    );
+    let expected = nf
+        .checked_add(nm)
+        .and_then(|v| v.checked_add(id_elements(ni)))
+        .ok_or_else(|| "step header counts overflow".to_string())?;
+    if slice.len() != expected {
+        return Err(format!(
+            "step sample holds {} elements, its header announces {nf} forces + {nm} mesh \
+             positions + {ni} ids = {expected}",
+            slice.len()
+        ));
+    }
+    if header.has_report_box > 1 {
+        return Err(format!(
+            "has_report_box is {}, expected 0 or 1",
+            header.has_report_box
+        ));
+    }
+    out.step = header.step;
+    out.time = header.time;
+    out.dt = header.dt;
+    out.flags = header.flags;
+    out.report_box = (header.has_report_box == 1).then_some(Aabb {
+        min: header.report_box_min,
+        max: header.report_box_max,
+    });
+    out.forces.clear();
+    out.forces.extend_from_slice(&slice[..nf]);
+    out.mesh_positions.clear();
+    out.mesh_positions.extend_from_slice(&slice[nf..nf + nm]);
+    read_ids(&slice[nf + nm..], ni, &mut out.force_ids)
+}
+
+/// Fills a state header and its slice of length [`state_len`]. The caller checked
+/// [`check_report`].
+pub(crate) fn write_state(
+    report: &StateReport,
+    run_id: u64,
+    header: &mut StateHeader,
+    slice: &mut [MaybeUninit<[f64; 3]>],
+) {
+    let n = report.positions.len();
+    *header = StateHeader {
+        run_id,
+        step: report.step,
+        time: report.time,
+        n_points: n as u64,
+        n_ids: report.ids.len() as u64,
+        compute_seconds: report.compute_seconds,
+        diagnostics: report.diagnostics,
+    };
+    write_points(&mut slice[..n], &report.positions);
+    write_points(&mut slice[n..2 * n], &report.velocities);
+    write_ids(&mut slice[2 * n..], &report.ids);
+}
+
+/// Consistency of a report before it is sent: one velocity per position and either no ids or
+/// one per position.
+pub(crate) fn check_report(report: &StateReport) -> Result<(), String> {
+    let n = report.positions.len();
+    if report.velocities.len() != n {
+        return Err(format!(
+            "report has {n} positions but {} velocities",
+            report.velocities.len()
+        ));
+    }
+    if !report.ids.is_empty() && report.ids.len() != n {
+        return Err(format!(
+            "report has {n} positions but {} ids (expected none or one per position)",
+            report.ids.len()
+        ));
+    }
+    Ok(())
+}
+
+/// Decodes a state sample into `out` (buffers reused), checking the lengths.
+pub(crate) fn read_state(
+    header: &StateHeader,
+    slice: &[[f64; 3]],
+    out: &mut StateReport,
+) -> Result<(), String> {
+    let (n, ni) = (header.n_points as usize, header.n_ids as usize);
+    if ni != 0 && ni != n {
+        return Err(format!(
+            "state announces {n} points but {ni} ids (expected none or one per point)"
+        ));
+    }
+    let expected = n
+        .checked_mul(2)
+        .and_then(|v| v.checked_add(id_elements(ni)))
+        .ok_or_else(|| "state header counts overflow".to_string())?;
+    if slice.len() != expected {
+        return Err(format!(
+            "state sample holds {} elements, its header announces {n} positions + {n} \
+             velocities + {ni} ids = {expected}",
+            slice.len()
+        ));
+    }
+    out.step = header.step;
+    out.time = header.time;
+    out.diagnostics = header.diagnostics;
+    out.compute_seconds = header.compute_seconds;
+    out.positions.clear();
+    out.positions.extend_from_slice(&slice[..n]);
+    out.velocities.clear();
+    out.velocities.extend_from_slice(&slice[n..2 * n]);
+    read_ids(&slice[2 * n..], ni, &mut out.ids)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn init(v: Vec<MaybeUninit<[f64; 3]>>) -> Vec<[f64; 3]> {
+        v.into_iter().map(|e| unsafe { e.assume_init() }).collect()
+    }
+
+    #[test]
+    fn step_round_trip_keeps_every_bit() {
+        let input = StepInput {
+            step: 7,
+            time: 0.7,
+            dt: 0.1,
+            flags: 3,
+            forces: vec![[1.0, -0.0, f64::MIN_POSITIVE], [3.5, 1e300, -2.25]],
+            force_ids: vec![4, 0, u32::MAX, 17],
+            mesh_positions: vec![[0.1, 0.2, 0.3]],
+            report_box: Some(Aabb {
+                min: [-1.0; 3],
+                max: [2.0; 3],
+            }),
+        };
+        let mut header = StepHeader::default();
+        let mut slice = vec![MaybeUninit::uninit(); step_len(&input)];
+        write_step(&input, 9, &mut header, &mut slice);
+        let slice = init(slice);
+        let mut back = StepInput::default();
+        read_step(&header, &slice, &mut back).unwrap();
+        assert_eq!(header.run_id, 9);
+        assert_eq!(back, input);
+        assert!(read_step(&header, &slice[1..], &mut back).is_err());
+    }
+
+    #[test]
+    fn state_lengths_are_checked() {
+        let report = StateReport {
+            step: 3,
+            time: 0.3,
+            positions: vec![[1.0; 3], [2.0; 3]],
+            velocities: vec![[0.5; 3], [0.25; 3]],
+            ids: vec![10, 11],
+            diagnostics: Default::default(),
+            compute_seconds: 0.125,
+        };
+        check_report(&report).unwrap();
+        let mut header = StateHeader::default();
+        let mut slice = vec![MaybeUninit::uninit(); state_len(&report)];
+        write_state(&report, 1, &mut header, &mut slice);
+        let slice = init(slice);
+        let mut back = StateReport::default();
+        read_state(&header, &slice, &mut back).unwrap();
+        assert_eq!(back, report);
+        let mut bad = header;
+        bad.n_ids = 1;
+        assert!(read_state(&bad, &slice, &mut back).is_err());
+        let mut short = report.clone();
+        short.velocities.pop();
+        assert!(check_report(&short).is_err());
+    }
+}
