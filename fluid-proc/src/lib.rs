@@ -1,1 +1,26 @@
+//! `fluid`: the compressible SPH gas solver of the co-simulation (SPEC §1–2).
+//!
+//! Pipeline of one evaluation, by module: [`grid`] (cell lists) → [`walls`] (Shepard
+//! extrapolation on the fixed wall particles) → [`ghosts`] (periodic and membrane mirror
+//! images) → [`evaluate`] (density and force passes with [`kernel`]) → [`solver`] (RK4 /
+//! leapfrog, sub-cycling, stability guard). [`participant`] wraps it for the coupler;
+//! [`geometry`] builds lattices and tank walls; [`exact`] and [`verification`] hold the exact
+//! solutions and the SPEC §6 cases.
+
+pub mod diagnostics;
+pub mod evaluate;
+pub mod exact;
+pub mod geometry;
+pub mod ghosts;
+pub mod grid;
+pub mod kernel;
+pub mod participant;
+pub mod physics;
 pub mod setup;
+pub mod solver;
+pub mod state;
+pub mod validate;
+pub mod verification;
+pub mod walls;
+
+pub use participant::FluidParticipant;

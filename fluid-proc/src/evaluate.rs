@@ -1,0 +1,568 @@
+//! One evaluation of the SPH equations at a stage (SPEC §1): neighbour search, wall
+//! extrapolation, images, density pass, force pass.
+//!
+//! Density (summation, fixed h):  ρ_i = Σ_j m_j W_ij(h)
+//! Variable h (Springel & Hernquist 2002, Price 2012): h_i and ρ_i solve
+//!   ρ_i = Σ_j m_j W_ij(h_i) = m_i (η/h_i)^d   (Newton, bracketed, per particle),
+//!   Ω_i = 1 + h_i/(d ρ_i) Σ_j m_j ∂W_ij(h_i)/∂h_i.
+//! Continuity: dρ_i/dt = Σ_j m_j v_ij·∇_i W_ij.
+//! Momentum: dv_i/dt = −Σ_j m_j [P_i ∇_iW_ij(h_i) + P_j ∇_iW_ij(h_j) + Π_ij ∇̄W_ij],
+//!   P = p/(Ω ρ²) (Ω = 1, fixed h: the SPEC form with one kernel).
+//! Energy: fixed h   de_i/dt = ½ Σ_j m_j (P_i + P_j + Π_ij) v_ij·∇_iW_ij  (SPEC form),
+//!         variable  de_i/dt = Σ_j m_j [P_i v_ij·∇_iW_ij(h_i) + ½ Π_ij v_ij·∇̄W_ij],
+//!   plus Price (2008) conductivity Σ_j m_j α_u v_u (e_i − e_j)/ρ̄ ∇̄W·r̂, v_u = √(|p_i−p_j|/ρ̄).
+//! Monaghan viscosity: for v_ij·r_ij < 0, μ = h̄ v_ij·r_ij/(r² + 0.01h̄²),
+//!   Π_ij = (−α_ij c̄ μ + β_ij μ²)/ρ̄, α_ij from the switch, β_ij = (β/α) α_ij.
+//! Every particle's sums run over its neighbours in the cell-sorted order, independently of
+//! the others: the result has the same bits for any number of threads.
+
+use crate::ghosts::{self, Ghost, MirrorScratch};
+use crate::grid::Grid;
+use crate::kernel::SUPPORT;
+use crate::physics::Physics;
+use crate::setup::ViscositySwitch;
+use crate::state::{Eval, Stage};
+use crate::walls::{self, WallValues};
+use rayon::prelude::*;
+
+/// Below this many fluid particles the passes run serially (waking threads costs more).
+pub const PARALLEL_MIN: usize = 2000;
+
+/// A neighbour as seen from a fluid particle, in cell-sorted order.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Rec {
+    pub x: [f64; 3],
+    pub v: [f64; 3],
+    /// Mass (walls: ρ_w V_w).
+    pub m: f64,
+    /// Smoothing length; 0 for a wall with variable h (the pair then uses h_i only).
+    pub h: f64,
+    /// P = p/(Ω ρ²).
+    pub pterm: f64,
+    pub p: f64,
+    pub rho: f64,
+    pub c: f64,
+    /// Viscosity coefficient after the switch; negative for walls (the pair uses α_i).
+    pub alpha: f64,
+    pub e: f64,
+    /// 1 for fluid and images, 0 for walls (no heat conduction into walls).
+    pub conducts: f64,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct DensOut {
+    rho: f64,
+    h: f64,
+    omega: f64,
+    nd: f64,
+    nn: u32,
+    /// Σ m_j v_ij·∇W (continuity dρ/dt).
+    div_sum: f64,
+    curl: f64,
+    /// 0 ok, 1 h reached the search radius, 2 iteration did not converge.
+    status: u8,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct ForceOut {
+    acc: [f64; 3],
+    dedt: f64,
+    vsig: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Src {
+    Fluid(u32),
+    Wall(u32),
+    Ghost(u32),
+}
+
+/// Scratch reused by every evaluation.
+#[derive(Debug, Default)]
+pub struct Workspace {
+    grid_a: Grid,
+    grid_b: Grid,
+    pts_b: Vec<[f64; 3]>,
+    src_b: Vec<Src>,
+    recs: Vec<Rec>,
+    pub walls: WallValues,
+    pub ghosts: Vec<Ghost>,
+    mirror: MirrorScratch,
+    dens: Vec<DensOut>,
+    force: Vec<ForceOut>,
+    c: Vec<f64>,
+    alpha_eff: Vec<f64>,
+    pterm: Vec<f64>,
+    /// Membrane node positions of the current coupling step (mirror boundary).
+    pub mesh_nodes: Vec<[f64; 3]>,
+}
+
+impl Workspace {
+    /// Number of ghost particles of the last evaluation.
+    pub fn ghost_count(&self) -> usize {
+        self.ghosts.len()
+    }
+}
+
+/// Runs `f(i, out_i)` for every element, on `pool` if given and the set is large.
+fn for_each<T: Send>(
+    pool: Option<&rayon::ThreadPool>,
+    out: &mut [T],
+    f: impl Fn(usize, &mut T) + Sync + Send,
+) {
+    match pool {
+        Some(p) if out.len() >= PARALLEL_MIN => p.install(|| {
+            out.par_iter_mut()
+                .with_min_len(64)
+                .enumerate()
+                .for_each(|(i, o)| f(i, o))
+        }),
+        _ => out.iter_mut().enumerate().for_each(|(i, o)| f(i, o)),
+    }
+}
+
+/// Evaluates the rates at `stage` into `out`. With summation density (and variable h) the
+/// stage's ρ and h are updated in place. Errors name the particle and the quantity.
+pub fn evaluate(
+    phys: &Physics,
+    pool: Option<&rayon::ThreadPool>,
+    ws: &mut Workspace,
+    stage: &mut Stage,
+    out: &mut Eval,
+) -> Result<(), String> {
+    let n = stage.len();
+    out.resize(n);
+    let hmax = stage.h.iter().cloned().fold(0.0, f64::max);
+    let mut radius = SUPPORT * hmax * if phys.fixed_h.is_some() { 1.0 } else { 1.25 };
+    let mut attempt = 0;
+    loop {
+        prepare(phys, ws, stage, radius);
+        let status = density_pass(phys, pool, ws, stage, radius);
+        match status {
+            Ok(()) => break,
+            Err((i, 1)) if attempt < 8 => {
+                let _ = i;
+                radius *= 1.5;
+                attempt += 1;
+            }
+            Err((i, _)) => {
+                return Err(format!(
+                    "smoothing length iteration failed to converge for particle {i} (h = {:.4e}, ρ = {:.4e})",
+                    ws.dens[i].h, ws.dens[i].rho
+                ))
+            }
+        }
+    }
+    finish_density(phys, ws, stage, out)?;
+    force_pass(phys, pool, ws, stage, out);
+    Ok(())
+}
+
+/// Grid over the fluid, wall extrapolation, images, and the combined grid with its records.
+fn prepare(phys: &Physics, ws: &mut Workspace, stage: &Stage, radius: f64) {
+    let n = stage.len();
+    ws.grid_a.build(&stage.x, radius);
+    if !phys.wall_used.is_empty() {
+        walls::extrapolate(phys, stage, &ws.grid_a, &mut ws.walls);
+    }
+    ws.ghosts.clear();
+    if phys.mirror && !ws.mesh_nodes.is_empty() {
+        ghosts::mirror_images(
+            phys,
+            stage,
+            &ws.grid_a,
+            &ws.mesh_nodes,
+            &mut ws.mirror,
+            &mut ws.ghosts,
+        );
+    }
+    if phys.periodic.iter().any(|p| p.is_some()) {
+        ghosts::periodic_images(phys, stage, radius, &mut ws.ghosts);
+    }
+    ws.pts_b.clear();
+    ws.src_b.clear();
+    for i in 0..n {
+        ws.pts_b.push(stage.x[i]);
+        ws.src_b.push(Src::Fluid(i as u32));
+    }
+    for &w in &phys.wall_used {
+        if ws.walls.active[w as usize] {
+            ws.pts_b.push(phys.walls[w as usize].position);
+            ws.src_b.push(Src::Wall(w));
+        }
+    }
+    for (g, gh) in ws.ghosts.iter().enumerate() {
+        ws.pts_b.push(gh.x);
+        ws.src_b.push(Src::Ghost(g as u32));
+    }
+    ws.grid_b.build(&ws.pts_b, radius);
+    ws.recs.clear();
+    ws.recs.resize(ws.pts_b.len(), Rec::default());
+    for slot in 0..ws.pts_b.len() {
+        let k = ws.grid_b.order[slot] as usize;
+        let r = &mut ws.recs[slot];
+        r.x = ws.pts_b[k];
+        match ws.src_b[k] {
+            Src::Fluid(i) => {
+                let i = i as usize;
+                r.v = stage.v[i];
+                r.m = phys.mass[i];
+                r.h = stage.h[i];
+                r.conducts = 1.0;
+            }
+            Src::Wall(w) => {
+                let w = w as usize;
+                r.v = ws.walls.v[w];
+                r.m = ws.walls.rho[w] * phys.wall_volume[w];
+                r.h = phys.fixed_h.unwrap_or(0.0);
+                r.conducts = 0.0;
+            }
+            Src::Ghost(g) => {
+                let gh = ws.ghosts[g as usize];
+                let i = gh.src as usize;
+                r.v = gh.v;
+                r.m = phys.mass[i];
+                r.h = stage.h[i];
+                r.conducts = 1.0;
+            }
+        }
+    }
+}
+
+/// Density, number density, neighbour count, ∇·v, |∇×v| (and h for variable h).
+fn density_pass(
+    phys: &Physics,
+    pool: Option<&rayon::ThreadPool>,
+    ws: &mut Workspace,
+    stage: &Stage,
+    radius: f64,
+) -> Result<(), (usize, u8)> {
+    let n = stage.len();
+    ws.dens.clear();
+    ws.dens.resize(n, DensOut::default());
+    let grid = &ws.grid_b;
+    let recs = &ws.recs;
+    let k = phys.kernel;
+    let dim = phys.dim as f64;
+    let summation = phys.summation;
+    for_each(pool, &mut ws.dens, |i, o| {
+        let xi = stage.x[i];
+        let vi = stage.v[i];
+        let mi = phys.mass[i];
+        // Sum at a given h: (ρ, Σ m ∂W/∂h).
+        let sums = |h: f64| -> (f64, f64) {
+            let r2max = (SUPPORT * h) * (SUPPORT * h);
+            let (mut rho, mut drho) = (0.0, 0.0);
+            grid.for_each_row(xi, |range| {
+                for rec in &recs[range] {
+                    let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    if r2 < r2max {
+                        let (w, _, dwdh) = k.eval(r2.sqrt(), h);
+                        rho += rec.m * w;
+                        drho += rec.m * dwdh;
+                    }
+                }
+            });
+            (rho, drho)
+        };
+        let h = match phys.fixed_h {
+            Some(h) => h,
+            None => {
+                // g(h) = h^d ρ_sum(h) − m η^d is non-decreasing in h: Newton inside a bracket.
+                let target = mi * phys.eta.powf(dim);
+                let hcap = 0.5 * radius;
+                let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
+                let mut h = stage.h[i].min(hcap);
+                let mut converged = false;
+                for _ in 0..100 {
+                    let (rho, drho) = sums(h);
+                    let hd = h.powf(dim);
+                    let g = hd * rho - target;
+                    if g < 0.0 {
+                        lo = lo.max(h);
+                    } else {
+                        hi = hi.min(h);
+                    }
+                    let dg = dim * hd / h * rho + hd * drho;
+                    let mut hn = if dg > 0.0 { h - g / dg } else { f64::NAN };
+                    if !(hn > lo && hn < hi) || !hn.is_finite() {
+                        hn = if hi.is_finite() {
+                            0.5 * (lo + hi)
+                        } else {
+                            2.0 * h
+                        };
+                    }
+                    if hn > hcap {
+                        if h >= hcap && g < 0.0 {
+                            o.status = 1;
+                            o.h = h;
+                            return;
+                        }
+                        hn = hcap;
+                    }
+                    let done = (hn - h).abs() <= 1e-12 * h;
+                    h = hn;
+                    if done {
+                        converged = true;
+                        break;
+                    }
+                }
+                if !converged {
+                    o.status = 2;
+                    o.h = h;
+                    return;
+                }
+                h
+            }
+        };
+        // Full pass at the final h.
+        let r2max = (SUPPORT * h) * (SUPPORT * h);
+        let (mut rho, mut drho, mut nd, mut nn, mut div) = (0.0, 0.0, 0.0, 0u32, 0.0);
+        let mut curl = [0.0; 3];
+        grid.for_each_row(xi, |range| {
+            for rec in &recs[range] {
+                let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                if r2 < r2max {
+                    let (w, f, dwdh) = k.eval(r2.sqrt(), h);
+                    rho += rec.m * w;
+                    drho += rec.m * dwdh;
+                    nd += w;
+                    nn += 1;
+                    let dv = [vi[0] - rec.v[0], vi[1] - rec.v[1], vi[2] - rec.v[2]];
+                    let mf = rec.m * f;
+                    div += mf * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
+                    curl[0] += mf * (dv[1] * d[2] - dv[2] * d[1]);
+                    curl[1] += mf * (dv[2] * d[0] - dv[0] * d[2]);
+                    curl[2] += mf * (dv[0] * d[1] - dv[1] * d[0]);
+                }
+            }
+        });
+        let rho = if summation { rho } else { stage.rho[i] };
+        o.rho = rho;
+        o.h = h;
+        o.omega = if phys.fixed_h.is_some() {
+            1.0
+        } else {
+            1.0 + h / (dim * rho) * drho
+        };
+        o.nd = nd;
+        o.nn = nn.saturating_sub(1);
+        o.div_sum = div;
+        o.curl = (curl[0] * curl[0] + curl[1] * curl[1] + curl[2] * curl[2]).sqrt();
+        o.status = 0;
+    });
+    for (i, o) in ws.dens.iter().enumerate() {
+        if o.status != 0 {
+            return Err((i, o.status));
+        }
+    }
+    Ok(())
+}
+
+/// Pressures, switches, the per-particle terms the force pass needs; records updated.
+fn finish_density(
+    phys: &Physics,
+    ws: &mut Workspace,
+    stage: &mut Stage,
+    out: &mut Eval,
+) -> Result<(), String> {
+    let n = stage.len();
+    ws.c.resize(n, 0.0);
+    ws.alpha_eff.resize(n, 0.0);
+    ws.pterm.resize(n, 0.0);
+    let visc = phys.viscosity;
+    for i in 0..n {
+        let d = ws.dens[i];
+        if !(d.rho > 0.0) || !d.rho.is_finite() {
+            return Err(format!(
+                "density of particle {i} is {:e} (must be > 0)",
+                d.rho
+            ));
+        }
+        if !(d.omega > 0.0) || !d.omega.is_finite() {
+            return Err(format!("grad-h factor Ω of particle {i} is {:e}", d.omega));
+        }
+        if phys.summation {
+            stage.rho[i] = d.rho;
+        }
+        stage.h[i] = d.h;
+        let e = stage.e[i];
+        let p = phys.pressure(d.rho, e);
+        let c = (phys.kappa * (phys.kappa - 1.0) * e.max(0.0)).sqrt();
+        let div_v = -d.div_sum / d.rho;
+        let curl_v = d.curl / d.rho;
+        out.p[i] = p;
+        out.number_density[i] = d.nd;
+        out.neighbours[i] = d.nn;
+        out.omega[i] = d.omega;
+        out.drhodt[i] = if phys.summation { 0.0 } else { d.div_sum };
+        ws.c[i] = c;
+        ws.pterm[i] = p / (d.omega * d.rho * d.rho);
+        let (a, dadt) = match visc.switch {
+            ViscositySwitch::None => (visc.alpha, 0.0),
+            ViscositySwitch::Balsara => {
+                let f = div_v.abs() / (div_v.abs() + curl_v + 1e-4 * c / d.h + 1e-300);
+                (visc.alpha * f, 0.0)
+            }
+            ViscositySwitch::MorrisMonaghan { alpha_min, decay } => {
+                let a = stage.alpha[i];
+                let tau = d.h / (decay * c).max(1e-300);
+                let source = (-div_v).max(0.0) * (visc.alpha - a);
+                (a, -(a - alpha_min) / tau + source)
+            }
+        };
+        ws.alpha_eff[i] = a;
+        out.dalphadt[i] = dadt;
+    }
+    let kappa = phys.kappa;
+    for slot in 0..ws.recs.len() {
+        let k = ws.grid_b.order[slot] as usize;
+        let r = &mut ws.recs[slot];
+        let i = match ws.src_b[k] {
+            Src::Fluid(i) => i as usize,
+            Src::Ghost(g) => ws.ghosts[g as usize].src as usize,
+            Src::Wall(w) => {
+                let w = w as usize;
+                let rho = ws.walls.rho[w];
+                let p = ws.walls.p[w];
+                r.rho = rho;
+                r.p = p;
+                r.pterm = p / (rho * rho);
+                r.c = (kappa * p.max(0.0) / rho).sqrt();
+                r.alpha = -1.0;
+                r.e = 0.0;
+                continue;
+            }
+        };
+        r.h = stage.h[i];
+        r.rho = stage.rho[i];
+        r.p = out.p[i];
+        r.pterm = ws.pterm[i];
+        r.c = ws.c[i];
+        r.alpha = ws.alpha_eff[i];
+        r.e = stage.e[i];
+    }
+    Ok(())
+}
+
+/// Accelerations, energy rates and signal velocities.
+fn force_pass(
+    phys: &Physics,
+    pool: Option<&rayon::ThreadPool>,
+    ws: &mut Workspace,
+    stage: &Stage,
+    out: &mut Eval,
+) {
+    let n = stage.len();
+    ws.force.clear();
+    ws.force.resize(n, ForceOut::default());
+    let grid = &ws.grid_b;
+    let recs = &ws.recs;
+    let k = phys.kernel;
+    let fixed = phys.fixed_h.is_some();
+    let visc = phys.viscosity;
+    let visc_on = visc.alpha > 0.0;
+    let beta_ratio = if visc.alpha > 0.0 {
+        visc.beta / visc.alpha
+    } else {
+        0.0
+    };
+    let beta_sig = if visc_on { visc.beta.max(1.0) } else { 2.0 };
+    let cond = visc.conductivity;
+    let energy = phys.energy_equation;
+    let (c, alpha_eff, pterm) = (&ws.c, &ws.alpha_eff, &ws.pterm);
+    let p_all = &out.p;
+    for_each(pool, &mut ws.force, |i, o| {
+        let xi = stage.x[i];
+        let vi = stage.v[i];
+        let hi = stage.h[i];
+        let pi = pterm[i];
+        let ci = c[i];
+        let rhoi = stage.rho[i];
+        let ai = alpha_eff[i];
+        let ei = stage.e[i];
+        let p_i = p_all[i];
+        let mut acc = [0.0; 3];
+        let mut dedt = 0.0;
+        let mut vsig = 2.0 * ci;
+        grid.for_each_row(xi, |range| {
+            for rec in &recs[range] {
+                let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                let hj = if rec.h > 0.0 { rec.h } else { hi };
+                let hm = if hj > hi { hj } else { hi };
+                if r2 >= (SUPPORT * hm) * (SUPPORT * hm) || r2 == 0.0 {
+                    continue;
+                }
+                let r = r2.sqrt();
+                let fi = k.grad_factor(r, hi);
+                let fj = if fixed { fi } else { k.grad_factor(r, hj) };
+                let fb = 0.5 * (fi + fj);
+                let dv = [vi[0] - rec.v[0], vi[1] - rec.v[1], vi[2] - rec.v[2]];
+                let vr = dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2];
+                let mut pi_visc = 0.0;
+                if visc_on && vr < 0.0 {
+                    let hb = 0.5 * (hi + hj);
+                    let mu = hb * vr / (r2 + 0.01 * hb * hb);
+                    let cb = 0.5 * (ci + rec.c);
+                    let rhob = 0.5 * (rhoi + rec.rho);
+                    let aij = if rec.alpha < 0.0 {
+                        ai
+                    } else {
+                        0.5 * (ai + rec.alpha)
+                    };
+                    pi_visc = (-aij * cb * mu + beta_ratio * aij * mu * mu) / rhob;
+                }
+                let m = rec.m;
+                let coef_i = m * pi * fi;
+                let coef_j = m * rec.pterm * fj;
+                let coef_v = m * pi_visc * fb;
+                let s = coef_i + coef_j + coef_v;
+                acc[0] -= s * d[0];
+                acc[1] -= s * d[1];
+                acc[2] -= s * d[2];
+                if fixed {
+                    dedt += 0.5 * s * vr;
+                } else {
+                    dedt += (coef_i + 0.5 * coef_v) * vr;
+                }
+                if cond > 0.0 {
+                    let rhob = 0.5 * (rhoi + rec.rho);
+                    let vu = ((p_i - rec.p).abs() / rhob).sqrt();
+                    dedt += rec.conducts * m * cond * vu * (ei - rec.e) / rhob * fb * r;
+                }
+                let w = vr / r;
+                let vs = ci + rec.c - beta_sig * w.min(0.0);
+                if vs > vsig {
+                    vsig = vs;
+                }
+            }
+        });
+        o.acc = acc;
+        o.dedt = if energy { dedt } else { 0.0 };
+        o.vsig = vsig;
+    });
+    let mut dt = f64::INFINITY;
+    for i in 0..n {
+        let f = ws.force[i];
+        out.acc[i] = f.acc;
+        out.dedt[i] = f.dedt;
+        out.vsig[i] = f.vsig;
+        let h = stage.h[i];
+        let a = (f.acc[0] * f.acc[0] + f.acc[1] * f.acc[1] + f.acc[2] * f.acc[2]).sqrt();
+        let dt_cfl = if f.vsig > 0.0 {
+            phys.courant * h / f.vsig
+        } else {
+            f64::INFINITY
+        };
+        let dt_force = if a > 0.0 {
+            phys.courant * (h / a).sqrt()
+        } else {
+            f64::INFINITY
+        };
+        dt = dt.min(dt_cfl).min(dt_force);
+    }
+    out.dt_stable = dt;
+}

@@ -1,0 +1,3 @@
+//! Exact solutions used by the verification cases.
+
+pub mod riemann;

@@ -1,0 +1,224 @@
+//! Cell list for the neighbour search, rebuilt at every evaluation.
+//!
+//! Points are binned into cubic cells of edge ≥ half the search radius and sorted by cell
+//! (counting sort, stable in point order, so the layout — and hence every neighbour sum's order —
+//! depends only on the positions). A query visits the 5^d cells around a point (two cells each
+//! way: a box of 2.5 radii instead of 3 with radius-sized cells, fewer candidates); in x the
+//! five cells are contiguous in the sorted order, so each (y, z) row is one slice. All buffers are kept
+//! between builds: no allocation once the sizes have settled.
+
+/// Cells visited each way from a point's own cell.
+const REACH: i64 = 2;
+
+/// Cell grid over a point set.
+#[derive(Debug, Default, Clone)]
+pub struct Grid {
+    origin: [f64; 3],
+    inv_cell: f64,
+    pub cell: f64,
+    /// Query radius covered by the visited cells (≥ the requested one).
+    pub radius: f64,
+    dims: [usize; 3],
+    /// `start[c]..start[c+1]` are the sorted slots of cell c.
+    start: Vec<u32>,
+    /// Point index of each sorted slot.
+    pub order: Vec<u32>,
+    /// Sorted slot of each point.
+    pub slot: Vec<u32>,
+    cell_of: Vec<u32>,
+}
+
+impl Grid {
+    /// Bins `points` for queries of radius at least `radius` (cells of half that edge). The cell is enlarged if the box would need
+    /// far more cells than points (a sparse, expanded gas).
+    pub fn build(&mut self, points: &[[f64; 3]], radius: f64) {
+        let cell = 0.5 * radius;
+        let n = points.len();
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for p in points {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        if n == 0 {
+            lo = [0.0; 3];
+            hi = [0.0; 3];
+        }
+        let mut cell = cell.max(1e-300);
+        let max_cells = 8 * n + 64;
+        let mut dims;
+        loop {
+            dims = [0usize; 3];
+            let mut total = 1usize;
+            for k in 0..3 {
+                dims[k] = (((hi[k] - lo[k]) / cell).floor() as usize).saturating_add(1);
+                total = total.saturating_mul(dims[k]);
+            }
+            if total <= max_cells {
+                break;
+            }
+            cell *= 1.25;
+        }
+        self.origin = lo;
+        self.cell = cell;
+        self.radius = 2.0 * cell;
+        self.inv_cell = 1.0 / cell;
+        self.dims = dims;
+        let total = dims[0] * dims[1] * dims[2];
+        self.start.clear();
+        self.start.resize(total + 1, 0);
+        self.cell_of.clear();
+        for p in points {
+            let c = self.linear(self.coords(*p));
+            self.cell_of.push(c as u32);
+            self.start[c + 1] += 1;
+        }
+        for c in 0..total {
+            self.start[c + 1] += self.start[c];
+        }
+        self.order.clear();
+        self.order.resize(n, 0);
+        self.slot.clear();
+        self.slot.resize(n, 0);
+        // Stable fill: a running cursor per cell, reusing `start` shifted by one.
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            let c = c as usize;
+            let s = self.start[c] as usize;
+            self.order[s] = i as u32;
+            self.slot[i] = s as u32;
+            self.start[c] += 1;
+        }
+        // Undo the shift: start[c] now holds the end of cell c.
+        for c in (1..=total).rev() {
+            self.start[c] = self.start[c - 1];
+        }
+        self.start[0] = 0;
+    }
+
+    #[inline(always)]
+    fn coords(&self, p: [f64; 3]) -> [usize; 3] {
+        let mut c = [0usize; 3];
+        for k in 0..3 {
+            let v = ((p[k] - self.origin[k]) * self.inv_cell).floor();
+            c[k] = if v <= 0.0 {
+                0
+            } else {
+                (v as usize).min(self.dims[k] - 1)
+            };
+        }
+        c
+    }
+
+    #[inline(always)]
+    fn linear(&self, c: [usize; 3]) -> usize {
+        c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
+    }
+
+    /// Calls `f(slot_range)` for the cell rows around `p` (5 × 5 rows of up to 5 cells). The
+    /// point may lie outside the grid (a wall particle): then only the cells within one cell of
+    /// the grid's box are visited; for a point farther out nothing is visited.
+    #[inline(always)]
+    pub fn for_each_row(&self, p: [f64; 3], mut f: impl FnMut(std::ops::Range<usize>)) {
+        let mut lo = [0usize; 3];
+        let mut hi = [0usize; 3];
+        for k in 0..3 {
+            let v = ((p[k] - self.origin[k]) * self.inv_cell).floor();
+            let d = self.dims[k] as f64;
+            if v < -(REACH as f64) || v > d - 1.0 + REACH as f64 {
+                return;
+            }
+            let c = v as i64; // in −REACH..=dims−1+REACH
+            lo[k] = (c - REACH).max(0) as usize;
+            hi[k] = ((c + REACH) as usize).min(self.dims[k] - 1);
+            if lo[k] > hi[k] {
+                return;
+            }
+        }
+        for z in lo[2]..=hi[2] {
+            for y in lo[1]..=hi[1] {
+                let a = self.start[self.linear([lo[0], y, z])] as usize;
+                let b = self.start[self.linear([hi[0], y, z]) + 1] as usize;
+                if a < b {
+                    f(a..b);
+                }
+            }
+        }
+    }
+
+    /// Calls `f(slot_range)` for every cell row meeting the box [lo, hi] (clamped to the grid).
+    pub fn for_each_row_in_box(
+        &self,
+        lo: [f64; 3],
+        hi: [f64; 3],
+        mut f: impl FnMut(std::ops::Range<usize>),
+    ) {
+        let mut a = [0usize; 3];
+        let mut b = [0usize; 3];
+        for k in 0..3 {
+            let l = ((lo[k] - self.origin[k]) * self.inv_cell).floor();
+            let u = ((hi[k] - self.origin[k]) * self.inv_cell).floor();
+            if u < 0.0 || l > (self.dims[k] - 1) as f64 {
+                return;
+            }
+            a[k] = if l <= 0.0 { 0 } else { l as usize };
+            b[k] = (u as usize).min(self.dims[k] - 1);
+        }
+        for z in a[2]..=b[2] {
+            for y in a[1]..=b[1] {
+                let s = self.start[self.linear([a[0], y, z])] as usize;
+                let e = self.start[self.linear([b[0], y, z]) + 1] as usize;
+                if s < e {
+                    f(s..e);
+                }
+            }
+        }
+    }
+
+    /// True if any point lies in the cells visited around `p` (covers the query radius).
+    pub fn any_near(&self, p: [f64; 3]) -> bool {
+        let mut any = false;
+        self.for_each_row(p, |_| any = true);
+        any
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_cover_every_point_within_one_cell() {
+        let mut pts = Vec::new();
+        let mut s = 12345u64;
+        for _ in 0..500 {
+            let mut p = [0.0; 3];
+            for k in 0..3 {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                p[k] = (s >> 11) as f64 / (1u64 << 53) as f64;
+            }
+            pts.push(p);
+        }
+        let mut g = Grid::default();
+        let r = 0.13;
+        g.build(&pts, r);
+        for (i, p) in pts.iter().enumerate() {
+            let mut found = Vec::new();
+            g.for_each_row(*p, |range| {
+                for s in range {
+                    found.push(g.order[s] as usize);
+                }
+            });
+            for (j, q) in pts.iter().enumerate() {
+                let d2: f64 = (0..3).map(|k| (p[k] - q[k]).powi(2)).sum();
+                if d2 < r * r {
+                    assert!(found.contains(&j), "{i} misses {j}");
+                }
+            }
+            assert_eq!(g.order[g.slot[i] as usize] as usize, i);
+        }
+    }
+}

@@ -1,0 +1,226 @@
+//! The fluid participant of the co-simulation (role Fluid): setup, report, advance, output and
+//! checkpoints on top of [`Solver`].
+
+use crate::diagnostics::diagnostics;
+use crate::setup::FluidSetup;
+use crate::solver::{RunState, Solver};
+use crate::validate::validate;
+use protocol::geometry::Aabb;
+use protocol::participant::{
+    Field, OutputFrame, Participant, ParticipantError, SetupReply, StateReport, StepInput,
+};
+use protocol::Role;
+
+/// The SPH gas solver as a [`Participant`].
+#[derive(Default)]
+pub struct FluidParticipant {
+    solver: Option<Solver>,
+}
+
+impl FluidParticipant {
+    pub fn new() -> FluidParticipant {
+        FluidParticipant { solver: None }
+    }
+
+    /// The solver after a successful setup.
+    pub fn solver(&self) -> Option<&Solver> {
+        self.solver.as_ref()
+    }
+
+    fn solver_or_err(&self, step: u64) -> Result<&Solver, ParticipantError> {
+        self.solver.as_ref().ok_or(ParticipantError::Input {
+            step,
+            message: "advance before setup".into(),
+        })
+    }
+}
+
+impl Participant for FluidParticipant {
+    type Setup = FluidSetup;
+
+    fn role(&self) -> Role {
+        Role::Fluid
+    }
+
+    fn solver_name(&self) -> String {
+        format!("fluid-proc sph {}", env!("CARGO_PKG_VERSION"))
+    }
+
+    fn capabilities(&self) -> Vec<String> {
+        vec!["checkpoint".into(), "output".into(), "mesh-boundary".into()]
+    }
+
+    fn setup(&mut self, setup: FluidSetup) -> Result<SetupReply, ParticipantError> {
+        validate(&setup).map_err(ParticipantError::Setup)?;
+        let solver = Solver::new(&setup).map_err(ParticipantError::Setup)?;
+        let mut plan = solver.phys.plan.clone();
+        let stable = solver.stable_dt();
+        let substeps = solver.run.substeps;
+        if substeps as u64 > setup.max_substeps as u64 {
+            return Err(ParticipantError::Setup(format!(
+                "dt = {:.3e} s exceeds the fluid's stable step {stable:.3e} s by more than max_substeps = {}",
+                setup.dt, setup.max_substeps
+            )));
+        }
+        plan.push(format!(
+            "fluid: {} particles, {} wall particles, stable dt {:.3e} s, {} sub-step(s) per coupling step",
+            setup.particles.len(),
+            setup.walls.len(),
+            stable,
+            substeps
+        ));
+        let initial = diagnostics(&solver);
+        let reply = SetupReply {
+            points: setup.particles.len() as u64,
+            secondary: setup.walls.len() as u64,
+            stable_dt: stable,
+            substeps,
+            mesh: None,
+            plan,
+            initial,
+        };
+        self.solver = Some(solver);
+        Ok(reply)
+    }
+
+    fn report(&mut self, report_box: Option<&Aabb>, out: &mut StateReport) {
+        out.clear();
+        let Some(s) = &self.solver else {
+            return;
+        };
+        out.step = s.run.step;
+        out.time = s.run.time;
+        let c = &s.run.cur;
+        for i in 0..c.len() {
+            if report_box.is_none_or(|b| b.contains(c.x[i])) {
+                out.positions.push(c.x[i]);
+                out.velocities.push(c.v[i]);
+                out.ids.push(i as u32);
+            }
+        }
+        out.diagnostics = diagnostics(s);
+    }
+
+    fn advance(&mut self, input: &StepInput) -> Result<(), ParticipantError> {
+        let step = input.step;
+        let s = self.solver_or_err(step)?;
+        let bad = |message: String| ParticipantError::Input { step, message };
+        if step != s.run.step {
+            return Err(bad(format!(
+                "step index {step} does not follow the fluid's step {}",
+                s.run.step
+            )));
+        }
+        if !(input.dt > 0.0 && input.dt.is_finite()) {
+            return Err(bad(format!("dt = {} must be > 0", input.dt)));
+        }
+        if (input.dt - s.dt).abs() > 1e-9 * s.dt {
+            return Err(bad(format!(
+                "dt = {:e} differs from the setup's coupling step {:e}",
+                input.dt, s.dt
+            )));
+        }
+        if input.forces.len() != input.force_ids.len() {
+            return Err(bad(format!(
+                "forces has {} entries but force_ids has {}",
+                input.forces.len(),
+                input.force_ids.len()
+            )));
+        }
+        let n = s.run.cur.len();
+        for (k, (&id, f)) in input.force_ids.iter().zip(&input.forces).enumerate() {
+            if id as usize >= n {
+                return Err(bad(format!(
+                    "force_ids[{k}] = {id} is out of range 0..{}",
+                    n - 1
+                )));
+            }
+            if !f.iter().all(|x| x.is_finite()) {
+                return Err(bad(format!("forces[{k}] = {f:?} is not finite")));
+            }
+        }
+        if s.phys.mirror {
+            if input.mesh_positions.len() != s.phys.mesh_nodes {
+                return Err(bad(format!(
+                    "mesh_positions has {} nodes, the membrane mesh has {}",
+                    input.mesh_positions.len(),
+                    s.phys.mesh_nodes
+                )));
+            }
+            if !input.mesh_positions.iter().flatten().all(|x| x.is_finite()) {
+                return Err(bad("mesh_positions holds a non-finite coordinate".into()));
+            }
+        }
+        let s = self.solver.as_mut().expect("checked above");
+        if s.phys.mirror {
+            s.ws.mesh_nodes.clear();
+            s.ws.mesh_nodes.extend_from_slice(&input.mesh_positions);
+        }
+        s.advance(&input.force_ids, &input.forces)
+            .map_err(|message| ParticipantError::Unstable { step, message })
+    }
+
+    fn output_frame(&self) -> OutputFrame {
+        let Some(s) = &self.solver else {
+            return OutputFrame::default();
+        };
+        let c = &s.run.cur;
+        let ev = &s.run.eval;
+        let ph = &s.phys;
+        let n = c.len();
+        let scalar = |name: &str, values: Vec<f64>| Field {
+            name: name.into(),
+            components: 1,
+            values,
+        };
+        OutputFrame {
+            step: s.run.step,
+            time: s.run.time,
+            positions: c.x.clone(),
+            fixed_points: ph.walls.iter().map(|w| w.position).collect(),
+            point_fields: vec![
+                Field {
+                    name: "velocity".into(),
+                    components: 3,
+                    values: c.v.iter().flatten().copied().collect(),
+                },
+                scalar("density", c.rho.clone()),
+                scalar(
+                    "pressure",
+                    (0..n).map(|i| ph.pressure(c.rho[i], c.e[i])).collect(),
+                ),
+                scalar("internal_energy", c.e.clone()),
+                scalar("smoothing_length", c.h.clone()),
+                scalar("number_density", ev.number_density.clone()),
+                scalar(
+                    "neighbours",
+                    ev.neighbours.iter().map(|&k| k as f64).collect(),
+                ),
+            ],
+            cell_fields: Vec::new(),
+        }
+    }
+
+    fn checkpoint(&self) -> Option<Vec<u8>> {
+        let s = self.solver.as_ref()?;
+        protocol::codec::encode(&s.run).ok()
+    }
+
+    fn restore(&mut self, bytes: &[u8]) -> Result<(), ParticipantError> {
+        let s = self
+            .solver
+            .as_mut()
+            .ok_or_else(|| ParticipantError::Other("restore before setup".into()))?;
+        let run: RunState = protocol::codec::decode(bytes)
+            .map_err(|e| ParticipantError::Other(format!("fluid checkpoint: {e}")))?;
+        if run.cur.len() != s.run.cur.len() || run.eval.acc.len() != s.run.cur.len() {
+            return Err(ParticipantError::Other(format!(
+                "fluid checkpoint holds {} particles, the setup has {}",
+                run.cur.len(),
+                s.run.cur.len()
+            )));
+        }
+        s.run = run;
+        Ok(())
+    }
+}

@@ -1,0 +1,46 @@
+//! Verification cases of SPEC §6 for the gas solver, each against an exact answer, and the
+//! generic driver [`run_isolated`] that runs a [`FluidSetup`] without coupler forces.
+
+pub mod scenes;
+pub use scenes::{paper_tank, SchemeChoice};
+
+use crate::setup::FluidSetup;
+use crate::solver::Solver;
+use crate::validate::validate;
+use protocol::participant::ParticipantError;
+use std::time::Instant;
+
+/// A finished isolated run: the solver at the end and the wall-clock time of the step loop.
+pub struct IsolatedRun {
+    pub solver: Solver,
+    pub wall_seconds: f64,
+    pub steps: u64,
+}
+
+/// Runs `setup` for `steps` coupling steps with no external forces, calling `each(solver)`
+/// after every step (return false to stop early).
+pub fn run_isolated(
+    setup: &FluidSetup,
+    steps: u64,
+    mut each: impl FnMut(&Solver) -> bool,
+) -> Result<IsolatedRun, ParticipantError> {
+    validate(setup).map_err(ParticipantError::Setup)?;
+    let mut solver = Solver::new(setup).map_err(ParticipantError::Setup)?;
+    let t0 = Instant::now();
+    let mut done = 0;
+    for _ in 0..steps {
+        let step = solver.run.step;
+        solver
+            .advance(&[], &[])
+            .map_err(|message| ParticipantError::Unstable { step, message })?;
+        done += 1;
+        if !each(&solver) {
+            break;
+        }
+    }
+    Ok(IsolatedRun {
+        solver,
+        wall_seconds: t0.elapsed().as_secs_f64(),
+        steps: done,
+    })
+}

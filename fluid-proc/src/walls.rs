@@ -1,0 +1,107 @@
+//! Slip condition at the fixed wall particles by Shepard extrapolation (SPEC §2).
+//!
+//! For every wall particle R that a fluid particle can reach, from its fluid neighbours L
+//! (weights V_L W(r_RL, h_L), V_L = m_L/ρ_L) and, for the outer layers, from the already known
+//! inner-layer walls K (weights V_K W(r_RK, h_ref)):
+//!
+//!   v_R = Σ w [v − n (v·n)] / Σ w        (zero normal velocity, mirrored tangential one)
+//!   p_R = Σ w p / Σ w,   ρ_R = Σ w ρ / Σ w
+//!
+//! Layers are processed inner first, so the outer ones see their inner neighbours' new values.
+//! A wall with no fluid neighbour within a cell of the search radius is inactive: neither
+//! updated nor included in the sums.
+
+use crate::grid::Grid;
+use crate::kernel::SUPPORT;
+use crate::physics::Physics;
+use crate::state::Stage;
+
+/// Extrapolated wall values, one entry per wall particle of the setup.
+#[derive(Debug, Default, Clone)]
+pub struct WallValues {
+    pub active: Vec<bool>,
+    pub v: Vec<[f64; 3]>,
+    pub p: Vec<f64>,
+    pub rho: Vec<f64>,
+}
+
+impl WallValues {
+    pub fn resize(&mut self, n: usize) {
+        self.active.resize(n, false);
+        self.v.resize(n, [0.0; 3]);
+        self.p.resize(n, 0.0);
+        self.rho.resize(n, 0.0);
+    }
+}
+
+/// Updates `out` for the walls in use. `fluid_grid` bins the fluid positions of `stage`.
+pub fn extrapolate(phys: &Physics, stage: &Stage, fluid_grid: &Grid, out: &mut WallValues) {
+    out.resize(phys.walls.len());
+    for a in out.active.iter_mut() {
+        *a = false;
+    }
+    let k = &phys.kernel;
+    for (u, &w) in phys.wall_used.iter().enumerate() {
+        let w = w as usize;
+        let wall = &phys.walls[w];
+        let xr = wall.position;
+        let n = wall.normal;
+        if !fluid_grid.any_near(xr) {
+            continue;
+        }
+        let (mut sw, mut sv, mut sp, mut sr) = (0.0, [0.0; 3], 0.0, 0.0);
+        fluid_grid.for_each_row(xr, |range| {
+            for slot in range {
+                let l = fluid_grid.order[slot] as usize;
+                let xl = stage.x[l];
+                let d = [xr[0] - xl[0], xr[1] - xl[1], xr[2] - xl[2]];
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                let h = stage.h[l];
+                if r2 >= (SUPPORT * h) * (SUPPORT * h) {
+                    continue;
+                }
+                let rho = stage.rho[l];
+                let wgt = phys.mass[l] / rho * k.w(r2.sqrt(), h);
+                let vl = stage.v[l];
+                let vn = vl[0] * n[0] + vl[1] * n[1] + vl[2] * n[2];
+                for c in 0..3 {
+                    sv[c] += wgt * (vl[c] - vn * n[c]);
+                }
+                sw += wgt;
+                sp += wgt * phys.pressure(rho, stage.e[l]);
+                sr += wgt * rho;
+            }
+        });
+        let (a, b) = (
+            phys.wall_inner_start[u] as usize,
+            phys.wall_inner_start[u + 1] as usize,
+        );
+        for &(kw, wgt) in &phys.wall_inner[a..b] {
+            let kw = kw as usize;
+            if !out.active[kw] {
+                continue;
+            }
+            let vk = out.v[kw];
+            for c in 0..3 {
+                sv[c] += wgt * vk[c];
+            }
+            sw += wgt;
+            sp += wgt * out.p[kw];
+            sr += wgt * out.rho[kw];
+        }
+        if sw <= 0.0 {
+            continue;
+        }
+        let inv = 1.0 / sw;
+        let mut v = [sv[0] * inv, sv[1] * inv, sv[2] * inv];
+        // Inner walls of another face (edges, corners) may carry a normal part of this one.
+        let vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2];
+        for c in 0..3 {
+            v[c] -= vn * n[c];
+        }
+        out.v[w] = v;
+        out.p[w] = sp * inv;
+        out.rho[w] = sr * inv;
+        out.active[w] = true;
+    }
+}
