@@ -1,0 +1,273 @@
+//! Explicit central-difference dynamics with lumped mass (velocity-Verlet form).
+//!
+//! One sub-step of size h, with the total nodal force `f = f_int(x) + f_p(x) + f_ext`
+//! (`f_ext` the coupler's penalty forces, held constant over the coupling step) and
+//! mass-proportional damping `−α m v`:
+//!
+//! ```text
+//! v^{n+½} = (1 − αh/2) v^n + (h/2) f^n / m
+//! x^{n+1} = x^n + h v^{n+½}
+//! v^{n+1} = (v^{n+½} + (h/2) f^{n+1} / m) / (1 + αh/2)
+//! ```
+//!
+//! which is the central-difference scheme with velocities also at whole steps (reported to the
+//! coupler). Fixed nodes never move. When the coupling step exceeds the stable step, it is
+//! split into equal sub-steps with the coupler's forces held constant.
+//!
+//! Energy book-keeping: `external_work += Σ f_ext · Δx` (exact for constant forces),
+//! `pressure_work += Σ ½ (f_p^n + f_p^{n+1}) · Δx` (trapezoidal), and
+//! `damping_loss += h Σ α m |v^{n+½}|²`. In free undamped motion strain + kinetic energy is
+//! conserved up to the O(h²) oscillation of the symplectic scheme.
+
+use crate::film::{lumped_masses, ElementFields, FilmForces};
+use crate::pressure::Pressure;
+use crate::vec3::{add, dot, scale, V3};
+use protocol::participant::Diagnostics;
+use protocol::setup::PressureLoad;
+use serde::{Deserialize, Serialize};
+
+/// The part of the state that is not derived from positions (what a checkpoint holds).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct DynamicState {
+    pub step: u64,
+    pub time: f64,
+    pub x: Vec<V3>,
+    pub v: Vec<V3>,
+    /// Coupler forces of the last step [N].
+    pub f_ext: Vec<V3>,
+    pub external_work: f64,
+    pub pressure_work: f64,
+    pub damping_loss: f64,
+}
+
+/// Explicit solver of a film model `M`.
+#[derive(Debug, Clone)]
+pub struct ExplicitSolver<M: FilmForces> {
+    pub film: M,
+    pub triangles: Vec<[u32; 3]>,
+    pub x0: Vec<V3>,
+    pub mass: Vec<f64>,
+    /// 1/m for free nodes, 0 for fixed nodes.
+    inv_mass: Vec<f64>,
+    free: Vec<u32>,
+    pub damping: f64,
+    pub pressure: Pressure,
+    pub state: DynamicState,
+    f_int: Vec<V3>,
+    f_p: Vec<V3>,
+    dx: Vec<V3>,
+    fields: ElementFields,
+    /// Safety factor on the stable step when choosing sub-steps (0, 1].
+    pub safety: f64,
+    /// Last pressure applied [Pa].
+    pub last_pressure: f64,
+}
+
+impl<M: FilmForces> ExplicitSolver<M> {
+    /// A solver at rest in the reference configuration `x0`.
+    pub fn new(
+        film: M,
+        x0: Vec<V3>,
+        triangles: Vec<[u32; 3]>,
+        fixed: &[u32],
+        density: f64,
+        thickness: f64,
+        damping: f64,
+        load: PressureLoad,
+    ) -> Result<ExplicitSolver<M>, String> {
+        let n = x0.len();
+        let mass = lumped_masses(&x0, &triangles, density, thickness);
+        if let Some(i) = mass.iter().position(|&m| !(m > 0.0)) {
+            return Err(format!("node {i} belongs to no triangle (zero mass)"));
+        }
+        let mut is_fixed = vec![false; n];
+        for &f in fixed {
+            is_fixed[f as usize] = true;
+        }
+        let inv_mass: Vec<f64> = (0..n)
+            .map(|i| if is_fixed[i] { 0.0 } else { 1.0 / mass[i] })
+            .collect();
+        let free = (0..n as u32).filter(|&i| !is_fixed[i as usize]).collect();
+        let pressure = Pressure::new(load, &triangles)?;
+        let mut s = ExplicitSolver {
+            film,
+            pressure,
+            mass,
+            inv_mass,
+            free,
+            damping,
+            state: DynamicState {
+                x: x0.clone(),
+                v: vec![[0.0; 3]; n],
+                f_ext: vec![[0.0; 3]; n],
+                ..Default::default()
+            },
+            f_int: vec![[0.0; 3]; n],
+            f_p: vec![[0.0; 3]; n],
+            dx: vec![[0.0; 3]; n],
+            fields: ElementFields::default(),
+            x0,
+            triangles,
+            safety: 0.9,
+            last_pressure: 0.0,
+        };
+        s.evaluate();
+        Ok(s)
+    }
+
+    /// Recomputes the position-dependent forces (internal and pressure).
+    pub fn evaluate(&mut self) {
+        let x = &self.state.x;
+        self.film.compute(&self.x0, x, &mut self.f_int);
+        self.last_pressure = self.pressure.forces(x, &self.triangles, &mut self.f_p);
+    }
+
+    /// Replaces the dynamic state (checkpoint restore) and re-derives the forces.
+    pub fn set_state(&mut self, state: DynamicState) -> Result<(), String> {
+        let n = self.x0.len();
+        if state.x.len() != n || state.v.len() != n || state.f_ext.len() != n {
+            return Err(format!(
+                "state has {} positions, {} velocities, {} forces; the mesh has {n} nodes",
+                state.x.len(),
+                state.v.len(),
+                state.f_ext.len()
+            ));
+        }
+        self.state = state;
+        self.evaluate();
+        Ok(())
+    }
+
+    /// Number of equal sub-steps for a coupling step `dt` at the current state.
+    pub fn substeps_for(&self, dt: f64) -> u32 {
+        let h = self.safety * self.film.stable_dt();
+        ((dt / h).ceil().max(1.0)).min(u32::MAX as f64) as u32
+    }
+
+    /// Advances by `dt` in `substeps` equal sub-steps with the coupler forces `f_ext` (already
+    /// stored in the state) held constant.
+    pub fn advance(&mut self, dt: f64, substeps: u32) {
+        let h = dt / substeps as f64;
+        for _ in 0..substeps {
+            self.substep(h);
+        }
+        self.state.step += 1;
+        self.state.time += dt;
+    }
+
+    /// One velocity-Verlet sub-step of size h.
+    pub fn substep(&mut self, h: f64) {
+        let alpha = self.damping;
+        let (damp_open, damp_close) = (1.0 - 0.5 * alpha * h, 1.0 / (1.0 + 0.5 * alpha * h));
+        let st = &mut self.state;
+        let (mut w_ext, mut w_p, mut loss) = (0.0, 0.0, 0.0);
+        for &i in &self.free {
+            let i = i as usize;
+            let f = add(add(self.f_int[i], self.f_p[i]), st.f_ext[i]);
+            let v = add(
+                scale(st.v[i], damp_open),
+                scale(f, 0.5 * h * self.inv_mass[i]),
+            );
+            let d = scale(v, h);
+            st.v[i] = v;
+            self.dx[i] = d;
+            st.x[i] = add(st.x[i], d);
+            w_ext += dot(st.f_ext[i], d);
+            w_p += 0.5 * dot(self.f_p[i], d);
+            loss += alpha * h * self.mass[i] * dot(v, v);
+        }
+        self.evaluate();
+        let st = &mut self.state;
+        for &i in &self.free {
+            let i = i as usize;
+            let f = add(add(self.f_int[i], self.f_p[i]), st.f_ext[i]);
+            st.v[i] = scale(
+                add(st.v[i], scale(f, 0.5 * h * self.inv_mass[i])),
+                damp_close,
+            );
+            w_p += 0.5 * dot(self.f_p[i], self.dx[i]);
+        }
+        st.external_work += w_ext;
+        st.pressure_work += w_p;
+        st.damping_loss += loss;
+    }
+
+    /// Whether every position and velocity is finite.
+    pub fn is_finite(&self) -> bool {
+        self.state
+            .x
+            .iter()
+            .chain(&self.state.v)
+            .all(|p| p.iter().all(|c| c.is_finite()))
+    }
+
+    pub fn kinetic_energy(&self) -> f64 {
+        let mut k = 0.0;
+        for (m, v) in self.mass.iter().zip(&self.state.v) {
+            k += 0.5 * m * dot(*v, *v);
+        }
+        k
+    }
+
+    /// Internal + pressure force at node i (for tests and reactions).
+    pub fn node_force(&self, i: usize) -> V3 {
+        add(self.f_int[i], self.f_p[i])
+    }
+
+    /// Internal forces of the last evaluation.
+    pub fn internal_forces(&self) -> &[V3] {
+        &self.f_int
+    }
+
+    /// Residual `f_int + f_p + f_ext` on free nodes: max norm [N].
+    pub fn residual_max(&self) -> f64 {
+        let mut r = 0.0f64;
+        for &i in &self.free {
+            let i = i as usize;
+            let f = add(add(self.f_int[i], self.f_p[i]), self.state.f_ext[i]);
+            r = r.max(dot(f, f).sqrt());
+        }
+        r
+    }
+
+    /// Free (not fixed) nodes.
+    pub fn free_nodes(&self) -> &[u32] {
+        &self.free
+    }
+
+    /// Element output fields of the current state (buffer reused), and σ_max.
+    pub fn fields(&mut self) -> (&ElementFields, f64) {
+        let smax = self
+            .film
+            .element_fields(&self.x0, &self.state.x, &mut self.fields);
+        (&self.fields, smax)
+    }
+
+    /// Diagnostics of the current state.
+    pub fn diagnostics(&mut self) -> Diagnostics {
+        let mut d = Diagnostics::default();
+        let mut p = [0.0; 3];
+        let mut fe = [0.0; 3];
+        for i in 0..self.mass.len() {
+            p = add(p, scale(self.state.v[i], self.mass[i]));
+            fe = add(fe, self.state.f_ext[i]);
+        }
+        d.mass = self.mass.iter().sum();
+        d.momentum = p;
+        d.kinetic_energy = self.kinetic_energy();
+        d.strain_energy = self.film.strain_energy();
+        d.external_force = fe;
+        d.external_work = self.state.external_work;
+        d.pressure_work = self.state.pressure_work;
+        d.damping_loss = self.state.damping_loss;
+        let c = self.film.state_counts();
+        d.taut = c[0] as f64;
+        d.wrinkled = c[1] as f64;
+        d.slack = c[2] as f64;
+        d.enclosed_volume = self
+            .pressure
+            .enclosed_volume(&self.state.x, &self.triangles);
+        d.stress_max = self.fields().1;
+        d
+    }
+}

@@ -1,0 +1,183 @@
+//! The FEM membrane: constant-strain triangles ([`crate::element`]) with the wrinkle/slack
+//! model ([`crate::wrinkle`]).
+//!
+//! Assembly is a two-pass gather: each element writes its three nodal forces to its own slot
+//! (in parallel on large meshes), then each node sums the slots of its elements in increasing
+//! element order. The order of additions is the same with one thread or many, so the result
+//! has the same bits either way.
+
+use crate::element::Element;
+use crate::film::{ElementFields, FilmForces};
+use crate::material::Film;
+use crate::mesh::{node_elements, NodeElements};
+use crate::vec3::{add, sub, V3};
+use crate::wrinkle::WrinkleState;
+use rayon::prelude::*;
+
+/// Meshes with at least this many elements evaluate their elements on the rayon pool.
+pub const PARALLEL_ELEMENTS: usize = 20_000;
+
+/// Per-element result slot of a force evaluation.
+#[derive(Debug, Clone, Copy, Default)]
+struct Slot {
+    f: [V3; 3],
+    stress: [f64; 3],
+    strain: [f64; 2],
+    energy: f64,
+    state: WrinkleState,
+}
+
+/// FEM membrane internal forces.
+#[derive(Debug, Clone)]
+pub struct MembraneFilm {
+    pub film: Film,
+    pub wrinkling: bool,
+    pub elements: Vec<Element>,
+    incidence: NodeElements,
+    slots: Vec<Slot>,
+    min_altitude: f64,
+    parallel: bool,
+}
+
+impl MembraneFilm {
+    pub fn new(
+        film: Film,
+        wrinkling: bool,
+        x0: &[V3],
+        triangles: &[[u32; 3]],
+    ) -> Result<MembraneFilm, String> {
+        let mut elements = Vec::with_capacity(triangles.len());
+        for (e, t) in triangles.iter().enumerate() {
+            let x = t.map(|v| x0[v as usize]);
+            elements.push(Element::new(*t, x).map_err(|m| format!("element {e}: {m}"))?);
+        }
+        let min_altitude = elements
+            .iter()
+            .map(|e| e.min_altitude)
+            .fold(f64::INFINITY, f64::min);
+        Ok(MembraneFilm {
+            film,
+            wrinkling,
+            incidence: node_elements(x0.len(), triangles),
+            slots: vec![Slot::default(); elements.len()],
+            parallel: elements.len() >= PARALLEL_ELEMENTS,
+            elements,
+            min_altitude,
+        })
+    }
+
+    /// Forces evaluation on the rayon pool on or off (results are bit-identical either way).
+    pub fn set_parallel(&mut self, on: bool) {
+        self.parallel = on;
+    }
+
+    /// 2nd PK stress `[S11, S22, S12]` of element `e` at the last evaluation.
+    pub fn stress(&self, e: usize) -> [f64; 3] {
+        self.slots[e].stress
+    }
+
+    /// Wrinkle state of element `e` at the last evaluation.
+    pub fn state(&self, e: usize) -> WrinkleState {
+        self.slots[e].state
+    }
+
+    /// Largest principal Green–Lagrange strain over the elements of the last evaluation.
+    pub fn max_strain(&self) -> f64 {
+        self.slots
+            .iter()
+            .map(|s| s.strain[0])
+            .fold(0.0f64, f64::max)
+    }
+}
+
+/// Stable explicit time step of a constant-strain triangle mesh with lumped masses:
+/// `dt = h_min / c` with the smallest element altitude `h_min` and the wave speed
+/// `c = sqrt((Ē (1 + 3 ε1⁺) + S0⁺) / ρ_s)`. The factor `1 + 3 ε1` is the tangent stiffness of a
+/// St. Venant–Kirchhoff film stretched to ε1 (`d(λ S)/dλ = E (3λ² − 1)/2`, λ² = 1 + 2ε1), so
+/// the estimate stays conservative as the film stretches. For a triangle the largest
+/// eigenfrequency of lumped mass and stiffness is about `c / h_min`·2, giving the estimate
+/// (checked against measured limits by the `explicit-stability` case).
+pub fn membrane_stable_dt(film: &Film, min_altitude: f64, max_strain: f64) -> f64 {
+    let stiff = film.plane_modulus() * (1.0 + 3.0 * max_strain.max(0.0)) + film.prestress.max(0.0);
+    min_altitude / (stiff / film.density).sqrt()
+}
+
+impl FilmForces for MembraneFilm {
+    fn compute(&mut self, x0: &[V3], x: &[V3], f: &mut [V3]) {
+        let (film, wrinkling) = (&self.film, self.wrinkling);
+        let eval = |(el, slot): (&Element, &mut Slot)| {
+            let [a, b, c] = el.nodes.map(|v| v as usize);
+            let u = [sub(x[a], x0[a]), sub(x[b], x0[b]), sub(x[c], x0[c])];
+            let sp = el.internal_forces(film, wrinkling, u, &mut slot.f);
+            slot.stress = sp.stress;
+            slot.strain = sp.strain_principal;
+            slot.state = sp.state;
+            slot.energy = sp.energy_density * el.area * film.thickness;
+        };
+        if self.parallel {
+            self.elements
+                .par_iter()
+                .zip(self.slots.par_iter_mut())
+                .with_min_len(1024)
+                .for_each(eval);
+        } else {
+            self.elements
+                .iter()
+                .zip(self.slots.iter_mut())
+                .for_each(eval);
+        }
+        let (inc, slots) = (&self.incidence, &self.slots);
+        let gather = |(i, fi): (usize, &mut V3)| {
+            let mut s = [0.0; 3];
+            for &(e, k) in inc.of(i) {
+                s = add(s, slots[e as usize].f[k as usize]);
+            }
+            *fi = s;
+        };
+        if self.parallel {
+            f.par_iter_mut()
+                .enumerate()
+                .with_min_len(1024)
+                .for_each(gather);
+        } else {
+            f.iter_mut().enumerate().for_each(gather);
+        }
+    }
+
+    fn strain_energy(&self) -> f64 {
+        self.slots.iter().map(|s| s.energy).sum()
+    }
+
+    fn stable_dt(&self) -> f64 {
+        membrane_stable_dt(&self.film, self.min_altitude, self.max_strain())
+    }
+
+    fn state_counts(&self) -> [usize; 3] {
+        let mut c = [0usize; 3];
+        for s in &self.slots {
+            c[s.state as usize] += 1;
+        }
+        c
+    }
+
+    fn element_fields(&self, x0: &[V3], x: &[V3], out: &mut ElementFields) -> f64 {
+        out.stress_principal.clear();
+        out.strain_principal.clear();
+        out.state.clear();
+        let mut smax = 0.0f64;
+        for (el, s) in self.elements.iter().zip(&self.slots) {
+            let [a, b, c] = el.nodes.map(|v| v as usize);
+            let u = [sub(x[a], x0[a]), sub(x[b], x0[b]), sub(x[c], x0[c])];
+            let sp = el.cauchy_principal(u, s.stress);
+            smax = smax.max(sp[0]);
+            out.stress_principal.push(sp);
+            out.strain_principal.push(s.strain);
+            out.state.push(s.state);
+        }
+        smax
+    }
+
+    fn elements(&self) -> usize {
+        self.elements.len()
+    }
+}
