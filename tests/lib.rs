@@ -1,1 +1,8 @@
+//! Shared helpers of the integration tests of the exchange protocol: the echo model the
+//! scripted participant simulates (so every received bit can be predicted) and the harness
+//! (watchdog, shared-memory guard, process guard, a minimal test-side coupler).
 
+#[path = "src/echo.rs"]
+pub mod echo;
+#[path = "src/harness.rs"]
+pub mod harness;

@@ -173,8 +173,9 @@ pub fn run_participant<P: Participant>(
 ) -> Result<(), SdkError> {
     let role = participant.role();
     let mut watch = CouplerWatch::new(&options.prefix, role).map_err(SdkError::Options)?;
+    let link = ParticipantLink::open(&options.prefix, role, OPEN_TIMEOUT, &mut || watch.check())?;
+    watch.coupler_seen();
     let mut alive = || watch.check();
-    let link = ParticipantLink::open(&options.prefix, role, OPEN_TIMEOUT, &mut alive)?;
     let mut session = Session {
         participant,
         link,

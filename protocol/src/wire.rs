@@ -6,8 +6,9 @@ use iceoryx2::prelude::*;
 
 /// Header of a coupler → participant step sample ([`crate::participant::StepInput`]).
 ///
-/// Slice layout: `n_forces` forces, then `n_mesh` mesh positions, then `ceil(n_ids / 3)`
-/// elements carrying the force ids as exact f64 integers (three per element).
+/// Slice layout: `n_forces` forces, then `n_mesh` mesh positions, then `ceil(n_ids / 6)`
+/// elements carrying the force ids as raw `u32` bits (six per element, native byte order,
+/// zero padded).
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
 #[repr(C)]
 pub struct StepHeader {
@@ -26,8 +27,8 @@ pub struct StepHeader {
 
 /// Header of a participant → coupler state sample ([`crate::participant::StateReport`]).
 ///
-/// Slice layout: `n_points` positions, `n_points` velocities, then `ceil(n_ids / 3)` elements of
-/// ids as exact f64 integers.
+/// Slice layout: `n_points` positions, `n_points` velocities, then `ceil(n_ids / 6)` elements
+/// carrying the ids as raw `u32` bits (six per element, native byte order, zero padded).
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
 #[repr(C)]
 pub struct StateHeader {

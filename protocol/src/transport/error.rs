@@ -116,12 +116,11 @@ impl LinkError {
             | LinkError::PeerDied { step, .. }
             | LinkError::Protocol { step, .. }
             | LinkError::Send { step, .. } => *step,
-            LinkError::Participant { error, .. } => match error {
-                ParticipantError::Unstable { step, .. } | ParticipantError::Input { step, .. } => {
-                    Some(*step)
-                }
-                _ => None,
-            },
+            LinkError::Participant {
+                error:
+                    ParticipantError::Unstable { step, .. } | ParticipantError::Input { step, .. },
+                ..
+            } => Some(*step),
             _ => None,
         }
     }

@@ -289,6 +289,12 @@ impl CouplerWatch {
         })
     }
 
+    /// Records that the coupler existed (its services were opened): from now on a missing
+    /// coupler node means it closed the link.
+    pub fn coupler_seen(&mut self) {
+        self.seen = true;
+    }
+
     /// `Err(reason)` once the coupler is gone. Cheap: the node lookup is rate-limited.
     pub fn check(&mut self) -> Result<(), String> {
         // SAFETY: as above.
@@ -309,26 +315,13 @@ impl CouplerWatch {
         let mut alive = false;
         let mut dead = false;
         let name = self.node_name.as_str();
+        let is_coupler = |d: &Option<iceoryx2::node::NodeDetails>| {
+            d.as_ref().is_some_and(|d| d.name().as_str() == name)
+        };
         let listed = Node::<Ipc>::list(&self.config, |state| {
             match &state {
-                NodeState::Alive(view) => {
-                    if view
-                        .details()
-                        .as_ref()
-                        .is_some_and(|d| d.name().as_str() == name)
-                    {
-                        alive = true;
-                    }
-                }
-                NodeState::Dead(view) => {
-                    if view
-                        .details()
-                        .as_ref()
-                        .is_some_and(|d| d.name().as_str() == name)
-                    {
-                        dead = true;
-                    }
-                }
+                NodeState::Alive(view) if is_coupler(view.details()) => alive = true,
+                NodeState::Dead(view) if is_coupler(view.details()) => dead = true,
                 _ => {}
             }
             CallbackProgression::Continue

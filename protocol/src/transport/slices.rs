@@ -1,16 +1,20 @@
 //! Packing of [`StepInput`] and [`StateReport`] into the `[[f64; 3]]` slice payloads and their
 //! headers, and the consistency checks on receipt (layouts documented in [`crate::wire`]).
 //!
-//! Ids travel as exact f64 integers, three per element (u32 < 2⁵³, so the conversion is exact).
+//! Ids travel as raw `u32` bits, six per `[f64; 3]` element (a plain memcpy both ways; no
+//! float operation touches them, so any bit pattern survives).
 
 use crate::geometry::Aabb;
 use crate::participant::{StateReport, StepInput};
 use crate::wire::{StateHeader, StepHeader};
 use std::mem::MaybeUninit;
 
-/// Elements needed for `n` ids packed three per element.
+/// Ids per slice element: a `[f64; 3]` holds the bits of six `u32`.
+const IDS_PER_ELEMENT: usize = 6;
+
+/// Elements needed for `n` ids packed six per element.
 pub(crate) fn id_elements(n: usize) -> usize {
-    n.div_ceil(3)
+    n.div_ceil(IDS_PER_ELEMENT)
 }
 
 /// Slice length of a step sample.
@@ -24,38 +28,44 @@ pub(crate) fn state_len(report: &StateReport) -> usize {
 }
 
 fn write_points(dst: &mut [MaybeUninit<[f64; 3]>], src: &[[f64; 3]]) {
-    for (d, s) in dst.iter_mut().zip(src) {
-        d.write(*s);
+    assert_eq!(dst.len(), src.len());
+    // SAFETY: same length, MaybeUninit<T> has the layout of T, the regions cannot overlap
+    // (one is shared memory loaned to us, the other a Vec). A plain memcpy.
+    unsafe {
+        std::ptr::copy_nonoverlapping(src.as_ptr(), dst.as_mut_ptr().cast::<[f64; 3]>(), src.len());
     }
 }
 
 fn write_ids(dst: &mut [MaybeUninit<[f64; 3]>], ids: &[u32]) {
-    for (d, chunk) in dst.iter_mut().zip(ids.chunks(3)) {
-        let mut e = [0.0; 3];
-        for (k, &id) in chunk.iter().enumerate() {
-            e[k] = id as f64;
-        }
-        d.write(e);
+    assert_eq!(dst.len(), id_elements(ids.len()));
+    let bytes = std::mem::size_of_val(dst);
+    let base = dst.as_mut_ptr().cast::<u8>();
+    // SAFETY: `dst` has room for `bytes` ≥ 4·ids.len() bytes; the ids are copied as raw bits
+    // and the padding is zeroed, so every byte of `dst` is initialised. No float operation
+    // ever touches these elements, so their bit patterns survive unchanged.
+    unsafe {
+        std::ptr::copy_nonoverlapping(ids.as_ptr().cast::<u8>(), base, 4 * ids.len());
+        std::ptr::write_bytes(base.add(4 * ids.len()), 0, bytes - 4 * ids.len());
     }
 }
 
 fn read_ids(src: &[[f64; 3]], n: usize, out: &mut Vec<u32>) -> Result<(), String> {
     out.clear();
+    if src.len() != id_elements(n) {
+        return Err(format!(
+            "{n} ids announced, {} elements hold them",
+            src.len()
+        ));
+    }
     out.reserve(n);
-    for (k, e) in src.iter().enumerate() {
-        for (j, &v) in e.iter().enumerate() {
-            if 3 * k + j >= n {
-                break;
-            }
-            let id = v as u32;
-            if id as f64 != v {
-                return Err(format!(
-                    "id {} is not an unsigned 32-bit integer: {v}",
-                    3 * k + j
-                ));
-            }
-            out.push(id);
-        }
+    // SAFETY: `src` holds at least 4·n bytes (checked above); `out` has capacity n.
+    unsafe {
+        std::ptr::copy_nonoverlapping(
+            src.as_ptr().cast::<u8>(),
+            out.as_mut_ptr().cast::<u8>(),
+            4 * n,
+        );
+        out.set_len(n);
     }
     Ok(())
 }
