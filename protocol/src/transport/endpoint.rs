@@ -135,7 +135,9 @@ impl<OH: std::fmt::Debug + ZeroCopySend, IH: std::fmt::Debug + ZeroCopySend> End
     }
 
     /// Waits until `poll` yields a value, the timeout passes or `alive` reports the peer gone.
-    /// Blocks on the event listener between polls, at most [`TICK`] at a time.
+    /// Blocks on the event listener between polls, at most [`TICK`] at a time. `alive` is
+    /// asked whenever a wait ends without a notification and at least once per [`TICK`], not
+    /// on every wake-up: a lock-step exchange then costs no liveness syscalls.
     pub fn wait<T>(
         &mut self,
         timeout: Duration,
@@ -143,25 +145,33 @@ impl<OH: std::fmt::Debug + ZeroCopySend, IH: std::fmt::Debug + ZeroCopySend> End
         mut poll: impl FnMut(&mut Self) -> Result<Option<T>, LinkError>,
     ) -> Result<Waited<T>, LinkError> {
         let start = Instant::now();
+        let mut last_alive = start;
+        let mut check_alive = false;
         loop {
             if let Some(v) = poll(self)? {
                 return Ok(Waited::Ready(v));
             }
-            if let Err(reason) = alive() {
-                return Ok(Waited::Dead(reason));
+            let now = Instant::now();
+            if check_alive || now.duration_since(last_alive) >= TICK {
+                if let Err(reason) = alive() {
+                    return Ok(Waited::Dead(reason));
+                }
+                last_alive = now;
             }
-            let elapsed = start.elapsed();
+            let elapsed = now.duration_since(start);
             if elapsed >= timeout {
                 return Ok(Waited::TimedOut);
             }
             let slice = (timeout - elapsed).min(TICK);
-            self.ports
-                .listener
-                .timed_wait(|_| {}, slice)
-                .map_err(|e| LinkError::Receive {
-                    role: self.role,
-                    detail: format!("waiting for the {}: {e:?}", self.peer),
-                })?;
+            let notifications =
+                self.ports
+                    .listener
+                    .timed_wait(|_| {}, slice)
+                    .map_err(|e| LinkError::Receive {
+                        role: self.role,
+                        detail: format!("waiting for the {}: {e:?}", self.peer),
+                    })?;
+            check_alive = notifications == 0;
         }
     }
 }
