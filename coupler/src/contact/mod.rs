@@ -1,1 +1,141 @@
-//! Contact search and penalty coupling (SPEC §4).
+//! Contact search and penalty coupling between fluid particles and the membrane mesh (SPEC §4).
+//!
+//! A fluid particle S (the contactor) must not cross the membrane (the target). The search
+//! follows the paper: (1) the mesh node nearest to S ([`grid`], a uniform cell grid rebuilt
+//! every step); (2) the elements sharing it are the candidates; (3) the element into which S
+//! projects is the target segment, its gap g = (X_S − X_m1)·ζ decides contact; (4) where S
+//! projects into none (ridges and valleys) a fallback reaction closes the leak.
+//!
+//! Two refinements make step (4) both leak-proof and correct (see [`search`]):
+//! - *which sign counts as penetration*: not "some candidate has g < 0" (a particle deep on the
+//!   gas side of one face is "behind" the plane of a distant face sharing the node and would be
+//!   pulled), but the sign of (S − C)·n at the closest point C of the mesh, with n the
+//!   angle-weighted pseudo-normal of the closest feature (Bærentzen & Aanæs 2005), which is
+//!   exact for a closed, consistently wound mesh;
+//! - *which force*: by default the exact gradient of the penalty energy ½ ε d² of the
+//!   piecewise-flat surface (force ε d along S → C, reaction at C), which equals the face force
+//!   on faces and is continuous across edges and vertices; the paper's average of the element
+//!   reactions is available as [`FallbackRule::PaperAverage`] for comparison.
+//!
+//! A collision guard ([`guard`]) tests every particle's path since its previous report against
+//! the triangles and counts particles that went through the membrane and are not held by the
+//! penalty. [`domain`] gives the robust inside test of the closed gas domain (tank ∪ tube).
+
+pub mod domain;
+mod error;
+pub mod grid;
+pub mod guard;
+pub mod penalty;
+pub mod rng;
+pub mod search;
+pub mod testmesh;
+pub mod topology;
+pub mod vec3;
+pub mod verification;
+
+pub use error::ContactError;
+pub use search::ContactSearch;
+
+/// How the reaction is formed when the closest point of the mesh is on an edge or a vertex
+/// (S projects into none of the candidate elements, paper step 4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FallbackRule {
+    /// Force ε (offset − s) along S → C (C the closest point, s the signed distance), reaction
+    /// at C: the gradient of ½ ε (offset − s)², conservative and exact on every feature.
+    ClosestFeature,
+    /// The paper's rule: the average of the reactions ε (−g_e) ζ_e of the neighbour elements
+    /// that S is behind (g_e < 0), ignoring the inside test. At an edge whose normals differ by
+    /// an angle α this gives ε d cos²(α/2) instead of ε d (weaker on coarse meshes).
+    PaperAverage,
+}
+
+/// Parameters of the penalty contact.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactParams {
+    /// Penalty constant ε [N/m] (paper: 7000). A stable explicit step needs dt ≪ 2 √(m/ε).
+    pub penalty: f64,
+    /// Contact surface offset [m] (a particle radius); the gap is g = s − offset (paper: 0).
+    pub offset: f64,
+    /// Deepest penetration the search must still resolve [m]. The nearest node is looked for
+    /// within `max_depth + offset +` the longest current edge; a particle farther behind the
+    /// membrane is beyond reach (counted by the guard if it went through). A particle arriving
+    /// at normal speed v penetrates v √(m/ε): choose at least twice the largest such depth
+    /// (see [`ContactParams::depth_for`]).
+    pub max_depth: f64,
+    pub fallback: FallbackRule,
+}
+
+impl ContactParams {
+    /// The paper's penalty (ε = 7000 N/m, no offset) with the given depth reach and the
+    /// closest-feature fallback.
+    pub fn paper(max_depth: f64) -> Self {
+        ContactParams {
+            penalty: 7000.0,
+            offset: 0.0,
+            max_depth,
+            fallback: FallbackRule::ClosestFeature,
+        }
+    }
+
+    /// Suggested `max_depth`: twice the penetration v √(m/ε) of a particle of mass `mass`
+    /// arriving at speed `v_max` (the amplitude of the penalty oscillation).
+    pub fn depth_for(v_max: f64, mass: f64, penalty: f64) -> f64 {
+        2.0 * v_max * (mass / penalty).sqrt()
+    }
+
+    /// Checks ranges; the error names the field and the allowed range.
+    pub fn validate(&self) -> Result<(), ContactError> {
+        if !(self.penalty.is_finite() && self.penalty > 0.0) {
+            return Err(ContactError::Parameter {
+                name: "penalty",
+                value: self.penalty,
+                allowed: "finite, > 0 N/m",
+            });
+        }
+        if !(self.offset.is_finite() && self.offset >= 0.0) {
+            return Err(ContactError::Parameter {
+                name: "offset",
+                value: self.offset,
+                allowed: "finite, >= 0 m",
+            });
+        }
+        if !(self.max_depth.is_finite() && self.max_depth > 0.0) {
+            return Err(ContactError::Parameter {
+                name: "max_depth",
+                value: self.max_depth,
+                allowed: "finite, > 0 m",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Counters of one contact evaluation.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ContactStats {
+    /// Particles under penalty force (g < 0).
+    pub contacts: usize,
+    /// Of those, the ones whose closest point is on an edge or vertex (paper step 4).
+    pub fallback_contacts: usize,
+    /// Largest −g over the contacts [m].
+    pub max_penetration: f64,
+    /// Σ ½ ε g² over the contacts [J].
+    pub penalty_energy: f64,
+    /// Particles that went through the membrane (their path since the previous report crossed
+    /// a triangle from the gas side to the back) and are not held by the penalty now.
+    pub crossed: usize,
+    /// Largest depth behind the crossed triangle's plane among those [m].
+    pub crossed_max_depth: f64,
+}
+
+/// Result of one contact evaluation, reused across steps (no allocation after warm-up).
+#[derive(Debug, Clone, Default)]
+pub struct ContactForces {
+    /// Global ids of the particles under penalty force, in input order.
+    pub particle_ids: Vec<u32>,
+    /// Penalty force on each of them [N].
+    pub particle_forces: Vec<[f64; 3]>,
+    /// Reaction on every mesh node [N] (length = number of nodes).
+    pub node_forces: Vec<[f64; 3]>,
+    pub stats: ContactStats,
+}

@@ -1,0 +1,525 @@
+//! The contact search of the paper (§3.2.2, steps ①–④) with a leak-proof and force-correct
+//! treatment of step ④.
+//!
+//! For each reported particle S:
+//! 1. the nearest mesh node within reach (uniform [`CellGrid`], ring search);
+//! 2. the candidates are the elements sharing it; on each the closest point to S is found
+//!    (Ericson's Voronoi regions; the *face* region is exactly the paper's three same-side
+//!    tests of the projection S′). If the closest point lies on the rim of the candidate fan
+//!    (an edge or vertex not touching the node), the search moves to that node and repeats
+//!    (distance decreases monotonically), so the closest feature's own fan is examined;
+//! 3. closest point inside a face ⇒ that face is the target segment, g = (X_S − X_m1)·ζ − offset;
+//! 4. closest point on an edge or a vertex (S projects into no candidate: ridges, valleys):
+//!    S is penetrating iff (S − C)·n < 0, n the pseudo-normal of that feature (sum of the two
+//!    face normals for an edge, angle-weighted sum for a vertex). This is the exact
+//!    inside/outside sign for a closed, consistently wound mesh (Bærentzen & Aanæs, IEEE TVCG
+//!    11(3), 2005); "some neighbour element has g < 0" is not: a particle well on the gas side
+//!    of one face can be behind the plane of another face sharing the node. Then the reaction
+//!    follows [`FallbackRule`]. Free boundary edges and vertices of an open mesh (the ring glued
+//!    to the tank) give no contact: a particle beside a free edge has not gone through the sheet.
+//!
+//! Node reactions are accumulated serially in particle input order (deterministic).
+
+use super::grid::CellGrid;
+use super::guard::Guard;
+use super::penalty::{
+    angle_at, closest_point_on_triangle, penalty_energy, penalty_force, plane_barycentric, Closest,
+    Feature,
+};
+use super::topology::{Topology, NONE};
+use super::vec3::{add, axpy, dot, norm2, normalize, scale, sub, tri_normal};
+use super::{ContactError, ContactForces, ContactParams, ContactStats, FallbackRule};
+use protocol::geometry::Aabb;
+
+/// Contact search between reported fluid particles and the membrane mesh, built once from the
+/// topology; buffers are reused across steps.
+#[derive(Debug, Clone)]
+pub struct ContactSearch {
+    topo: Topology,
+    params: ContactParams,
+    boundary_node: Vec<bool>,
+    /// (x2 − x1) × (x3 − x1) per triangle, and its unit vector ζ (zero if degenerate).
+    raw_normals: Vec<[f64; 3]>,
+    normals: Vec<[f64; 3]>,
+    node_grid: CellGrid,
+    tri_grid: CellGrid,
+    /// Longest current edge and the full search reach `max_depth + offset + max_edge`.
+    max_edge: f64,
+    reach: f64,
+    max_ring: usize,
+    /// Node positions of the previous call and the largest node displacement since then.
+    prev_nodes: Vec<[f64; 3]>,
+    mesh_motion: f64,
+    guard: Guard,
+    crossed_ids: Vec<u32>,
+}
+
+/// How the reaction of one contact is spread on the nodes.
+#[derive(Debug, Clone, Copy)]
+enum Reaction {
+    /// −F at a point of triangle `tri` with barycentric weights `bary`.
+    Point { tri: u32, bary: [f64; 3] },
+    /// The paper's average over the elements of `node` that S is behind (`count` of them).
+    Average { node: u32, count: u32 },
+}
+
+/// One resolved contact.
+#[derive(Debug, Clone, Copy)]
+struct Contact {
+    force: [f64; 3],
+    gap: f64,
+    energy: f64,
+    fallback: bool,
+    reaction: Reaction,
+}
+
+impl ContactSearch {
+    /// Builds the search for a mesh of `n_nodes` nodes; checks indices, manifoldness and the
+    /// winding consistency (all normals to the same side).
+    pub fn new(
+        triangles: &[[u32; 3]],
+        n_nodes: usize,
+        params: ContactParams,
+    ) -> Result<Self, ContactError> {
+        params.validate()?;
+        let topo = Topology::new(triangles, n_nodes)?;
+        let mut boundary_node = vec![false; n_nodes];
+        for (t, tri) in topo.triangles.iter().enumerate() {
+            for k in 0..3 {
+                if topo.across[t][k] == NONE {
+                    boundary_node[tri[k] as usize] = true;
+                    boundary_node[tri[(k + 1) % 3] as usize] = true;
+                }
+            }
+        }
+        let nt = topo.triangles.len();
+        Ok(ContactSearch {
+            topo,
+            params,
+            boundary_node,
+            raw_normals: vec![[0.0; 3]; nt],
+            normals: vec![[0.0; 3]; nt],
+            node_grid: CellGrid::default(),
+            tri_grid: CellGrid::default(),
+            max_edge: 0.0,
+            reach: 0.0,
+            max_ring: 0,
+            prev_nodes: Vec::new(),
+            mesh_motion: f64::INFINITY,
+            guard: Guard::default(),
+            crossed_ids: Vec::new(),
+        })
+    }
+
+    pub fn params(&self) -> &ContactParams {
+        &self.params
+    }
+
+    pub fn n_nodes(&self) -> usize {
+        self.topo.n_nodes
+    }
+
+    pub fn triangles(&self) -> &[[u32; 3]] {
+        &self.topo.triangles
+    }
+
+    /// Ids of the particles counted in `stats.crossed` by the last [`ContactSearch::compute`].
+    pub fn crossed_ids(&self) -> &[u32] {
+        &self.crossed_ids
+    }
+
+    /// Box the fluid must report next step: the mesh box grown by `margin` (choose at least
+    /// 2 × the largest particle travel per step + the kernel support + the contact reach).
+    pub fn report_box(nodes: &[[f64; 3]], margin: f64) -> Aabb {
+        Aabb::of_points(nodes).grown(margin)
+    }
+
+    /// Penalty forces for the reported particles (`particles[i]` has global id `ids[i]`) on the
+    /// mesh at `nodes`. Particles are processed in input order; `out` is overwritten.
+    pub fn compute(
+        &mut self,
+        nodes: &[[f64; 3]],
+        particles: &[[f64; 3]],
+        ids: &[u32],
+        out: &mut ContactForces,
+    ) -> Result<(), ContactError> {
+        if nodes.len() != self.topo.n_nodes {
+            return Err(ContactError::NodeCount {
+                expected: self.topo.n_nodes,
+                got: nodes.len(),
+            });
+        }
+        if ids.len() != particles.len() {
+            return Err(ContactError::IdCount {
+                particles: particles.len(),
+                ids: ids.len(),
+            });
+        }
+        self.prepare(nodes);
+        out.particle_ids.clear();
+        out.particle_forces.clear();
+        out.node_forces.clear();
+        out.node_forces.resize(nodes.len(), [0.0; 3]);
+        let mut stats = ContactStats::default();
+        self.crossed_ids.clear();
+        self.guard.begin_step(self.topo.triangles.len());
+        for (i, &s) in particles.iter().enumerate() {
+            let radius = self.search_radius(ids[i], s);
+            let contact = self.resolve(nodes, s, radius);
+            if let Some(c) = contact {
+                stats.contacts += 1;
+                stats.fallback_contacts += c.fallback as usize;
+                stats.max_penetration = stats.max_penetration.max(-c.gap);
+                stats.penalty_energy += c.energy;
+                out.particle_ids.push(ids[i]);
+                out.particle_forces.push(c.force);
+                self.apply_reaction(nodes, s, &c, &mut out.node_forces);
+            }
+            let behind = self.guard.track(
+                ids[i],
+                s,
+                contact.map_or(0.0, |c| -c.gap),
+                nodes,
+                &self.topo,
+                &self.raw_normals,
+                &self.tri_grid,
+            );
+            if let (Some(t), None) = (behind, contact) {
+                let tri = self.topo.triangles[t as usize];
+                let depth = -dot(sub(s, nodes[tri[0] as usize]), self.normals[t as usize]);
+                stats.crossed += 1;
+                stats.crossed_max_depth = stats.crossed_max_depth.max(depth);
+                self.crossed_ids.push(ids[i]);
+            }
+        }
+        out.stats = stats;
+        Ok(())
+    }
+
+    /// Radius within which the nearest node of particle `id` at `s` must be looked for.
+    ///
+    /// The signed distance to the membrane is 1-Lipschitz in the particle position and changes
+    /// by at most the largest node displacement δ_m when the mesh moves. A particle with
+    /// penetration p' = max(0, −g') at its previous report, having moved by δ since, has now
+    /// p ≤ p' + δ + δ_m, and if in contact its distance to the surface is at most
+    /// offset + p' + δ + δ_m; its nearest node is within that plus the longest edge. Particles
+    /// far on the gas side are thus rejected with a small radius, and only particles already in
+    /// contact (or new ones) need the full reach.
+    fn search_radius(&self, id: u32, s: [f64; 3]) -> f64 {
+        let depth = match self.guard.motion_hint(id, s) {
+            Some((pen, travel)) => (pen + travel + self.mesh_motion).min(self.params.max_depth),
+            None => self.params.max_depth,
+        };
+        self.params.offset + depth + self.max_edge
+    }
+
+    /// Normals, reach and grids for the current node positions.
+    fn prepare(&mut self, nodes: &[[f64; 3]]) {
+        if self.prev_nodes.len() == nodes.len() {
+            let mut m2: f64 = 0.0;
+            for (a, b) in nodes.iter().zip(&self.prev_nodes) {
+                m2 = m2.max(norm2(sub(*a, *b)));
+            }
+            self.mesh_motion = m2.sqrt();
+        } else {
+            self.mesh_motion = f64::INFINITY;
+        }
+        self.prev_nodes.clear();
+        self.prev_nodes.extend_from_slice(nodes);
+        let mut max_edge2: f64 = 0.0;
+        let mut sum_edge = 0.0;
+        for (t, tri) in self.topo.triangles.iter().enumerate() {
+            let x = tri.map(|i| nodes[i as usize]);
+            let n = tri_normal(x[0], x[1], x[2]);
+            self.raw_normals[t] = n;
+            self.normals[t] = normalize(n);
+            for k in 0..3 {
+                let e2 = norm2(sub(x[(k + 1) % 3], x[k]));
+                max_edge2 = max_edge2.max(e2);
+                sum_edge += e2.sqrt();
+            }
+        }
+        let max_edge = max_edge2.sqrt();
+        let mean_edge = sum_edge / (3 * self.topo.triangles.len()) as f64;
+        self.max_edge = max_edge;
+        self.reach = self.params.max_depth + self.params.offset + max_edge;
+        let bounds = Aabb::of_points(nodes).grown(self.reach * (1.0 + 1e-9) + 1e-300);
+        let max_cells = (16 * nodes.len()).max(1 << 15);
+        let h = mean_edge.max(self.reach / 8.0);
+        self.node_grid.layout(&bounds, h, max_cells);
+        self.max_ring = (self.reach / self.node_grid.h).ceil() as usize + 1;
+        self.node_grid.bin_points(nodes);
+        self.node_grid
+            .build_ring_distance((self.max_ring + 1).min(255) as u8);
+        self.tri_grid.layout(&bounds, self.node_grid.h, max_cells);
+        let (topo, grid) = (&self.topo, &mut self.tri_grid);
+        grid.bin_boxes(topo.triangles.len(), |t| {
+            let tri = topo.triangles[t];
+            let mut b = Aabb::EMPTY;
+            for &i in &tri {
+                b.include(nodes[i as usize]);
+            }
+            b
+        });
+    }
+
+    /// Step 1: the node nearest to `s` within `radius` (≤ the full reach).
+    fn nearest_node(&self, nodes: &[[f64; 3]], s: [f64; 3], radius: f64) -> Option<usize> {
+        let g = &self.node_grid;
+        let c = g.coords(s);
+        if !g.inside(c) {
+            return None;
+        }
+        let c = [c[0] as usize, c[1] as usize, c[2] as usize];
+        let k = g.ring(c) as usize;
+        let max_ring = ((radius / g.h).ceil() as usize + 1).min(self.max_ring);
+        if k > max_ring {
+            return None;
+        }
+        let mut best = f64::INFINITY;
+        let mut best_node = usize::MAX;
+        let dims = g.dims.map(|d| d as i64);
+        let ci = c.map(|v| v as i64);
+        for r in k..=max_ring {
+            let r_i = r as i64;
+            for dz in -r_i..=r_i {
+                let z = ci[2] + dz;
+                if z < 0 || z >= dims[2] {
+                    continue;
+                }
+                for dy in -r_i..=r_i {
+                    let y = ci[1] + dy;
+                    if y < 0 || y >= dims[1] {
+                        continue;
+                    }
+                    let on_shell = dz.abs() == r_i || dy.abs() == r_i;
+                    let step = if on_shell || r_i == 0 { 1 } else { 2 * r_i };
+                    let mut dx = -r_i;
+                    while dx <= r_i {
+                        let x = ci[0] + dx;
+                        if x >= 0 && x < dims[0] {
+                            for &n in g.cell([x as usize, y as usize, z as usize]) {
+                                let d2 = norm2(sub(nodes[n as usize], s));
+                                if d2 < best || (d2 == best && (n as usize) < best_node) {
+                                    best = d2;
+                                    best_node = n as usize;
+                                }
+                            }
+                        }
+                        dx += step;
+                    }
+                }
+            }
+            let shell = r as f64 * g.h;
+            if best <= shell * shell {
+                break;
+            }
+        }
+        (best <= radius * radius).then_some(best_node)
+    }
+
+    /// Step 2–3: the closest point of the elements sharing node `c`.
+    fn closest_on_fan(
+        &self,
+        nodes: &[[f64; 3]],
+        s: [f64; 3],
+        c: usize,
+    ) -> Option<(f64, u32, Closest)> {
+        let mut best: Option<(f64, u32, Closest)> = None;
+        for &t in self.topo.elements_of(c) {
+            if self.normals[t as usize] == [0.0; 3] {
+                continue; // degenerate element: no plane, no contact
+            }
+            let tri = self.topo.triangles[t as usize];
+            let x = tri.map(|i| nodes[i as usize]);
+            let cl = closest_point_on_triangle(s, x[0], x[1], x[2]);
+            let d2 = norm2(sub(s, cl.point));
+            if best.as_ref().is_none_or(|b| d2 < b.0) {
+                best = Some((d2, t, cl));
+            }
+        }
+        best
+    }
+
+    /// Steps 1–4 for one particle: the contact, if S is penetrating.
+    fn resolve(&self, nodes: &[[f64; 3]], s: [f64; 3], radius: f64) -> Option<Contact> {
+        let mut c = self.nearest_node(nodes, s, radius)?;
+        let mut visited = [usize::MAX; 8];
+        let (mut d2, mut t, mut cl) = self.closest_on_fan(nodes, s, c)?;
+        for it in 0..visited.len() {
+            visited[it] = c;
+            let tri = self.topo.triangles[t as usize];
+            let next = match cl.feature {
+                Feature::Face => break,
+                Feature::Edge(k) => {
+                    let (a, b) = (tri[k as usize] as usize, tri[(k as usize + 1) % 3] as usize);
+                    if a == c || b == c {
+                        break;
+                    }
+                    if cl.bary[k as usize] >= cl.bary[(k as usize + 1) % 3] {
+                        a
+                    } else {
+                        b
+                    }
+                }
+                Feature::Vertex(k) => {
+                    let v = tri[k as usize] as usize;
+                    if v == c {
+                        break;
+                    }
+                    v
+                }
+            };
+            if visited.contains(&next) {
+                break;
+            }
+            match self.closest_on_fan(nodes, s, next) {
+                Some(b) if b.0 <= d2 => {
+                    (d2, t, cl) = b;
+                    c = next;
+                }
+                _ => break,
+            }
+        }
+        let eps = self.params.penalty;
+        let offset = self.params.offset;
+        let tri = self.topo.triangles[t as usize];
+        // signed distance s_d (positive on the gas side) and the pseudo-normal of the feature
+        let (pseudo, fallback) = match cl.feature {
+            Feature::Face => (self.normals[t as usize], false),
+            Feature::Edge(k) => {
+                let other = self.topo.across[t as usize][k as usize];
+                if other == NONE {
+                    return None; // free boundary edge
+                }
+                (
+                    add(self.normals[t as usize], self.normals[other as usize]),
+                    true,
+                )
+            }
+            Feature::Vertex(k) => {
+                let v = tri[k as usize] as usize;
+                if self.boundary_node[v] {
+                    return None; // free boundary vertex
+                }
+                (self.vertex_pseudo_normal(nodes, v), true)
+            }
+        };
+        let dist = d2.sqrt();
+        let (sd, dir) = if !fallback {
+            (dot(sub(s, nodes[tri[0] as usize]), pseudo), pseudo)
+        } else {
+            let rel = sub(s, cl.point);
+            let side = dot(rel, pseudo);
+            let sign = if side < 0.0 { -1.0 } else { 1.0 };
+            let dir = if dist > 0.0 {
+                scale(rel, sign / dist)
+            } else {
+                normalize(pseudo)
+            };
+            (sign * dist, dir)
+        };
+        let gap = sd - offset;
+        if gap >= 0.0 {
+            return None;
+        }
+        if !fallback || self.params.fallback == FallbackRule::ClosestFeature {
+            return Some(Contact {
+                force: penalty_force(eps, gap, dir),
+                gap,
+                energy: penalty_energy(eps, gap),
+                fallback,
+                reaction: Reaction::Point {
+                    tri: t,
+                    bary: cl.bary,
+                },
+            });
+        }
+        // the paper's average over the neighbour elements S is behind
+        let mut force = [0.0; 3];
+        let mut energy = 0.0;
+        let mut count = 0u32;
+        for &e in self.topo.elements_of(c) {
+            let z = self.normals[e as usize];
+            if z == [0.0; 3] {
+                continue;
+            }
+            let m1 = nodes[self.topo.triangles[e as usize][0] as usize];
+            let g = dot(sub(s, m1), z) - offset;
+            if g < 0.0 {
+                force = add(force, penalty_force(eps, g, z));
+                energy += penalty_energy(eps, g);
+                count += 1;
+            }
+        }
+        if count == 0 {
+            return None;
+        }
+        let inv = 1.0 / count as f64;
+        Some(Contact {
+            force: scale(force, inv),
+            gap,
+            energy: energy * inv,
+            fallback,
+            reaction: Reaction::Average {
+                node: c as u32,
+                count,
+            },
+        })
+    }
+
+    /// Angle-weighted pseudo-normal Σ α_e ζ_e over the elements sharing node v.
+    fn vertex_pseudo_normal(&self, nodes: &[[f64; 3]], v: usize) -> [f64; 3] {
+        let mut n = [0.0; 3];
+        for &e in self.topo.elements_of(v) {
+            let tri = self.topo.triangles[e as usize];
+            let k = tri.iter().position(|&i| i as usize == v).unwrap_or(0);
+            let a = nodes[tri[k] as usize];
+            let b = nodes[tri[(k + 1) % 3] as usize];
+            let c = nodes[tri[(k + 2) % 3] as usize];
+            n = axpy(n, angle_at(a, b, c), self.normals[e as usize]);
+        }
+        n
+    }
+
+    /// Spreads the reaction −F of one contact on the nodes (moment-conserving weights).
+    fn apply_reaction(
+        &self,
+        nodes: &[[f64; 3]],
+        s: [f64; 3],
+        c: &Contact,
+        node_forces: &mut [[f64; 3]],
+    ) {
+        match c.reaction {
+            Reaction::Point { tri, bary } => {
+                let tri = self.topo.triangles[tri as usize];
+                for k in 0..3 {
+                    let f = &mut node_forces[tri[k] as usize];
+                    *f = axpy(*f, -bary[k], c.force);
+                }
+            }
+            Reaction::Average { node, count } => {
+                let eps = self.params.penalty;
+                let inv = 1.0 / count as f64;
+                for &e in self.topo.elements_of(node as usize) {
+                    let z = self.normals[e as usize];
+                    if z == [0.0; 3] {
+                        continue;
+                    }
+                    let tri = self.topo.triangles[e as usize];
+                    let x = tri.map(|i| nodes[i as usize]);
+                    let g = dot(sub(s, x[0]), z) - self.params.offset;
+                    if g < 0.0 {
+                        let r = scale(penalty_force(eps, g, z), inv);
+                        let lam =
+                            plane_barycentric(s, x[0], x[1], x[2], self.raw_normals[e as usize]);
+                        for k in 0..3 {
+                            let f = &mut node_forces[tri[k] as usize];
+                            *f = axpy(*f, -lam[k], r);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,298 @@
+//! Verification cases of the penalty contact (SPEC §6, CONTRACT.md `verify.json`):
+//! `penalty-bounce` and `closed-mesh-leak`.
+
+use super::domain::GasDomain;
+use super::rng::SplitMix64;
+use super::testmesh::{flat_patch, icosphere, perturb, tube};
+use super::vec3::{axpy, dot, norm2, scale};
+use super::{ContactForces, ContactParams, ContactSearch, FallbackRule};
+use protocol::geometry::{Aabb, TriMesh};
+use protocol::verify::CaseResult;
+
+/// Particle mass of the paper's scene [kg] (216 particles, 19.7 ml at 1.1884 kg/m³).
+pub const PAPER_MASS: f64 = 1.084e-7;
+/// Penalty constant of the paper [N/m].
+pub const PAPER_PENALTY: f64 = 7000.0;
+
+/// How a particle is advanced under the penalty force.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Integrator {
+    /// Velocity Verlet (symplectic, second order): the reference for the rebound energy.
+    Verlet,
+    /// Force evaluated at the start of the step and held over it (x += v dt + ½ a dt²,
+    /// v += a dt): what a participant sees when the coupler holds the penalty force constant
+    /// over one coupling step. Not symplectic: it gains energy in every contact.
+    HeldForce,
+}
+
+/// One normal-and-tangential bounce of a particle of mass `m` off a flat patch.
+#[derive(Debug, Clone, Copy)]
+pub struct Bounce {
+    /// |E_after − E_before| / E_before (energy = kinetic + ½ ε g²).
+    pub energy_error: f64,
+    /// Measured contact time [s] (crossings of the surface, linearly interpolated).
+    pub contact_time: f64,
+    /// Ratio of outgoing to incoming normal speed.
+    pub restitution: f64,
+    /// Change of the tangential velocity relative to the normal speed (frictionless ⇒ 0).
+    pub tangential_change: f64,
+}
+
+/// Throws a particle at a flat patch (gas side +z) with normal speed `vn` and tangential speed
+/// `vt`; `phase` ∈ [0, 1) shifts the first contact within a step.
+pub fn bounce(dt: f64, vn: f64, vt: f64, phase: f64, integrator: Integrator) -> Bounce {
+    let (m, eps) = (PAPER_MASS, PAPER_PENALTY);
+    let patch = flat_patch(8, 20e-3, 0.0);
+    let params = ContactParams {
+        penalty: eps,
+        offset: 0.0,
+        max_depth: ContactParams::depth_for(vn, m, eps).max(1e-6),
+        fallback: FallbackRule::ClosestFeature,
+    };
+    let mut search = ContactSearch::new(&patch.triangles, patch.positions.len(), params)
+        .expect("flat patch is a valid mesh");
+    let mut out = ContactForces::default();
+    let mut x = [-1.3e-3, 0.7e-3, vn * dt * (3.0 + phase)];
+    let mut v = [vt, 0.3 * vt, -vn];
+    let energy = |x: [f64; 3], v: [f64; 3]| {
+        0.5 * m * norm2(v)
+            + if x[2] < 0.0 {
+                0.5 * eps * x[2] * x[2]
+            } else {
+                0.0
+            }
+    };
+    let e0 = energy(x, v);
+    let v0 = v;
+    let mut force = |x: [f64; 3], out: &mut ContactForces| -> [f64; 3] {
+        search
+            .compute(&patch.positions, &[x], &[0], out)
+            .expect("valid input");
+        out.particle_forces.first().copied().unwrap_or([0.0; 3])
+    };
+    let mut f = force(x, &mut out);
+    let (mut t, mut t_in, mut t_out) = (0.0, f64::NAN, f64::NAN);
+    let max_steps = 20 + (10.0 * (m / eps).sqrt() / dt) as usize + (3.0 + phase) as usize;
+    for _ in 0..max_steps {
+        let z_old = x[2];
+        let a = scale(f, 1.0 / m);
+        match integrator {
+            Integrator::Verlet => {
+                x = axpy(axpy(x, dt, v), 0.5 * dt * dt, a);
+                f = force(x, &mut out);
+                v = axpy(v, 0.5 * dt, axpy(a, 1.0 / m, f));
+            }
+            Integrator::HeldForce => {
+                x = axpy(axpy(x, dt, v), 0.5 * dt * dt, a);
+                v = axpy(v, dt, a);
+                f = force(x, &mut out);
+            }
+        }
+        if z_old >= 0.0 && x[2] < 0.0 {
+            t_in = t + dt * z_old / (z_old - x[2]);
+        }
+        if z_old < 0.0 && x[2] >= 0.0 {
+            t_out = t + dt * z_old / (z_old - x[2]);
+            t += dt;
+            break;
+        }
+        t += dt;
+    }
+    let _ = t;
+    Bounce {
+        energy_error: ((energy(x, v) - e0) / e0).abs(),
+        contact_time: t_out - t_in,
+        restitution: v[2] / vn,
+        tangential_change: ((v[0] - v0[0]).powi(2) + (v[1] - v0[1]).powi(2)).sqrt() / vn,
+    }
+}
+
+/// `penalty-bounce`: a particle of the paper's mass thrown at a flat penalty patch rebounds
+/// with its energy (restitution 1) after the contact time π √(m/ε) (half a period of the
+/// penalty oscillator). Value: the largest relative energy error at dt = 0.4 µs (≥ 30 steps
+/// per contact) with velocity Verlet. Extras: contact time error, restitution, and the energy
+/// errors at the paper's dt = 1 µs with Verlet and with a force held over the step.
+pub fn penalty_bounce(quick: bool) -> CaseResult {
+    let (m, eps) = (PAPER_MASS, PAPER_PENALTY);
+    let t_exact = std::f64::consts::PI * (m / eps).sqrt();
+    let dt = 0.4e-6;
+    let speeds: &[f64] = if quick {
+        &[100.0]
+    } else {
+        &[10.0, 100.0, 500.0]
+    };
+    let phases: &[f64] = if quick {
+        &[0.37]
+    } else {
+        &[0.0, 0.25, 0.5, 0.75]
+    };
+    let (mut e_err, mut t_err, mut r_err, mut tan) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for &vn in speeds {
+        for &ph in phases {
+            let b = bounce(dt, vn, 0.3 * vn, ph, Integrator::Verlet);
+            e_err = e_err.max(b.energy_error);
+            t_err = t_err.max(((b.contact_time - t_exact) / t_exact).abs());
+            r_err = r_err.max((b.restitution - 1.0).abs());
+            tan = tan.max(b.tangential_change);
+        }
+    }
+    let paper_verlet = bounce(1e-6, 100.0, 30.0, 0.37, Integrator::Verlet);
+    let paper_held = bounce(1e-6, 100.0, 30.0, 0.37, Integrator::HeldForce);
+    let value = if t_err.is_finite() { e_err } else { f64::NAN };
+    CaseResult::new(
+        "penalty-bounce",
+        "relative energy error of a rebound off a penalty patch (velocity Verlet, dt = 0.4 us)",
+        value,
+        0.01,
+    )
+    .with("steps_per_contact", t_exact / dt)
+    .with("contact_time_exact_s", t_exact)
+    .with("contact_time_rel_error", t_err)
+    .with("restitution_error", r_err)
+    .with("tangential_velocity_change", tan)
+    .with("energy_error_verlet_dt_1us", paper_verlet.energy_error)
+    .with("energy_error_held_force_dt_1us", paper_held.energy_error)
+}
+
+/// Result of one leak run.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LeakRun {
+    /// Particles that went through the membrane unheld at some step (guard).
+    pub crossed: usize,
+    /// Particles outside the closed mesh at the end and not held by the penalty.
+    pub escaped: usize,
+    pub contacts: usize,
+    pub fallback_contacts: usize,
+    pub max_penetration: f64,
+    /// Relative drift of kinetic + penalty energy.
+    pub energy_drift: f64,
+}
+
+/// Throws `n` particles with random velocities (speeds in [20, 600] m/s) inside a closed
+/// mesh and integrates them (symplectic Euler) under the penalty forces for `steps` steps.
+pub fn leak_run(
+    mesh: &TriMesh,
+    interior: &dyn Fn(&mut SplitMix64) -> [f64; 3],
+    n: usize,
+    steps: usize,
+    dt: f64,
+    seed: u64,
+) -> LeakRun {
+    let (m, eps) = (PAPER_MASS, PAPER_PENALTY);
+    let v_max = 600.0;
+    let params = ContactParams {
+        penalty: eps,
+        offset: 0.0,
+        max_depth: ContactParams::depth_for(v_max, m, eps),
+        fallback: FallbackRule::ClosestFeature,
+    };
+    let mut search = ContactSearch::new(&mesh.triangles, mesh.positions.len(), params)
+        .expect("test mesh is valid");
+    let mut rng = SplitMix64::new(seed);
+    let mut x: Vec<[f64; 3]> = (0..n).map(|_| interior(&mut rng)).collect();
+    let mut v: Vec<[f64; 3]> = (0..n)
+        .map(|_| scale(rng.unit_vector(), rng.range(20.0, v_max)))
+        .collect();
+    let ids: Vec<u32> = (0..n as u32).collect();
+    let mut out = ContactForces::default();
+    let mut crossed = vec![false; n];
+    let mut run = LeakRun::default();
+    let kinetic = |v: &[[f64; 3]]| v.iter().map(|v| 0.5 * m * dot(*v, *v)).sum::<f64>();
+    let e0 = kinetic(&v);
+    for _ in 0..steps {
+        search
+            .compute(&mesh.positions, &x, &ids, &mut out)
+            .expect("valid input");
+        run.contacts += out.stats.contacts;
+        run.fallback_contacts += out.stats.fallback_contacts;
+        run.max_penetration = run.max_penetration.max(out.stats.max_penetration);
+        for &id in search.crossed_ids() {
+            crossed[id as usize] = true;
+        }
+        for (k, &id) in out.particle_ids.iter().enumerate() {
+            let i = id as usize;
+            v[i] = axpy(v[i], dt / m, out.particle_forces[k]);
+        }
+        for i in 0..n {
+            x[i] = axpy(x[i], dt, v[i]);
+        }
+    }
+    search
+        .compute(&mesh.positions, &x, &ids, &mut out)
+        .expect("valid input");
+    let e1 = kinetic(&v) + out.stats.penalty_energy;
+    run.energy_drift = ((e1 - e0) / e0).abs();
+    let mut held = vec![false; n];
+    for &id in &out.particle_ids {
+        held[id as usize] = true;
+    }
+    for &id in search.crossed_ids() {
+        crossed[id as usize] = true;
+    }
+    let domain = GasDomain::new(Aabb::EMPTY, &mesh.triangles, &[]).expect("closed test mesh");
+    for i in 0..n {
+        if !held[i] && !crossed[i] && !domain.contains(&mesh.positions, x[i]).unwrap_or(false) {
+            run.escaped += 1;
+        }
+    }
+    run.crossed = crossed.iter().filter(|&&c| c).count();
+    run
+}
+
+/// `closed-mesh-leak`: particles with random velocities inside a randomly perturbed closed
+/// icosphere and a closed tube (ridges at the end caps, random ridges and valleys), long run
+/// at dt = 0.5 µs (≈ 25 steps per penalty contact). Value: particles that crossed (count).
+pub fn closed_mesh_leak(quick: bool) -> CaseResult {
+    let (n, steps) = if quick { (5_000, 300) } else { (50_000, 3_000) };
+    let dt = 0.5e-6;
+    let r = 10e-3;
+    let mut rng = SplitMix64::new(0x5EED_1EAC);
+    let mut sphere = icosphere(3, r, [0.0; 3]);
+    perturb(&mut sphere, 0.2e-3, &mut rng);
+    let mut tube_mesh = tube(r, 58e-3, 32, 48, true);
+    perturb(&mut tube_mesh, 0.25e-3, &mut rng);
+    let r_in = r - 2e-3;
+    let in_ball = move |g: &mut SplitMix64| loop {
+        let p = [
+            g.range(-r_in, r_in),
+            g.range(-r_in, r_in),
+            g.range(-r_in, r_in),
+        ];
+        if dot(p, p) <= r_in * r_in {
+            return p;
+        }
+    };
+    let in_tube = move |g: &mut SplitMix64| loop {
+        let p = [
+            g.range(-r_in, r_in),
+            g.range(-r_in, r_in),
+            g.range(2e-3, 56e-3),
+        ];
+        if p[0] * p[0] + p[1] * p[1] <= r_in * r_in {
+            return p;
+        }
+    };
+    let a = leak_run(&sphere, &in_ball, n, steps, dt, 1);
+    let b = leak_run(&tube_mesh, &in_tube, n, steps, dt, 2);
+    let value = (a.crossed + a.escaped + b.crossed + b.escaped) as f64;
+    CaseResult::new(
+        "closed-mesh-leak",
+        "count of particles that crossed a closed mesh (sphere + tube, random velocities)",
+        value,
+        0.0,
+    )
+    .with("particles", (2 * n) as f64)
+    .with("steps", steps as f64)
+    .with("contacts", (a.contacts + b.contacts) as f64)
+    .with(
+        "fallback_contacts",
+        (a.fallback_contacts + b.fallback_contacts) as f64,
+    )
+    .with(
+        "max_penetration_m",
+        a.max_penetration.max(b.max_penetration),
+    )
+    .with("escaped_at_end", (a.escaped + b.escaped) as f64)
+    .with("energy_drift_sphere", a.energy_drift)
+    .with("energy_drift_tube", b.energy_drift)
+}
