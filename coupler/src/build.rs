@@ -205,8 +205,8 @@ fn tube_mesh(scene: &Scene) -> Result<TriMesh, String> {
     if let Some(path) = &t.mesh_file {
         let p = std::path::Path::new(path);
         let mesh = match p.extension().and_then(|e| e.to_str()) {
-            Some("msh") => membrane::mesh::read_msh(p),
-            Some("obj") => membrane::mesh::read_obj(p),
+            Some("msh") => membrane::mesh::read_msh(p).map_err(|e| e.to_string()),
+            Some("obj") => membrane::mesh::read_obj(p).map_err(|e| e.to_string()),
             _ => Err(format!(
                 "tube.mesh_file '{path}': unknown mesh format; allowed: .msh (Gmsh), .obj (Wavefront)"
             )),
@@ -218,8 +218,8 @@ fn tube_mesh(scene: &Scene) -> Result<TriMesh, String> {
     Ok(membrane::mesh::tube(
         t.radius,
         t.length,
-        t.segments_around as usize,
-        t.segments_along as usize,
+        t.segments_around,
+        t.segments_along,
         t.closed_end,
         [0.0, 0.0, 0.0],
     ))

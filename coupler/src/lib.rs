@@ -1,5 +1,25 @@
 //! The coupler: launches the participants, sequences the staggered exchange every step and owns
 //! the contact search between fluid particles and the membrane mesh.
+//!
+//! - [`scene`]: the scene format (TOML), validation, shipped scenes;
+//! - [`build`]: from a scene to the participants' setups (tank lattice, walls, tube mesh);
+//! - [`driver`]: the one [`driver::Endpoint`] interface, and the in-process implementation;
+//! - [`remote`]: participants as processes over iceoryx2;
+//! - [`run`]: the staggered exchange loop, audit, guards, checkpoints;
+//! - [`contact`]: contact search and penalty forces (SPEC §4);
+//! - [`output`], [`vtkout`], [`plots`], [`history`], [`summary`]: the run folder;
+//! - [`verify`]: the verification cases of SPEC §6.
 
+pub mod build;
 pub mod contact;
+pub mod driver;
+pub mod history;
 pub mod output;
+pub mod plots;
+pub mod progress;
+pub mod remote;
+pub mod run;
+pub mod scene;
+pub mod summary;
+pub mod verify;
+pub mod vtkout;

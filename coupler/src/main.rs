@@ -1,1 +1,315 @@
-fn main(){}
+//! `coupler`: runs the co-simulation (see `coupler --help`).
+
+use clap::{Parser, Subcommand};
+use coupler::run::{self, InProcessLauncher, Mode, RunOptions};
+use coupler::scene::{self, Scene};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "coupler", version, about = "Fluid–structure co-simulation of an inflatable tube deploying in space: SPH gas, membrane FEM, penalty contact, three processes over iceoryx2")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene (default: the paper's tank-and-tube example, built in).
+    Run {
+        /// Scene file (TOML); `coupler scene` prints the default to start from.
+        scene: Option<PathBuf>,
+        /// Output folder (default: a new folder runs/<scene>-<timestamp>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Number of steps in all (overrides run.steps).
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Structure solver command speaking the exchange protocol (overrides [structure]).
+        /// A bare program name is looked up next to `coupler`, then on PATH.
+        #[arg(long)]
+        structure: Option<String>,
+        /// Drive the same solver libraries inside the coupler, without IPC (bit-identical).
+        #[arg(long)]
+        in_process: bool,
+        /// Write a checkpoint every K steps (for `coupler resume`).
+        #[arg(long, value_name = "K")]
+        checkpoint_every: Option<u64>,
+        /// Validate the scene and print the run plan without running.
+        #[arg(long)]
+        check: bool,
+        /// No VTK frames and no plots (summary.json and history.csv only).
+        #[arg(long)]
+        no_visual: bool,
+        /// Deadline for one step of a participant, in seconds.
+        #[arg(long, default_value_t = 30.0)]
+        step_timeout: f64,
+    },
+    /// Print a shipped scene as TOML (the default without NAME).
+    Scene {
+        /// One of: paper, improved, free-expansion.
+        name: Option<String>,
+    },
+    /// Run the verification cases of SPEC §6 and write DIR/verify.json.
+    Verify {
+        /// Smaller cases, about a minute in all (same tolerances).
+        #[arg(long)]
+        quick: bool,
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Continue the run in DIR from its last checkpoint, up to N steps in all.
+    Resume {
+        dir: PathBuf,
+        #[arg(long)]
+        steps: Option<u64>,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    install_signal_handlers();
+    match cli.command {
+        Command::Scene { name } => {
+            let name = name.unwrap_or_else(|| scene::SHIPPED[0].0.to_string());
+            match scene::shipped(&name) {
+                Some(src) => {
+                    print!("{src}");
+                    ExitCode::SUCCESS
+                }
+                None => {
+                    let names: Vec<&str> = scene::SHIPPED.iter().map(|(n, _)| *n).collect();
+                    eprintln!("coupler: no shipped scene '{name}'; choose one of {}", names.join(", "));
+                    ExitCode::from(2)
+                }
+            }
+        }
+        Command::Run {
+            scene,
+            out,
+            steps,
+            structure,
+            in_process,
+            checkpoint_every,
+            check,
+            no_visual,
+            step_timeout,
+        } => {
+            let (src, file) = match &scene {
+                Some(p) => match std::fs::read_to_string(p) {
+                    Ok(s) => (s, p.display().to_string()),
+                    Err(e) => {
+                        eprintln!("coupler: cannot read the scene file {}: {e}", p.display());
+                        return ExitCode::from(2);
+                    }
+                },
+                None => (scene::SHIPPED[0].1.to_string(), "<built-in paper scene>".to_string()),
+            };
+            let sc = match Scene::parse(&src, &file) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("coupler: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            if let Some(0) = checkpoint_every {
+                eprintln!("coupler: --checkpoint-every must be at least 1");
+                return ExitCode::from(2);
+            }
+            if check {
+                return check_scene(&sc);
+            }
+            let mut opts = RunOptions::new(out.unwrap_or_else(|| default_out(&sc.name)));
+            opts.steps = steps;
+            opts.mode = if in_process { Mode::InProcess } else { Mode::Processes };
+            opts.structure_command = structure;
+            opts.checkpoint_every = checkpoint_every;
+            opts.progress = true;
+            opts.visual_output = !no_visual;
+            opts.step_timeout = step_timeout;
+            execute(&sc, &src, &file, &opts, None)
+        }
+        Command::Resume { dir, steps } => {
+            let cp = match run::read_checkpoint(&dir) {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("coupler: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let sc = match Scene::parse(&cp.scene_source, &cp.scene_file) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("coupler: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let mut opts = RunOptions::new(dir);
+            opts.steps = Some(steps.unwrap_or(sc.run.steps));
+            if opts.steps.unwrap() <= cp.coupler.step {
+                eprintln!(
+                    "coupler: the checkpoint is at step {}; --steps must be larger",
+                    cp.coupler.step
+                );
+                return ExitCode::from(2);
+            }
+            opts.mode = if cp.in_process { Mode::InProcess } else { Mode::Processes };
+            opts.structure_command = cp.structure_command.clone();
+            opts.progress = true;
+            let (src, file) = (cp.scene_source.clone(), cp.scene_file.clone());
+            execute(&sc, &src, &file, &opts, Some(cp))
+        }
+        Command::Verify { quick, out } => {
+            let dir = out.unwrap_or_else(|| default_out("verify"));
+            let cases = coupler::verify::all_cases(quick, &dir);
+            if let Err(e) = coupler::verify::report(&cases, &dir) {
+                eprintln!("coupler: cannot write {}: {e}", dir.join("verify.json").display());
+                return ExitCode::FAILURE;
+            }
+            let failed = cases.iter().filter(|c| !c.passed).count();
+            println!("{} passed, {} failed", cases.len() - failed, failed);
+            println!("wrote {}", dir.join("verify.json").display());
+            if failed == 0 {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+    }
+}
+
+fn execute(sc: &Scene, src: &str, file: &str, opts: &RunOptions, resume: Option<run::Checkpoint>) -> ExitCode {
+    let summary = match opts.mode {
+        Mode::InProcess => run::run(sc, src, file, opts, &mut InProcessLauncher, resume),
+        Mode::Processes => {
+            let mut launcher = coupler::remote::ProcessLauncher::new(opts.step_timeout);
+            run::run(sc, src, file, opts, &mut launcher, resume)
+        }
+    };
+    print_summary(&summary, &opts.out_dir);
+    if summary.status == "ok" {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
+}
+
+fn print_summary(s: &coupler::summary::Summary, dir: &Path) {
+    println!("status       {}: {}", s.status, s.message);
+    println!(
+        "particles    {} fluid + {} wall; membrane {} nodes, {} elements",
+        s.fluid_particles, s.wall_particles, s.structure_nodes, s.structure_elements
+    );
+    println!(
+        "pressure     mean {:.1} kPa (adiabatic estimate {:.1} kPa, isothermal {:.1} kPa)",
+        s.mean_pressure_final * 1e-3,
+        s.p_adiabatic * 1e-3,
+        s.p_isothermal * 1e-3
+    );
+    println!(
+        "audit        mass {:.3e} → {:.3e} kg, energy drift {:.2e}, leaked {}, max penetration {:.3e} m",
+        s.mass_initial, s.mass_final, s.energy_drift, s.leaked_particles, s.max_penetration
+    );
+    println!(
+        "time         {:.2} s wall ({} mode): fluid {:.2} s, structure {:.2} s, contact {:.3} s, exchange {:.3} s",
+        s.wall_seconds,
+        s.mode,
+        s.timing.fluid_seconds,
+        s.timing.structure_seconds,
+        s.timing.contact_seconds,
+        s.timing.exchange_seconds
+    );
+    println!("output       {}", dir.display());
+}
+
+fn check_scene(sc: &Scene) -> ExitCode {
+    match coupler::build::build(sc) {
+        Ok(b) => {
+            let d = b.derived;
+            println!("scene '{}' is valid", sc.name);
+            println!(
+                "tank: edge {:.4e} m, dx {:.4e} m, {} fluid + {} wall particles, ρ0 {:.4} kg/m³, e0 {:.4e} J/kg, c0 {:.1} m/s, m {:.4e} kg",
+                d.edge, d.dx, b.fluid.particles.len(), b.fluid.walls.len(), d.density, d.internal_energy, d.sound_speed, d.particle_mass
+            );
+            if let Some(st) = &b.structure {
+                println!(
+                    "tube: {} nodes, {} triangles, {} fixed; enclosed volume {:.4e} m³",
+                    st.mesh.positions.len(),
+                    st.mesh.triangles.len(),
+                    st.mesh.fixed.len(),
+                    b.tube_volume
+                );
+            }
+            println!(
+                "estimates after expansion: adiabatic {:.1} kPa, isothermal {:.1} kPa",
+                b.p_adiabatic * 1e-3,
+                b.p_isothermal * 1e-3
+            );
+            let cfl = sc.sph.courant * d.h / d.sound_speed;
+            println!(
+                "time steps: dt {:.3e} s; fluid CFL ({} × h/c) {:.3e} s; penalty critical 2√(m/ε) {:.3e} s",
+                sc.run.dt,
+                sc.sph.courant,
+                cfl,
+                2.0 * (d.particle_mass / sc.contact.penalty).sqrt()
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("coupler: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// runs/<name>-<UTC timestamp>, made unique with a counter if needed.
+fn default_out(name: &str) -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    let (y, m, d) = civil_from_days(days as i64);
+    let stamp = format!(
+        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        (rem / 60) % 60,
+        rem % 60
+    );
+    let base = PathBuf::from("runs").join(format!("{name}-{stamp}"));
+    let mut p = base.clone();
+    let mut k = 1;
+    while p.exists() {
+        p = PathBuf::from(format!("{}-{k}", base.display()));
+        k += 1;
+    }
+    p
+}
+
+/// Days since 1970-01-01 → (year, month, day) (H. Hinnant's algorithm).
+fn civil_from_days(z: i64) -> (i64, u32, u32) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    (if m <= 2 { y + 1 } else { y }, m, d)
+}
+
+extern "C" fn on_signal(_: libc::c_int) {
+    run::INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Ctrl-C / SIGTERM: stop cleanly at the end of the current step (outputs flushed, summary
+/// written, participants shut down, shared memory removed).
+fn install_signal_handlers() {
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+}

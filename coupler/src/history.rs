@@ -1,0 +1,168 @@
+//! `history.csv`: one row per output interval, also kept in memory for the run's plots.
+//! Each row is flushed as it is written, so a run that fails keeps what it had.
+
+use crate::contact::ContactForces;
+use protocol::participant::StateReport;
+use std::io::{BufRead, Write};
+use std::path::Path;
+
+/// Column names, in order.
+pub const COLUMNS: &[&str] = &[
+    "step",
+    "time",
+    "pressure_mean",
+    "pressure_min",
+    "pressure_max",
+    "number_density_mean",
+    "number_density_min",
+    "number_density_max",
+    "neighbours_mean",
+    "neighbours_min",
+    "h_min",
+    "h_max",
+    "entropy_ratio_min",
+    "entropy_ratio_max",
+    "gas_internal_energy",
+    "gas_kinetic_energy",
+    "membrane_strain_energy",
+    "membrane_kinetic_energy",
+    "penalty_energy",
+    "total_energy",
+    "energy_drift",
+    "gas_mass",
+    "contacts",
+    "fallback_contacts",
+    "max_penetration",
+    "crossed",
+    "tracked_pressure",
+    "tracked_number_density",
+    "tracked_x",
+    "tracked_y",
+    "tracked_z",
+    "taut",
+    "wrinkled",
+    "slack",
+    "enclosed_volume",
+    "stress_max",
+    "fluid_external_work",
+    "structure_external_work",
+];
+
+pub struct History {
+    file: std::io::BufWriter<std::fs::File>,
+    /// Rows as written (for plots).
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl History {
+    /// Create `path`; when resuming from `keep_until`, keep the rows of steps ≤ it and append.
+    pub fn open(path: &Path, keep_until: Option<u64>) -> std::io::Result<History> {
+        let mut rows = Vec::new();
+        if let Some(limit) = keep_until {
+            if let Ok(f) = std::fs::File::open(path) {
+                for line in std::io::BufReader::new(f).lines().skip(1) {
+                    let line = line?;
+                    let row: Vec<f64> = line.split(',').filter_map(|v| v.parse().ok()).collect();
+                    if row.len() == COLUMNS.len() && row[0] <= limit as f64 {
+                        rows.push(row);
+                    }
+                }
+            }
+            // The checkpoint's own step is written again by the resumed loop.
+            rows.retain(|r| r[0] < limit as f64);
+        }
+        let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
+        writeln!(file, "{}", COLUMNS.join(","))?;
+        for r in &rows {
+            write_row(&mut file, r)?;
+        }
+        file.flush()?;
+        Ok(History { file, rows })
+    }
+
+    /// Append the row of the state at `step`. reports[0] is the fluid, reports[1] the structure.
+    pub fn row(
+        &mut self,
+        step: u64,
+        time: f64,
+        reports: &[StateReport],
+        contact: &ContactForces,
+        penalty_energy: f64,
+        energy_initial: f64,
+    ) {
+        let f = &reports[0].diagnostics;
+        let s = reports.get(1).map(|r| r.diagnostics).unwrap_or_default();
+        let total = f.internal_energy + f.kinetic_energy + s.strain_energy + s.kinetic_energy + penalty_energy;
+        let drift = if energy_initial != 0.0 {
+            (total - energy_initial) / energy_initial
+        } else {
+            0.0
+        };
+        let st = &contact.stats;
+        let row = vec![
+            step as f64,
+            time,
+            f.pressure_mean,
+            f.pressure_min,
+            f.pressure_max,
+            f.number_density_mean,
+            f.number_density_min,
+            f.number_density_max,
+            f.neighbours_mean,
+            f.neighbours_min,
+            f.h_min,
+            f.h_max,
+            f.entropy_ratio_min,
+            f.entropy_ratio_max,
+            f.internal_energy,
+            f.kinetic_energy,
+            s.strain_energy,
+            s.kinetic_energy,
+            penalty_energy,
+            total,
+            drift,
+            f.mass,
+            st.contacts as f64,
+            st.fallback_contacts as f64,
+            st.max_penetration,
+            st.crossed as f64,
+            f.tracked_pressure,
+            f.tracked_number_density,
+            f.tracked_position[0],
+            f.tracked_position[1],
+            f.tracked_position[2],
+            s.taut,
+            s.wrinkled,
+            s.slack,
+            s.enclosed_volume,
+            s.stress_max,
+            f.external_work,
+            s.external_work,
+        ];
+        // A failed write must not stop the physics: the summary reports missing output.
+        let _ = write_row(&mut self.file, &row);
+        self.rows.push(row);
+    }
+
+    pub fn flush(&mut self) {
+        let _ = self.file.flush();
+    }
+
+    /// The (time, value) series of a column.
+    pub fn series(&self, column: &str) -> Vec<(f64, f64)> {
+        let k = COLUMNS.iter().position(|c| *c == column).expect("known column");
+        self.rows.iter().map(|r| (r[1], r[k])).collect()
+    }
+}
+
+fn write_row(w: &mut impl Write, row: &[f64]) -> std::io::Result<()> {
+    let mut line = String::with_capacity(row.len() * 24);
+    for (i, v) in row.iter().enumerate() {
+        if i > 0 {
+            line.push(',');
+        }
+        // Shortest representation that reads back to the same bits.
+        line.push_str(&format!("{v:?}"));
+    }
+    writeln!(w, "{line}")
+}

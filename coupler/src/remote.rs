@@ -1,0 +1,365 @@
+//! Participants as processes: spawned by the coupler, driven over iceoryx2 through
+//! [`protocol::transport::CouplerLink`], watched through their `Child` handles (a dead peer is
+//! noticed within a fraction of a second, a hung one at the step deadline), and cleaned up
+//! afterwards (shared memory of the run's prefix removed whatever happened).
+
+use crate::driver::{Endpoint, RunError};
+use protocol::geometry::Aabb;
+use protocol::naming::RunPrefix;
+use protocol::participant::{OutputFrame, SetupReply, StateReport, StepInput};
+use protocol::transport::{cleanup_prefix, CouplerLink, LinkError};
+use protocol::Role;
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// How long a started program has to say Hello before it is taken for a non-participant.
+pub const HELLO_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// Launches `fluid-proc` and the structure process under one fresh service prefix.
+pub struct ProcessLauncher {
+    prefix: RunPrefix,
+    run_id: u64,
+    step_timeout: Duration,
+}
+
+impl ProcessLauncher {
+    pub fn new(step_timeout_seconds: f64) -> ProcessLauncher {
+        let prefix = RunPrefix::unique();
+        let run_id = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() as u64)
+            .unwrap_or(1)
+            | 1;
+        ProcessLauncher {
+            prefix,
+            run_id,
+            step_timeout: Duration::from_secs_f64(step_timeout_seconds.clamp(0.1, 86_400.0)),
+        }
+    }
+
+    pub fn prefix(&self) -> &RunPrefix {
+        &self.prefix
+    }
+
+    fn launch(&mut self, role: Role, program: &str, args: &[String]) -> Result<Box<dyn Endpoint>, RunError> {
+        let link_err = |e: LinkError| RunError::Link {
+            role,
+            step: 0,
+            message: e.to_string(),
+        };
+        let link = CouplerLink::create(&self.prefix, role, self.run_id).map_err(link_err)?;
+        let exe = resolve_program(program);
+        let mut cmd = Command::new(&exe);
+        cmd.args(args)
+            .arg("--prefix")
+            .arg(self.prefix.as_str())
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            // Own process group: a Ctrl-C at the terminal reaches only the coupler, which then
+            // stops the participants in order.
+            .process_group(0);
+        let child = cmd.spawn().map_err(|e| RunError::Link {
+            role,
+            step: 0,
+            message: format!(
+                "cannot start the {role} program '{}': {e}",
+                exe.display()
+            ),
+        })?;
+        let mut remote = Remote {
+            link,
+            child: Some(child),
+            role,
+            solver: program.to_string(),
+            capabilities: Vec::new(),
+            step: 0,
+            timeout: self.step_timeout,
+            command: format!("{} {}", exe.display(), args.join(" ")),
+        };
+        let hello = {
+            let (link, child) = (&mut remote.link, &mut remote.child);
+            link.wait_hello(HELLO_TIMEOUT, &mut || alive(child))
+        };
+        match hello {
+            Ok(h) => {
+                if h.role != role {
+                    remote.abort();
+                    return Err(RunError::Link {
+                        role,
+                        step: 0,
+                        message: format!(
+                            "'{}' introduced itself as a {} participant where a {role} participant was expected",
+                            remote.command.trim(),
+                            h.role
+                        ),
+                    });
+                }
+                remote.solver = h.solver.clone();
+                remote.capabilities = h.capabilities.clone();
+                Ok(Box::new(remote))
+            }
+            Err(e) => {
+                remote.abort();
+                Err(RunError::Link {
+                    role,
+                    step: 0,
+                    message: format!(
+                        "'{}' is not a working {role} participant: {e}",
+                        remote.command.trim()
+                    ),
+                })
+            }
+        }
+    }
+}
+
+impl crate::run::Launcher for ProcessLauncher {
+    fn fluid(&mut self) -> Result<Box<dyn Endpoint>, RunError> {
+        self.launch(Role::Fluid, "fluid-proc", &[])
+    }
+
+    fn structure(&mut self, model: &str, command: Option<&str>) -> Result<Box<dyn Endpoint>, RunError> {
+        match command {
+            Some(cmd) => {
+                let words = split_command(cmd).map_err(|e| RunError::Other(format!("structure command '{cmd}': {e}")))?;
+                let (program, args) = words.split_first().ok_or_else(|| {
+                    RunError::Other("the structure command is empty".into())
+                })?;
+                self.launch(Role::Structure, program, args)
+            }
+            None => self.launch(
+                Role::Structure,
+                "struct-proc",
+                &["--model".to_string(), model.to_string()],
+            ),
+        }
+    }
+
+    fn finish(&mut self) {
+        if let Err(e) = cleanup_prefix(&self.prefix) {
+            eprintln!("coupler: shared memory of run {} not fully removed: {e}", self.prefix);
+        }
+    }
+}
+
+/// A bare program name is looked up next to the coupler executable first, then on PATH.
+pub fn resolve_program(program: &str) -> PathBuf {
+    if !program.contains('/') {
+        if let Ok(exe) = std::env::current_exe() {
+            if let Some(dir) = exe.parent() {
+                let candidate = dir.join(program);
+                if candidate.is_file() {
+                    return candidate;
+                }
+                // Test binaries live in target/<profile>/deps; the programs one level up.
+                if let Some(up) = dir.parent() {
+                    let candidate = up.join(program);
+                    if dir.ends_with("deps") && candidate.is_file() {
+                        return candidate;
+                    }
+                }
+            }
+        }
+    }
+    PathBuf::from(program)
+}
+
+/// Splits a command line into words: whitespace separates, single or double quotes group.
+pub fn split_command(cmd: &str) -> Result<Vec<String>, String> {
+    let mut words = Vec::new();
+    let mut cur = String::new();
+    let mut in_word = false;
+    let mut quote: Option<char> = None;
+    for c in cmd.chars() {
+        match quote {
+            Some(q) if c == q => quote = None,
+            Some(_) => cur.push(c),
+            None if c == '"' || c == '\'' => {
+                quote = Some(c);
+                in_word = true;
+            }
+            None if c.is_whitespace() => {
+                if in_word {
+                    words.push(std::mem::take(&mut cur));
+                    in_word = false;
+                }
+            }
+            None => {
+                cur.push(c);
+                in_word = true;
+            }
+        }
+    }
+    if quote.is_some() {
+        return Err("unbalanced quote".into());
+    }
+    if in_word {
+        words.push(cur);
+    }
+    Ok(words)
+}
+
+fn alive(child: &mut Option<Child>) -> Result<(), String> {
+    let Some(c) = child.as_mut() else {
+        return Err("the process was already stopped".into());
+    };
+    match c.try_wait() {
+        Ok(None) => Ok(()),
+        Ok(Some(status)) => Err(describe_exit(status)),
+        Err(e) => Err(format!("cannot query the process: {e}")),
+    }
+}
+
+fn describe_exit(status: std::process::ExitStatus) -> String {
+    if let Some(sig) = status.signal() {
+        let name = match sig {
+            libc::SIGKILL => " (SIGKILL)",
+            libc::SIGSEGV => " (SIGSEGV)",
+            libc::SIGABRT => " (SIGABRT)",
+            libc::SIGTERM => " (SIGTERM)",
+            libc::SIGINT => " (SIGINT)",
+            _ => "",
+        };
+        format!("the process was killed by signal {sig}{name}")
+    } else {
+        format!("the process exited with status {}", status.code().unwrap_or(-1))
+    }
+}
+
+/// One participant process.
+pub struct Remote {
+    link: CouplerLink,
+    child: Option<Child>,
+    role: Role,
+    solver: String,
+    capabilities: Vec<String>,
+    step: u64,
+    timeout: Duration,
+    command: String,
+}
+
+impl Remote {
+    fn err(&self, e: LinkError) -> RunError {
+        match e {
+            LinkError::Participant { role, error } => RunError::Participant {
+                role,
+                solver: self.solver.clone(),
+                step: self.step,
+                error,
+            },
+            other => RunError::Link {
+                role: self.role,
+                step: self.step,
+                message: other.to_string(),
+            },
+        }
+    }
+
+    /// Waits up to `limit` for the process to exit, then kills it; always reaps it.
+    fn reap(&mut self, limit: Duration) {
+        if let Some(mut c) = self.child.take() {
+            let t0 = Instant::now();
+            loop {
+                match c.try_wait() {
+                    Ok(Some(_)) => return,
+                    Ok(None) if t0.elapsed() < limit => std::thread::sleep(Duration::from_millis(5)),
+                    _ => {
+                        let _ = c.kill();
+                        let _ = c.wait();
+                        return;
+                    }
+                }
+            }
+        }
+    }
+}
+
+macro_rules! with_alive {
+    ($self:ident, |$link:ident, $alive:ident| $body:expr) => {{
+        let (link, child) = (&mut $self.link, &mut $self.child);
+        let $link = link;
+        let mut f = || alive(child);
+        let $alive: &mut dyn FnMut() -> Result<(), String> = &mut f;
+        $body
+    }};
+}
+
+impl Endpoint for Remote {
+    fn role(&self) -> Role {
+        self.role
+    }
+
+    fn solver(&self) -> String {
+        self.solver.clone()
+    }
+
+    fn capabilities(&self) -> Vec<String> {
+        self.capabilities.clone()
+    }
+
+    fn setup(&mut self, payload: &[u8], report_box: Option<Aabb>) -> Result<SetupReply, RunError> {
+        let timeout = self.timeout.max(Duration::from_secs(60));
+        let r = with_alive!(self, |link, a| link.setup(payload.to_vec(), report_box, timeout, a));
+        r.map_err(|e| self.err(e))
+    }
+
+    fn restore(&mut self, payload: &[u8]) -> Result<(), RunError> {
+        let timeout = self.timeout.max(Duration::from_secs(60));
+        let r = with_alive!(self, |link, a| link.restore(payload.to_vec(), timeout, a));
+        r.map_err(|e| self.err(e))
+    }
+
+    fn initial_report(&mut self, step: u64, out: &mut StateReport) -> Result<(), RunError> {
+        self.step = step;
+        let timeout = self.timeout.max(Duration::from_secs(60));
+        let r = with_alive!(self, |link, a| link.recv_state(step, timeout, a, out));
+        r.map_err(|e| self.err(e))?;
+        crate::driver::check_report_step(self.role, &self.solver, step, out)
+    }
+
+    fn start_step(&mut self, input: &StepInput) -> Result<(), RunError> {
+        self.step = input.step;
+        self.link.send_step(input).map_err(|e| self.err(e))
+    }
+
+    fn finish_step(&mut self, step: u64, out: &mut StateReport) -> Result<(), RunError> {
+        let timeout = self.timeout;
+        let r = with_alive!(self, |link, a| link.recv_state(step, timeout, a, out));
+        r.map_err(|e| self.err(e))?;
+        self.step = step;
+        crate::driver::check_report_step(self.role, &self.solver, step, out)
+    }
+
+    fn output_frame(&mut self, _step: u64) -> Result<OutputFrame, RunError> {
+        let timeout = self.timeout.max(Duration::from_secs(60));
+        let r = with_alive!(self, |link, a| link.output_frame(timeout, a));
+        r.map_err(|e| self.err(e))
+    }
+
+    fn checkpoint(&mut self, _step: u64) -> Result<Option<Vec<u8>>, RunError> {
+        let timeout = self.timeout.max(Duration::from_secs(60));
+        let r = with_alive!(self, |link, a| link.checkpoint(timeout, a));
+        r.map_err(|e| self.err(e))
+    }
+
+    fn shutdown(&mut self) -> Result<(), RunError> {
+        let r = with_alive!(self, |link, a| link.shutdown(Duration::from_secs(5), a));
+        self.reap(Duration::from_secs(2));
+        r.map_err(|e| self.err(e))
+    }
+
+    fn abort(&mut self) {
+        // Ask politely first (a participant that is still listening exits at once), then kill.
+        let _ = self.link.send(&protocol::messages::Down::Shutdown);
+        self.reap(Duration::from_millis(300));
+    }
+}
+
+impl Drop for Remote {
+    fn drop(&mut self) {
+        self.reap(Duration::from_millis(100));
+    }
+}

@@ -1,0 +1,683 @@
+//! The staggered explicit exchange, sequenced by the coupler every step n:
+//!
+//! ```text
+//!  structure ──nodes x_n, v_n──┐                 ┌──nodal forces──▶ structure advances to t_{n+1}
+//!                               ├─▶ contact search ┤                  (concurrently)
+//!  fluid ──particles near film──┘   at t_n         └──sparse forces──▶ fluid advances to t_{n+1}
+//! ```
+//!
+//! Both participants hold the penalty forces constant over [t_n, t_{n+1}). The loop is written
+//! once against [`Endpoint`], so a run through processes and a run in-process execute the same
+//! sequence on the same values and must agree bit for bit.
+
+use crate::build::{self, Built};
+use crate::contact::domain::GasDomain;
+use crate::contact::{ContactForces, ContactParams, ContactSearch, FallbackRule};
+use crate::driver::{Endpoint, RunError};
+use crate::history::History;
+use crate::scene::Scene;
+use crate::summary::Summary;
+use protocol::geometry::{Aabb, TriMesh};
+use protocol::participant::{flags, Diagnostics, OutputFrame, StateReport, StepInput};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// How the participants run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Separate processes over iceoryx2 (the default).
+    Processes,
+    /// The same solver libraries called inside the coupler.
+    InProcess,
+}
+
+/// Options of one run besides the scene.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    pub out_dir: PathBuf,
+    /// Total steps (overrides the scene's `run.steps`).
+    pub steps: Option<u64>,
+    pub mode: Mode,
+    /// External structure command (overrides the scene's).
+    pub structure_command: Option<String>,
+    pub checkpoint_every: Option<u64>,
+    pub progress: bool,
+    /// Write VTK frames and PNG plots (off in benchmarks).
+    pub visual_output: bool,
+    /// Deadline for one step of a participant [s].
+    pub step_timeout: f64,
+}
+
+impl RunOptions {
+    pub fn new(out_dir: PathBuf) -> RunOptions {
+        RunOptions {
+            out_dir,
+            steps: None,
+            mode: Mode::Processes,
+            structure_command: None,
+            checkpoint_every: None,
+            progress: false,
+            visual_output: true,
+            step_timeout: 30.0,
+        }
+    }
+}
+
+/// Set by the signal handler; checked once per step.
+pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// The coupler-side state that a checkpoint must carry besides the participants' own.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CouplerState {
+    pub step: u64,
+    pub report_box: Option<Aabb>,
+    pub mass_initial: f64,
+    pub energy_initial: f64,
+    pub max_penetration: f64,
+    pub crossed: u64,
+}
+
+/// Everything needed to continue a run (written atomically as `checkpoint.bin`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Checkpoint {
+    pub protocol_version: u32,
+    pub scene_source: String,
+    pub scene_file: String,
+    pub in_process: bool,
+    pub structure_command: Option<String>,
+    pub coupler: CouplerState,
+    pub fluid: Vec<u8>,
+    pub structure: Option<Vec<u8>>,
+}
+
+/// Starts the participants of a run.
+pub trait Launcher {
+    fn fluid(&mut self) -> Result<Box<dyn Endpoint>, RunError>;
+    fn structure(&mut self, model: &str, command: Option<&str>) -> Result<Box<dyn Endpoint>, RunError>;
+    /// Called at the very end (clean or not): remove shared memory etc.
+    fn finish(&mut self) {}
+}
+
+/// The in-process launcher: the solver libraries inside the coupler.
+pub struct InProcessLauncher;
+
+impl Launcher for InProcessLauncher {
+    fn fluid(&mut self) -> Result<Box<dyn Endpoint>, RunError> {
+        Ok(Box::new(crate::driver::InProcess::new(fluid::FluidParticipant::new())))
+    }
+
+    fn structure(&mut self, model: &str, command: Option<&str>) -> Result<Box<dyn Endpoint>, RunError> {
+        if let Some(cmd) = command {
+            return Err(RunError::Other(format!(
+                "an external structure command ('{cmd}') cannot run --in-process; drop --in-process or the command"
+            )));
+        }
+        let p = membrane::models::by_name(model).map_err(RunError::Other)?;
+        Ok(Box::new(crate::driver::InProcess::new(p)))
+    }
+}
+
+/// Runs a scene and always writes `summary.json` into `opts.out_dir` (also on failure).
+pub fn run(
+    scene: &Scene,
+    scene_source: &str,
+    scene_file: &str,
+    opts: &RunOptions,
+    launcher: &mut dyn Launcher,
+    resume: Option<Checkpoint>,
+) -> Summary {
+    let t_start = Instant::now();
+    let mut summary = Summary {
+        scene: scene.name.clone(),
+        mode: match opts.mode {
+            Mode::Processes => "processes".into(),
+            Mode::InProcess => "in-process".into(),
+        },
+        dt: scene.run.dt,
+        tank_volume: scene.tank.volume,
+        ..Default::default()
+    };
+    let mut session = Session::default();
+    let result = run_inner(
+        scene,
+        scene_source,
+        scene_file,
+        opts,
+        launcher,
+        resume,
+        &mut summary,
+        &mut session,
+    );
+    match &result {
+        Ok(()) => {
+            summary.status = "ok".into();
+            summary.message = format!(
+                "completed {} steps ({:.3e} s simulated)",
+                summary.steps, summary.t_end
+            );
+        }
+        Err(e) => {
+            summary.status = e.status().into();
+            summary.message = e.to_string();
+            // What the run had when it stopped.
+            if !session.reports.is_empty() {
+                summary.mass_final = session.reports.iter().map(|r| r.diagnostics.mass).sum();
+                summary.energy_final = total_energy(&session.reports, session.penalty_energy);
+                if summary.energy_initial != 0.0 {
+                    summary.energy_drift =
+                        (summary.energy_final - summary.energy_initial) / summary.energy_initial;
+                }
+                summary.mean_pressure_final = session.reports[FLUID].diagnostics.pressure_mean;
+            }
+            for ep in session.endpoints.iter_mut() {
+                ep.abort();
+            }
+        }
+    }
+    if result.is_ok() {
+        for ep in session.endpoints.iter_mut() {
+            if let Err(e) = ep.shutdown() {
+                summary.message = format!("{}; at shutdown: {e}", summary.message);
+            }
+        }
+    }
+    session.endpoints.clear();
+    launcher.finish();
+    summary.wall_seconds = t_start.elapsed().as_secs_f64();
+    if let Some(h) = session.history.as_mut() {
+        h.flush();
+    }
+    if opts.visual_output {
+        if let Some(h) = session.history.as_ref() {
+            if let Err(e) = crate::plots::write_run_plots(&opts.out_dir, h, &summary) {
+                summary.message = format!("{}; plots not written: {e}", summary.message);
+            }
+        }
+    }
+    if let Err(e) = summary.write(&opts.out_dir) {
+        eprintln!(
+            "coupler: cannot write {}: {e}",
+            opts.out_dir.join("summary.json").display()
+        );
+    }
+    summary
+}
+
+#[derive(Default)]
+struct Session {
+    endpoints: Vec<Box<dyn Endpoint>>,
+    history: Option<History>,
+    /// Last states received (for the audit of a run that stops early).
+    reports: Vec<StateReport>,
+    penalty_energy: f64,
+}
+
+const FLUID: usize = 0;
+const STRUCT: usize = 1;
+
+#[allow(clippy::too_many_arguments)]
+fn run_inner(
+    scene: &Scene,
+    scene_source: &str,
+    scene_file: &str,
+    opts: &RunOptions,
+    launcher: &mut dyn Launcher,
+    resume: Option<Checkpoint>,
+    summary: &mut Summary,
+    session: &mut Session,
+) -> Result<(), RunError> {
+    let t_setup = Instant::now();
+    prepare_out_dir(&opts.out_dir)?;
+    let built: Built = build::build(scene).map_err(RunError::Other)?;
+    summary.p_adiabatic = built.p_adiabatic;
+    summary.p_isothermal = built.p_isothermal;
+    summary.tube_volume = built.tube_volume;
+    let steps = opts.steps.unwrap_or(scene.run.steps);
+    let dt = scene.run.dt;
+    let mut plan = Vec::new();
+
+    // Participants: structure first (its mesh is authoritative for the contact search).
+    session.endpoints.push(launcher.fluid()?);
+    let structure_command = opts
+        .structure_command
+        .clone()
+        .or_else(|| scene.structure.command.clone());
+    let mut struct_reply = None;
+    if let Some(setup) = &built.structure {
+        let mut ep = launcher.structure(scene.structure_model(), structure_command.as_deref())?;
+        let payload = protocol::codec::encode(setup).map_err(|e| RunError::Other(e.to_string()))?;
+        let reply = ep.setup(&payload, None)?;
+        summary.structure_solver = ep.solver();
+        session.endpoints.push(ep);
+        struct_reply = Some(reply);
+    } else {
+        plan.push("no tube: no membrane, no structure process, no contact search".into());
+    }
+    let mesh: Option<TriMesh> = struct_reply.as_ref().map(|r| {
+        r.mesh
+            .clone()
+            .unwrap_or_else(|| built.structure.as_ref().unwrap().mesh.clone())
+    });
+    let mut contact = match &mesh {
+        Some(m) => Some(
+            ContactSearch::new(
+                &m.triangles,
+                m.positions.len(),
+                ContactParams {
+                    penalty: scene.contact.penalty,
+                    offset: scene.contact.offset,
+                    // Reach of the search: twice the penetration of a particle arriving at the
+                    // escape speed of the gas into vacuum, 2c0/(κ−1).
+                    max_depth: ContactParams::depth_for(
+                        2.0 * built.derived.sound_speed / (scene.gas.kappa - 1.0),
+                        built.derived.particle_mass,
+                        scene.contact.penalty,
+                    ),
+                    fallback: FallbackRule::ClosestFeature,
+                },
+            )
+            .map_err(|e| RunError::Other(format!("contact search setup: {e}")))?,
+        ),
+        None => None,
+    };
+    let domain = match &mesh {
+        Some(m) => Some(
+            GasDomain::new(built.tank, &m.triangles, &build::ring_nodes(m))
+                .map_err(|e| RunError::Other(format!("gas domain of the mesh: {e}")))?,
+        ),
+        None => None,
+    };
+    // The fluid reports only particles that can touch the film: the mesh box grown by a margin
+    // larger than any particle travels in a step.
+    let margin = 2.0 * built.derived.h;
+    let mut fluid_setup = built.fluid.clone();
+    if fluid_setup.mesh.is_some() {
+        fluid_setup.mesh = mesh.clone();
+    }
+    let mut coupler_state = CouplerState::default();
+    let initial_box = match (&resume, &mesh) {
+        (Some(cp), _) => cp.coupler.report_box,
+        (None, Some(m)) => Some(ContactSearch::report_box(&m.positions, margin)),
+        (None, None) => Some(Aabb::EMPTY),
+    };
+    let payload =
+        protocol::codec::encode(&fluid_setup).map_err(|e| RunError::Other(e.to_string()))?;
+    let fluid_reply = session.endpoints[FLUID].setup(&payload, initial_box)?;
+    summary.fluid_solver = session.endpoints[FLUID].solver();
+    summary.fluid_particles = fluid_reply.points;
+    summary.wall_particles = fluid_reply.secondary;
+    summary.stable_dt_fluid = fluid_reply.stable_dt;
+    plan.extend(fluid_reply.plan.iter().map(|l| format!("fluid: {l}")));
+    if let Some(r) = &struct_reply {
+        summary.structure_nodes = r.points;
+        summary.structure_elements = r.secondary;
+        summary.stable_dt_structure = r.stable_dt;
+        plan.extend(r.plan.iter().map(|l| format!("structure: {l}")));
+        let m = built.derived.particle_mass;
+        summary.stable_dt_penalty = 2.0 * (m / scene.contact.penalty).sqrt();
+        plan.push(format!(
+            "contact: penalty ε = {} N/m, oscillation period {:.3e} s, critical dt {:.3e} s vs dt {:.3e} s ({:.1} steps per period)",
+            scene.contact.penalty,
+            2.0 * std::f64::consts::PI * (m / scene.contact.penalty).sqrt(),
+            summary.stable_dt_penalty,
+            dt,
+            2.0 * std::f64::consts::PI * (m / scene.contact.penalty).sqrt() / dt
+        ));
+        plan.push(format!(
+            "contact: only particles inside the membrane's box grown by {margin:.3e} m are sent and searched"
+        ));
+    }
+    if !opts.visual_output {
+        plan.push("output: VTK frames and plots off".into());
+    }
+    for line in &plan {
+        if opts.progress {
+            eprintln!("plan: {line}");
+        }
+    }
+    summary.plan = plan;
+
+    let mut start_step = 0u64;
+    if let Some(cp) = &resume {
+        session.endpoints[FLUID].restore(&cp.fluid)?;
+        if let (Some(bytes), Some(_)) = (&cp.structure, session.endpoints.get(STRUCT)) {
+            session.endpoints[STRUCT].restore(bytes)?;
+        }
+        coupler_state = cp.coupler.clone();
+        start_step = cp.coupler.step;
+    }
+    let n_eps = session.endpoints.len();
+    let mut reports: Vec<StateReport> = vec![StateReport::default(); n_eps];
+    for (i, ep) in session.endpoints.iter_mut().enumerate() {
+        ep.initial_report(start_step, &mut reports[i])?;
+    }
+    let mut history = History::open(
+        &opts.out_dir.join("history.csv"),
+        resume.as_ref().map(|c| c.coupler.step),
+    )
+    .map_err(|e| RunError::Other(format!("cannot write history.csv: {e}")))?;
+    summary.timing.setup_seconds = t_setup.elapsed().as_secs_f64();
+
+    let mut forces = ContactForces::default();
+    let mut inputs: Vec<StepInput> = vec![StepInput::default(); n_eps];
+    let mirror = fluid_setup.mesh.is_some();
+    if resume.is_none() {
+        if let (Some(c), Some(_)) = (contact.as_mut(), mesh.as_ref()) {
+            c.compute(&reports[STRUCT].positions, &reports[FLUID].positions, &reports[FLUID].ids, &mut forces)
+                .map_err(|e| RunError::Other(format!("contact search: {e}")))?;
+        }
+        coupler_state.mass_initial = reports.iter().map(|r| r.diagnostics.mass).sum::<f64>();
+        coupler_state.energy_initial = total_energy(&reports, forces.stats.penalty_energy);
+    }
+    summary.mass_initial = coupler_state.mass_initial;
+    summary.energy_initial = coupler_state.energy_initial;
+    let mut vtk = if opts.visual_output {
+        Some(crate::vtkout::VtkOutput::new(&opts.out_dir, mesh.clone()))
+    } else {
+        None
+    };
+    let progress = crate::progress::Progress::new(opts.progress, start_step, steps, dt);
+    let t_loop = Instant::now();
+    let mut step = start_step;
+    let mut report_box = initial_box;
+    let mut penalty_energy;
+    loop {
+        // Contact search on the states at t_n.
+        let tc = Instant::now();
+        if let Some(c) = contact.as_mut() {
+            c.compute(&reports[STRUCT].positions, &reports[FLUID].positions, &reports[FLUID].ids, &mut forces)
+                .map_err(|e| RunError::Unstable { step, message: format!("contact search: {e}") })?;
+            coupler_state.max_penetration = coupler_state.max_penetration.max(forces.stats.max_penetration);
+            coupler_state.crossed += forces.stats.crossed as u64;
+            report_box = Some(ContactSearch::report_box(&reports[STRUCT].positions, margin));
+        }
+        penalty_energy = forces.stats.penalty_energy;
+        summary.timing.contact_seconds += tc.elapsed().as_secs_f64();
+
+        // Outputs of the state at t_n.
+        let to = Instant::now();
+        let last = step == steps;
+        if step % scene.run.history_every == 0 || last {
+            history.row(step, step as f64 * dt, &reports, &forces, penalty_energy, coupler_state.energy_initial);
+        }
+        if let Some(v) = vtk.as_mut() {
+            if step == start_step || last || (scene.run.vtk_every > 0 && step % scene.run.vtk_every == 0) {
+                let frames: Vec<OutputFrame> = session
+                    .endpoints
+                    .iter_mut()
+                    .map(|ep| ep.output_frame(step))
+                    .collect::<Result<_, _>>()?;
+                v.write(step, step as f64 * dt, &frames)
+                    .map_err(|e| RunError::Other(format!("cannot write VTK output: {e}")))?;
+            }
+        }
+        if let Some(k) = opts.checkpoint_every {
+            if k > 0 && step > start_step && step % k == 0 && !last {
+                coupler_state.step = step;
+                coupler_state.report_box = report_box;
+                write_checkpoint(
+                    &opts.out_dir,
+                    scene_source,
+                    scene_file,
+                    opts,
+                    structure_command.clone(),
+                    &coupler_state,
+                    &mut session.endpoints,
+                    step,
+                )?;
+                history.flush();
+            }
+        }
+        summary.timing.output_seconds += to.elapsed().as_secs_f64();
+        summary.steps = step;
+        summary.t_end = step as f64 * dt;
+        session.reports.clone_from(&reports);
+        session.penalty_energy = penalty_energy;
+        guard(step, &reports, penalty_energy, coupler_state.energy_initial)?;
+        if last {
+            break;
+        }
+        if INTERRUPTED.load(Ordering::Relaxed) {
+            return Err(RunError::Interrupted { step });
+        }
+
+        // Hand the forces over; both participants advance concurrently.
+        let flags_now = if step + 1 == steps { flags::FINAL } else { 0 };
+        {
+            let (fl, rest) = inputs.split_at_mut(1);
+            let fin = &mut fl[0];
+            fin.clear();
+            fin.step = step;
+            fin.time = step as f64 * dt;
+            fin.dt = dt;
+            fin.flags = flags_now;
+            fin.force_ids.extend_from_slice(&forces.particle_ids);
+            fin.forces.extend_from_slice(&forces.particle_forces);
+            fin.report_box = report_box;
+            if mirror {
+                fin.mesh_positions.extend_from_slice(&reports[STRUCT].positions);
+            }
+            if let Some(sin) = rest.first_mut() {
+                sin.clear();
+                sin.step = step;
+                sin.time = step as f64 * dt;
+                sin.dt = dt;
+                sin.flags = flags_now;
+                sin.forces.extend_from_slice(&forces.node_forces);
+            }
+        }
+        let tx = Instant::now();
+        for (i, ep) in session.endpoints.iter_mut().enumerate() {
+            ep.start_step(&inputs[i])?;
+        }
+        for (i, ep) in session.endpoints.iter_mut().enumerate() {
+            ep.finish_step(step + 1, &mut reports[i])?;
+        }
+        let waited = tx.elapsed().as_secs_f64();
+        let fs = reports[FLUID].compute_seconds;
+        let ss = reports.get(STRUCT).map(|r| r.compute_seconds).unwrap_or(0.0);
+        summary.timing.fluid_seconds += fs;
+        summary.timing.structure_seconds += ss;
+        let busy = match opts.mode {
+            Mode::Processes => fs.max(ss),
+            Mode::InProcess => fs + ss,
+        };
+        summary.timing.exchange_seconds += (waited - busy).max(0.0);
+        step += 1;
+        progress.set(step);
+    }
+    progress.finish();
+    summary.timing.loop_seconds = t_loop.elapsed().as_secs_f64();
+    history.flush();
+
+    // Final audit.
+    summary.mass_final = reports.iter().map(|r| r.diagnostics.mass).sum::<f64>();
+    summary.energy_final = total_energy(&reports, penalty_energy);
+    summary.energy_drift = if summary.energy_initial != 0.0 {
+        (summary.energy_final - summary.energy_initial) / summary.energy_initial
+    } else {
+        0.0
+    };
+    summary.max_penetration = coupler_state.max_penetration;
+    summary.crossed_particles = coupler_state.crossed;
+    summary.mean_pressure_final = reports[FLUID].diagnostics.pressure_mean;
+    let frame = session.endpoints[FLUID].output_frame(step)?;
+    // A particle behind the film but still under penalty force is being pushed back (its depth
+    // is in max_penetration); leaked are the particles outside the gas domain with no force
+    // holding them.
+    let mut outside = 0u64;
+    let mut in_contact = vec![false; frame.positions.len()];
+    for &id in &forces.particle_ids {
+        if let Some(c) = in_contact.get_mut(id as usize) {
+            *c = true;
+        }
+    }
+    for (i, p) in frame.positions.iter().enumerate() {
+        let inside = match &domain {
+            Some(d) => d
+                .contains(&reports[STRUCT].positions, *p)
+                .map_err(|e| RunError::Other(format!("leak test: {e}")))?,
+            None => built.tank.contains(*p),
+        };
+        if !inside {
+            if in_contact[i] {
+                summary.penetrating_particles += 1;
+            } else {
+                outside += 1;
+            }
+        }
+    }
+    summary.leaked_particles = outside;
+    summary.state_hash = state_hash(&reports, &frame);
+    session.history = Some(history);
+    Ok(())
+}
+
+/// Total energy: gas internal + gas kinetic + membrane strain + membrane kinetic + penalty.
+fn total_energy(reports: &[StateReport], penalty: f64) -> f64 {
+    reports
+        .iter()
+        .map(|r| r.diagnostics.internal_energy + r.diagnostics.kinetic_energy + r.diagnostics.strain_energy)
+        .sum::<f64>()
+        + penalty
+}
+
+/// The coupler's own stability guard: NaN anywhere in the audit quantities.
+fn guard(step: u64, reports: &[StateReport], penalty: f64, e0: f64) -> Result<(), RunError> {
+    let e = total_energy(reports, penalty);
+    if !e.is_finite() {
+        return Err(RunError::Unstable {
+            step,
+            message: "total energy is not finite".into(),
+        });
+    }
+    if e0 > 0.0 && e > 10.0 * e0 {
+        return Err(RunError::Unstable {
+            step,
+            message: format!(
+                "total energy grew to {:.3}× its initial value (penalty energy {penalty:.3e} J): reduce dt or the penalty constant",
+                e / e0
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// FNV-1a over the bits of the final state (positions, velocities, diagnostics of every
+/// participant, all fluid particle positions).
+pub fn state_hash(reports: &[StateReport], frame: &OutputFrame) -> String {
+    let mut h: u64 = 0xcbf29ce484222325;
+    let mut eat = |v: f64| {
+        for b in v.to_bits().to_le_bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x100000001b3);
+        }
+    };
+    for r in reports {
+        for p in r.positions.iter().chain(r.velocities.iter()) {
+            p.iter().for_each(|&v| eat(v));
+        }
+        let d: Diagnostics = r.diagnostics;
+        let bytes: Vec<f64> = diagnostics_values(&d);
+        bytes.into_iter().for_each(&mut eat);
+    }
+    for p in &frame.positions {
+        p.iter().for_each(|&v| eat(v));
+    }
+    format!("{h:016x}")
+}
+
+fn diagnostics_values(d: &Diagnostics) -> Vec<f64> {
+    let mut v = vec![
+        d.mass,
+        d.internal_energy,
+        d.kinetic_energy,
+        d.strain_energy,
+        d.external_work,
+        d.pressure_mean,
+        d.pressure_min,
+        d.pressure_max,
+        d.number_density_mean,
+        d.tracked_pressure,
+        d.tracked_number_density,
+        d.enclosed_volume,
+    ];
+    v.extend_from_slice(&d.momentum);
+    v.extend_from_slice(&d.external_force);
+    v
+}
+
+fn prepare_out_dir(dir: &Path) -> Result<(), RunError> {
+    std::fs::create_dir_all(dir).map_err(|e| {
+        RunError::Other(format!("cannot create the output folder {}: {e}", dir.display()))
+    })?;
+    let probe = dir.join(".write-test");
+    std::fs::write(&probe, b"ok").map_err(|e| {
+        RunError::Other(format!("the output folder {} is not writable: {e}", dir.display()))
+    })?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn write_checkpoint(
+    dir: &Path,
+    scene_source: &str,
+    scene_file: &str,
+    opts: &RunOptions,
+    structure_command: Option<String>,
+    state: &CouplerState,
+    endpoints: &mut [Box<dyn Endpoint>],
+    step: u64,
+) -> Result<(), RunError> {
+    let fluid = endpoints[FLUID]
+        .checkpoint(step)?
+        .ok_or_else(|| RunError::Other("the fluid participant cannot write checkpoints".into()))?;
+    let structure = match endpoints.get_mut(STRUCT) {
+        Some(ep) => Some(ep.checkpoint(step)?.ok_or_else(|| {
+            RunError::Other(format!(
+                "the structure participant ({}) does not support checkpoints (capability 'checkpoint')",
+                ep.solver()
+            ))
+        })?),
+        None => None,
+    };
+    let cp = Checkpoint {
+        protocol_version: protocol::PROTOCOL_VERSION,
+        scene_source: scene_source.to_string(),
+        scene_file: scene_file.to_string(),
+        in_process: opts.mode == Mode::InProcess,
+        structure_command,
+        coupler: state.clone(),
+        fluid,
+        structure,
+    };
+    let bytes = protocol::codec::encode(&cp).map_err(|e| RunError::Other(e.to_string()))?;
+    let tmp = dir.join(".checkpoint.bin.tmp");
+    std::fs::write(&tmp, &bytes)
+        .and_then(|_| std::fs::rename(&tmp, dir.join("checkpoint.bin")))
+        .map_err(|e| RunError::Other(format!("cannot write checkpoint in {}: {e}", dir.display())))
+}
+
+/// Read the checkpoint of a run folder.
+pub fn read_checkpoint(dir: &Path) -> Result<Checkpoint, String> {
+    let path = dir.join("checkpoint.bin");
+    let bytes = std::fs::read(&path).map_err(|e| {
+        format!(
+            "{}: no checkpoint to resume from ({e}); run with --checkpoint-every K first",
+            path.display()
+        )
+    })?;
+    let cp: Checkpoint = protocol::codec::decode(&bytes)
+        .map_err(|e| format!("{}: damaged checkpoint: {e}", path.display()))?;
+    if cp.protocol_version != protocol::PROTOCOL_VERSION {
+        return Err(format!(
+            "{}: written by protocol version {}, this coupler speaks {}",
+            path.display(),
+            cp.protocol_version,
+            protocol::PROTOCOL_VERSION
+        ));
+    }
+    Ok(cp)
+}

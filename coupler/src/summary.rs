@@ -1,0 +1,77 @@
+//! `summary.json`: written at the end of every run, also a failed one (CONTRACT.md).
+
+use serde::Serialize;
+
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct Timing {
+    pub fluid_seconds: f64,
+    pub structure_seconds: f64,
+    pub contact_seconds: f64,
+    /// Time the coupler spent moving data and waiting on the exchange beyond the slower
+    /// participant's compute time of each step.
+    pub exchange_seconds: f64,
+    /// Time writing history, VTK and checkpoints.
+    pub output_seconds: f64,
+    /// Time to launch and set up the participants.
+    pub setup_seconds: f64,
+    /// Wall time of the step loop.
+    pub loop_seconds: f64,
+}
+
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct Summary {
+    pub status: String,
+    pub message: String,
+    pub scene: String,
+    /// "processes" or "in-process".
+    pub mode: String,
+    pub fluid_solver: String,
+    pub structure_solver: String,
+    pub steps: u64,
+    pub dt: f64,
+    pub t_end: f64,
+    pub wall_seconds: f64,
+    pub timing: Timing,
+    pub fluid_particles: u64,
+    pub wall_particles: u64,
+    pub structure_nodes: u64,
+    pub structure_elements: u64,
+    pub mass_initial: f64,
+    pub mass_final: f64,
+    pub energy_initial: f64,
+    pub energy_final: f64,
+    /// (energy_final − energy_initial) / energy_initial.
+    pub energy_drift: f64,
+    /// Fluid particles outside the closed gas domain (tank ∪ capped tube, by generalised
+    /// winding number) at the end with no penalty force holding them.
+    pub leaked_particles: u64,
+    /// Particles behind the film at the end but under penalty force (being pushed back).
+    pub penetrating_particles: u64,
+    pub max_penetration: f64,
+    /// Particles that crossed the film within one step (collision guard), over the run.
+    pub crossed_particles: u64,
+    pub mean_pressure_final: f64,
+    pub p_adiabatic: f64,
+    pub p_isothermal: f64,
+    pub tube_volume: f64,
+    pub tank_volume: f64,
+    /// Stable steps predicted by each participant and the penalty oscillator, vs dt.
+    pub stable_dt_fluid: f64,
+    pub stable_dt_structure: f64,
+    pub stable_dt_penalty: f64,
+    /// The run plan: what is on, what is skipped and why.
+    pub plan: Vec<String>,
+    /// Fingerprint of the final state (positions, velocities, diagnostics of both participants),
+    /// to compare runs bit for bit.
+    pub state_hash: String,
+}
+
+impl Summary {
+    /// Write atomically (temporary file + rename) so that a reader never sees half a file.
+    pub fn write(&self, dir: &std::path::Path) -> std::io::Result<()> {
+        let text = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
+        let tmp = dir.join(".summary.json.tmp");
+        std::fs::write(&tmp, text + "\n")?;
+        std::fs::rename(tmp, dir.join("summary.json"))
+    }
+}
