@@ -267,7 +267,7 @@ impl<M: FilmForces> ExplicitSolver<M> {
         d.enclosed_volume = self
             .pressure
             .enclosed_volume(&self.state.x, &self.triangles);
-        d.stress_max = self.fields().1;
+        d.stress_max = self.film.stress_max();
         d
     }
 }

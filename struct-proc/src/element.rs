@@ -97,10 +97,11 @@ impl Element {
     ) -> StressPoint {
         let h = self.displacement_gradient(u);
         let e = self.green_lagrange(h);
-        let sp = stress_point(film, e, wrinkling);
+        let mut sp = stress_point(film, e, wrinkling);
         let fc1 = add(self.basis[0], h[0]);
         let fc2 = add(self.basis[1], h[1]);
         let s = sp.stress;
+        sp.cauchy_principal = cauchy_from(fc1, fc2, s);
         let w = -self.area * film.thickness;
         // F S = [fc1 fc2] S: columns p1 = S11 fc1 + S12 fc2, p2 = S12 fc1 + S22 fc2.
         let p1 = add(scale(fc1, s[0]), scale(fc2, s[2]));
@@ -119,21 +120,26 @@ impl Element {
     /// ratio). For the small strains of the verification cases they equal the 2nd PK values.
     pub fn cauchy_principal(&self, u: [V3; 3], s: [f64; 3]) -> [f64; 2] {
         let h = self.displacement_gradient(u);
-        let fc1 = add(self.basis[0], h[0]);
-        let fc2 = add(self.basis[1], h[1]);
-        let c = [dot(fc1, fc1), dot(fc2, fc2), dot(fc1, fc2)];
-        let j = (c[0] * c[1] - c[2] * c[2]).max(0.0).sqrt();
-        if j == 0.0 {
-            return [0.0, 0.0];
-        }
-        // M = S C (2×2, not symmetric); its eigenvalues are real.
-        let m11 = s[0] * c[0] + s[2] * c[2];
-        let m12 = s[0] * c[2] + s[2] * c[1];
-        let m21 = s[2] * c[0] + s[1] * c[2];
-        let m22 = s[2] * c[2] + s[1] * c[1];
-        let tr = 0.5 * (m11 + m22);
-        let det = m11 * m22 - m12 * m21;
-        let disc = (tr * tr - det).max(0.0).sqrt();
-        [(tr + disc) / j, (tr - disc) / j]
+        cauchy_from(add(self.basis[0], h[0]), add(self.basis[1], h[1]), s)
     }
+}
+
+/// Principal Cauchy stresses from the deformation-gradient columns and the 2nd PK stress
+/// (see [`Element::cauchy_principal`]).
+#[inline(always)]
+fn cauchy_from(fc1: V3, fc2: V3, s: [f64; 3]) -> [f64; 2] {
+    let c = [dot(fc1, fc1), dot(fc2, fc2), dot(fc1, fc2)];
+    let j = (c[0] * c[1] - c[2] * c[2]).max(0.0).sqrt();
+    if j == 0.0 {
+        return [0.0, 0.0];
+    }
+    // M = S C (2×2, not symmetric); its eigenvalues are real.
+    let m11 = s[0] * c[0] + s[2] * c[2];
+    let m12 = s[0] * c[2] + s[2] * c[1];
+    let m21 = s[2] * c[0] + s[1] * c[2];
+    let m22 = s[2] * c[2] + s[1] * c[1];
+    let tr = 0.5 * (m11 + m22);
+    let det = m11 * m22 - m12 * m21;
+    let disc = (tr * tr - det).max(0.0).sqrt();
+    [(tr + disc) / j, (tr - disc) / j]
 }

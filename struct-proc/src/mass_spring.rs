@@ -208,6 +208,16 @@ impl FilmForces for MassSpringFilm {
         smax
     }
 
+    /// The largest spring stress T / (t ΣA / ℓ)… summarised per triangle by
+    /// [`FilmForces::element_fields`]; here the cheap bound over springs `T ℓ / (ΣA t)`.
+    fn stress_max(&self) -> f64 {
+        self.springs
+            .iter()
+            .zip(&self.tension)
+            .map(|(s, t)| t * s.rest / (s.area * self.thickness))
+            .fold(0.0f64, f64::max)
+    }
+
     fn elements(&self) -> usize {
         self.elements.len()
     }

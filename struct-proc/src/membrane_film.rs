@@ -23,6 +23,7 @@ struct Slot {
     f: [V3; 3],
     stress: [f64; 3],
     strain: [f64; 2],
+    cauchy: [f64; 2],
     energy: f64,
     state: WrinkleState,
 }
@@ -90,13 +91,14 @@ impl MembraneFilm {
     }
 }
 
-/// Stable explicit time step of a constant-strain triangle mesh with lumped masses:
+/// Stable explicit step of a constant-strain triangle mesh with lumped masses:
 /// `dt = h_min / c` with the smallest element altitude `h_min` and the wave speed
 /// `c = sqrt((Ē (1 + 3 ε1⁺) + S0⁺) / ρ_s)`. The factor `1 + 3 ε1` is the tangent stiffness of a
 /// St. Venant–Kirchhoff film stretched to ε1 (`d(λ S)/dλ = E (3λ² − 1)/2`, λ² = 1 + 2ε1), so
-/// the estimate stays conservative as the film stretches. For a triangle the largest
-/// eigenfrequency of lumped mass and stiffness is about `c / h_min`·2, giving the estimate
-/// (checked against measured limits by the `explicit-stability` case).
+/// the estimate follows the film as it stiffens. Measured against the exact limit 2/ω_max
+/// (`explicit-stability`), it is conservative: by ≈ 13 % on a structured square mesh, ≈ 40 %
+/// on the paper's tube (whose smallest altitudes sit in the cap). (The element-eigenvalue
+/// bound, tried as an alternative, is more conservative still on these meshes.)
 pub fn membrane_stable_dt(film: &Film, min_altitude: f64, max_strain: f64) -> f64 {
     let stiff = film.plane_modulus() * (1.0 + 3.0 * max_strain.max(0.0)) + film.prestress.max(0.0);
     min_altitude / (stiff / film.density).sqrt()
@@ -111,6 +113,7 @@ impl FilmForces for MembraneFilm {
             let sp = el.internal_forces(film, wrinkling, u, &mut slot.f);
             slot.stress = sp.stress;
             slot.strain = sp.strain_principal;
+            slot.cauchy = sp.cauchy_principal;
             slot.state = sp.state;
             slot.energy = sp.energy_density * el.area * film.thickness;
         };
@@ -148,6 +151,7 @@ impl FilmForces for MembraneFilm {
         self.slots.iter().map(|s| s.energy).sum()
     }
 
+    /// `h_min / c` at the current largest stretch ([`membrane_stable_dt`]).
     fn stable_dt(&self) -> f64 {
         membrane_stable_dt(&self.film, self.min_altitude, self.max_strain())
     }
@@ -160,21 +164,23 @@ impl FilmForces for MembraneFilm {
         c
     }
 
-    fn element_fields(&self, x0: &[V3], x: &[V3], out: &mut ElementFields) -> f64 {
+    fn element_fields(&self, _x0: &[V3], _x: &[V3], out: &mut ElementFields) -> f64 {
         out.stress_principal.clear();
         out.strain_principal.clear();
         out.state.clear();
-        let mut smax = 0.0f64;
-        for (el, s) in self.elements.iter().zip(&self.slots) {
-            let [a, b, c] = el.nodes.map(|v| v as usize);
-            let u = [sub(x[a], x0[a]), sub(x[b], x0[b]), sub(x[c], x0[c])];
-            let sp = el.cauchy_principal(u, s.stress);
-            smax = smax.max(sp[0]);
-            out.stress_principal.push(sp);
+        for s in &self.slots {
+            out.stress_principal.push(s.cauchy);
             out.strain_principal.push(s.strain);
             out.state.push(s.state);
         }
-        smax
+        self.stress_max()
+    }
+
+    fn stress_max(&self) -> f64 {
+        self.slots
+            .iter()
+            .map(|s| s.cauchy[0])
+            .fold(0.0f64, f64::max)
     }
 
     fn elements(&self) -> usize {

@@ -27,14 +27,17 @@ pub enum WrinkleState {
     Slack = 2,
 }
 
-/// Stress of one element: 2nd PK components `[S11, S22, S12]`, state, energy density ψ and
-/// the principal strains (ε1, ε2).
+/// Stress of one element: 2nd PK components `[S11, S22, S12]`, state, energy density ψ,
+/// the principal strains (ε1, ε2) and principal Cauchy stresses.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StressPoint {
     pub stress: [f64; 3],
     pub state: WrinkleState,
     pub energy_density: f64,
     pub strain_principal: [f64; 2],
+    /// Principal Cauchy stresses (σ1, σ2) referred to the reference thickness; filled by
+    /// [`crate::element::Element::internal_forces`] (which knows the deformation), else 0.
+    pub cauchy_principal: [f64; 2],
 }
 
 /// Principal values (λ1 ≥ λ2) of the symmetric tensor `[a11, a22, a12]` and the radius of its
@@ -57,6 +60,7 @@ pub fn stress_point(film: &Film, e: [f64; 3], wrinkling: bool) -> StressPoint {
         state,
         energy_density: film.energy_principal(e1, e2),
         strain_principal: [e1, e2],
+        cauchy_principal: [0.0; 2],
     };
     if !wrinkling {
         return elastic(WrinkleState::Taut);
@@ -78,6 +82,7 @@ pub fn stress_point(film: &Film, e: [f64; 3], wrinkling: bool) -> StressPoint {
             state: WrinkleState::Wrinkled,
             energy_density: film.energy_principal(e1, e2w),
             strain_principal: [e1, e2],
+            cauchy_principal: [0.0; 2],
         };
     }
     let es = -s0 / (eb * (1.0 + nu));
@@ -86,5 +91,6 @@ pub fn stress_point(film: &Film, e: [f64; 3], wrinkling: bool) -> StressPoint {
         state: WrinkleState::Slack,
         energy_density: film.energy_principal(es, es),
         strain_principal: [e1, e2],
+        cauchy_principal: [0.0; 2],
     }
 }

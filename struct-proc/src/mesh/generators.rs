@@ -59,6 +59,39 @@ fn orient_by(mesh: &mut TriMesh, gas_dir: impl Fn(V3) -> V3) {
     }
 }
 
+/// Laplacian smoothing of the nodes `first..` (the cap's interior) over the triangles `tris`:
+/// each node moves to the mean of its neighbours, `iterations` times. It evens out the
+/// skewed triangles where rings of different node counts meet (their smallest altitude sets
+/// the stable time step).
+fn smooth(pos: &mut [V3], tris: &[[u32; 3]], first: usize, iterations: usize) {
+    let n = pos.len();
+    let mut nbrs: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for t in tris {
+        for k in 0..3 {
+            let (a, b) = (t[k] as usize, t[(k + 1) % 3] as usize);
+            nbrs[a].push(b);
+            nbrs[b].push(a);
+        }
+    }
+    for l in &mut nbrs {
+        l.sort_unstable();
+        l.dedup();
+    }
+    for _ in 0..iterations {
+        for i in first..n {
+            if nbrs[i].is_empty() {
+                continue;
+            }
+            let mut c = [0.0; 3];
+            for &j in &nbrs[i] {
+                c = [c[0] + pos[j][0], c[1] + pos[j][1], c[2] + pos[j][2]];
+            }
+            let k = nbrs[i].len() as f64;
+            pos[i] = [c[0] / k, c[1] / k, c[2] / k];
+        }
+    }
+}
+
 fn push_ring(pos: &mut Vec<V3>, centre: V3, radius: f64, n: u32, phase: f64) -> Ring {
     let ring = Ring {
         first: pos.len() as u32,
@@ -140,10 +173,12 @@ pub fn tube(
             1,
             0.0,
         ));
+        let first_cap_tri = tris.len();
         for r in &cap {
             stitch(r, outer, &mut tris);
             outer = r;
         }
+        smooth(&mut pos, &tris[first_cap_tri..], cap[0].first as usize, 30);
     }
     let mut mesh = TriMesh {
         positions: pos,

@@ -117,16 +117,6 @@ pub(crate) fn static_taut(
     (second, c[1] == 0 && c[2] == 0)
 }
 
-#[doc(hidden)]
-pub fn static_taut_pub(
-    s: &mut ExplicitSolver<MembraneFilm>,
-    force_scale: f64,
-    tol: f64,
-    max_steps: usize,
-) -> (crate::relax::Relaxed, bool) {
-    static_taut(s, force_scale, tol, max_steps)
-}
-
 /// A case result that also fails when `extra_ok` is false (a side condition of the case).
 pub(crate) fn result(
     name: &str,

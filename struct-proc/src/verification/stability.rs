@@ -3,9 +3,9 @@
 //! The exact limit of the central-difference scheme is `dt* = 2 / ω_max`, with ω_max the
 //! largest eigenfrequency of the lumped-mass system linearised at the state (found by power
 //! iteration on `M⁻¹ K`, K by central differences of the internal forces). The case checks
-//! that the estimate `h_min / c` ([`crate::membrane_stable_dt`]) is conservative and close
-//! (value = (dt* − dt_est)/dt*, must lie in [0, tolerance]), and that actual runs are stable at
-//! 0.9 dt* and blow up at 1.1 dt*.
+//! that the estimate `h_min / c` ([`crate::membrane_stable_dt`]) is conservative
+//! (value = (dt* − dt_est)/dt*, must lie in [0, tolerance]), and that actual runs confirm the
+//! limit: stable at 0.9 dt* (and at the estimate), blown up at 1.1 dt*.
 
 use super::{membrane_solver, result};
 use crate::dynamics::ExplicitSolver;
@@ -106,36 +106,67 @@ fn stays_bounded(
     e.is_finite() && e < 1e3 * e0
 }
 
+/// Estimate, limit and the two runs for one mesh: (dt_est, dt_limit, stable at 0.9·limit and
+/// at the estimate, unstable at 1.1·limit).
+fn check_mesh(
+    m: &protocol::geometry::TriMesh,
+    material: Material,
+    tension: f64,
+    iterations: usize,
+    steps: usize,
+) -> (f64, f64, bool, bool) {
+    let mut s = membrane_solver(m, material, tension, false, PressureLoad::None, 0.0);
+    let dt_est = s.film.stable_dt();
+    let dt_limit = 2.0 / max_frequency(&mut s, iterations);
+    let stable =
+        stays_bounded(s.clone(), 0.9 * dt_limit, steps) && stays_bounded(s.clone(), dt_est, steps);
+    let unstable = !stays_bounded(s, 1.1 * dt_limit, steps);
+    (dt_est, dt_limit, stable, unstable)
+}
+
 pub fn explicit_stability(quick: bool) -> CaseResult {
+    // A pre-tensioned square with only its corners fixed (all in-plane and out-of-plane modes
+    // free), and the paper's tube (polyimide, 24 × 30, fixed ring).
     let n = if quick { 8 } else { 16 };
-    let mut m = mesh::rectangle(1.0, 1.0, n, n);
-    // Keep the corners fixed only, so that in-plane and out-of-plane modes are all free.
-    m.fixed = vec![0, n, n * (n + 1), n * (n + 1) + n];
-    let material = Material {
+    let mut square = mesh::rectangle(1.0, 1.0, n, n);
+    square.fixed = vec![0, n, n * (n + 1), n * (n + 1) + n];
+    let film = Material {
         young: 1e6,
         poisson: 0.3,
         thickness: 1e-3,
         density: 1000.0,
     };
-    let mut s = membrane_solver(&m, material, 10.0, false, PressureLoad::None, 0.0);
-    let dt_est = s.film.stable_dt();
-    let omega = max_frequency(&mut s, if quick { 300 } else { 600 });
-    let dt_limit = 2.0 / omega;
-    let steps = if quick { 3000 } else { 10000 };
-    let stable_below = stays_bounded(s.clone(), 0.9 * dt_limit, steps);
-    let unstable_above = !stays_bounded(s.clone(), 1.1 * dt_limit, steps);
-    let stable_at_estimate = stays_bounded(s.clone(), dt_est, steps);
-    let value = (dt_limit - dt_est) / dt_limit;
+    let polyimide = Material {
+        young: 3e9,
+        poisson: 0.34,
+        thickness: 50e-6,
+        density: 1420.0,
+    };
+    let tube = mesh::tube(0.01, 0.058, 24, 30, true, [0.0; 3]);
+    let (iterations, steps) = if quick { (300, 2000) } else { (1000, 10000) };
+    let a = check_mesh(&square, film, 10.0, iterations, steps);
+    let b = check_mesh(
+        &tube,
+        polyimide,
+        0.0,
+        iterations,
+        if quick { 600 } else { steps },
+    );
+    let conservatism = |r: &(f64, f64, bool, bool)| (r.1 - r.0) / r.1;
+    let value = conservatism(&a).max(conservatism(&b));
+    let ok = [&a, &b].iter().all(|r| r.0 <= r.1 && r.2 && r.3);
     result(
         "explicit-stability",
-        "(dt_limit − dt_estimate)/dt_limit, dt_limit = 2/ω_max; must be ≥ 0, runs stable at \
-         0.9·dt_limit and unstable at 1.1·dt_limit",
+        "how conservative the printed stable dt h_min/c is: max over meshes of \
+         (dt_limit − dt_estimate)/dt_limit with dt_limit = 2/ω_max (power iteration); the \
+         estimate must not exceed the limit, runs must be stable at the estimate and at \
+         0.9·dt_limit and blow up at 1.1·dt_limit",
         value,
-        0.35,
-        value >= 0.0 && stable_below && unstable_above && stable_at_estimate,
+        0.5,
+        ok,
     )
-    .with("dt_estimate", dt_est)
-    .with("dt_limit", dt_limit)
-    .with("stable_at_0.9_limit", stable_below as u8 as f64)
-    .with("unstable_at_1.1_limit", unstable_above as u8 as f64)
+    .with("square_dt_estimate", a.0)
+    .with("square_dt_limit", a.1)
+    .with("tube_dt_estimate", b.0)
+    .with("tube_dt_limit", b.1)
 }

@@ -1,0 +1,70 @@
+//! Element updates per second of the FEM membrane on a 10⁵-element tube.
+//!
+//! `cargo bench -p struct-proc --bench membrane` — criterion reports the throughput in
+//! elements per second for one internal-force evaluation (serial and on the thread pool) and
+//! for one full explicit sub-step (forces, pressure, update).
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use membrane::dynamics::ExplicitSolver;
+use membrane::film::FilmForces;
+use membrane::material::Film;
+use membrane::membrane_film::MembraneFilm;
+use membrane::mesh;
+use protocol::setup::{Material, PressureLoad};
+use std::hint::black_box;
+
+fn bench(c: &mut Criterion) {
+    // 200 around × 250 along: 100 000 cylinder elements + the cap.
+    let m = mesh::tube(0.01, 0.058, 200, 250, true, [0.0; 3]);
+    let material = Material {
+        young: 3e9,
+        poisson: 0.34,
+        thickness: 50e-6,
+        density: 1420.0,
+    };
+    let film =
+        MembraneFilm::new(Film::new(&material, 0.0), true, &m.positions, &m.triangles).unwrap();
+    let mut solver = ExplicitSolver::new(
+        film,
+        m.positions.clone(),
+        m.triangles.clone(),
+        &m.fixed,
+        material.density,
+        material.thickness,
+        0.0,
+        PressureLoad::Constant { pressure: 1e5 },
+    )
+    .unwrap();
+    // Inflate a little so that the elements are strained (taut and wrinkled ones).
+    for _ in 0..200 {
+        let h = 0.9 * solver.film.stable_dt();
+        solver.substep(h);
+    }
+    let x = solver.state.x.clone();
+    let mut f = vec![[0.0; 3]; x.len()];
+    let ne = m.triangles.len() as u64;
+    let mut g = c.benchmark_group("membrane");
+    g.throughput(Throughput::Elements(ne));
+    g.sample_size(20);
+    for parallel in [false, true] {
+        let mut film = solver.film.clone();
+        film.set_parallel(parallel);
+        let name = if parallel {
+            "forces_parallel"
+        } else {
+            "forces_serial"
+        };
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                film.compute(&m.positions, black_box(&x), &mut f);
+                black_box(&f);
+            })
+        });
+    }
+    let h = 0.5 * solver.film.stable_dt();
+    g.bench_function("substep", |b| b.iter(|| solver.substep(black_box(h))));
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
