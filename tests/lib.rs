@@ -6,3 +6,5 @@
 pub mod echo;
 #[path = "src/harness.rs"]
 pub mod harness;
+#[path = "src/binaries.rs"]
+pub mod binaries;
