@@ -59,7 +59,9 @@ struct DensOut {
     /// Σ m_j v_ij·∇W (continuity dρ/dt).
     div_sum: f64,
     curl: f64,
-    /// 0 ok, 1 h reached the search radius, 2 iteration did not converge.
+    /// Entries in the neighbour list.
+    count: u32,
+    /// 0 ok, 1 h reached the search radius, 2 iteration did not converge, 3 list overflow.
     status: u8,
 }
 
@@ -90,6 +92,9 @@ pub struct Workspace {
     mirror: MirrorScratch,
     dens: Vec<DensOut>,
     force: Vec<ForceOut>,
+    /// Neighbour lists (sorted slots within the search radius), `stride` per particle.
+    nbr: Vec<u32>,
+    stride: usize,
     c: Vec<f64>,
     alpha_eff: Vec<f64>,
     pterm: Vec<f64>,
@@ -121,6 +126,30 @@ fn for_each<T: Send>(
     }
 }
 
+/// Like [`for_each`] with a second slice cut in chunks of `stride` per element.
+fn for_each_chunked<T: Send, U: Send>(
+    pool: Option<&rayon::ThreadPool>,
+    out: &mut [T],
+    chunks: &mut [U],
+    stride: usize,
+    f: impl Fn(usize, &mut T, &mut [U]) + Sync + Send,
+) {
+    match pool {
+        Some(p) if out.len() >= PARALLEL_MIN => p.install(|| {
+            out.par_iter_mut()
+                .zip(chunks.par_chunks_mut(stride))
+                .with_min_len(64)
+                .enumerate()
+                .for_each(|(i, (o, c))| f(i, o, c))
+        }),
+        _ => out
+            .iter_mut()
+            .zip(chunks.chunks_mut(stride))
+            .enumerate()
+            .for_each(|(i, (o, c))| f(i, o, c)),
+    }
+}
+
 /// Evaluates the rates at `stage` into `out`. With summation density (and variable h) the
 /// stage's ρ and h are updated in place. Errors name the particle and the quantity.
 pub fn evaluate(
@@ -133,17 +162,23 @@ pub fn evaluate(
     let n = stage.len();
     out.resize(n);
     let hmax = stage.h.iter().cloned().fold(0.0, f64::max);
-    let mut radius = SUPPORT * hmax * if phys.fixed_h.is_some() { 1.0 } else { 1.25 };
+    // Variable h: each h_i may grow by `grow` over its guess within one evaluation; the lists
+    // hold every pair closer than 2·grow·max(h_i, h_j), which covers the final supports.
+    let mut grow: f64 = if phys.fixed_h.is_some() { 1.0 } else { 1.3 };
     let mut attempt = 0;
     loop {
-        prepare(phys, ws, stage, radius);
-        let status = density_pass(phys, pool, ws, stage, radius);
+        prepare(phys, ws, stage, SUPPORT * hmax * grow);
+        let status = density_pass(phys, pool, ws, stage, grow);
         match status {
             Ok(()) => break,
             Err((i, 1)) if attempt < 8 => {
                 let _ = i;
-                radius *= 1.5;
+                grow *= 1.5;
                 attempt += 1;
+            }
+            Err((_, 3)) => {
+                // A neighbour list overflowed: widen the lists and redo.
+                ws.stride *= 2;
             }
             Err((i, _)) => {
                 return Err(format!(
@@ -235,49 +270,88 @@ fn density_pass(
     pool: Option<&rayon::ThreadPool>,
     ws: &mut Workspace,
     stage: &Stage,
-    radius: f64,
+    grow: f64,
 ) -> Result<(), (usize, u8)> {
     let n = stage.len();
     ws.dens.clear();
     ws.dens.resize(n, DensOut::default());
+    if ws.stride == 0 {
+        ws.stride = 64;
+    }
+    let stride = ws.stride;
+    ws.nbr.clear();
+    ws.nbr.resize(n * stride, 0);
     let grid = &ws.grid_b;
     let recs = &ws.recs;
     let k = phys.kernel;
     let dim = phys.dim as f64;
     let summation = phys.summation;
-    for_each(pool, &mut ws.dens, |i, o| {
+    let reach = SUPPORT * grow;
+    let eta_d = phys.eta.powi(phys.dim as i32);
+    let powd = |h: f64| match phys.dim {
+        1 => h,
+        2 => h * h,
+        _ => h * h * h,
+    };
+    for_each_chunked(pool, &mut ws.dens, &mut ws.nbr, stride, |i, o, list| {
         let xi = stage.x[i];
         let vi = stage.v[i];
         let mi = phys.mass[i];
+        let hi0 = stage.h[i];
+        // Neighbour list: every record within the list radius, in sorted order.
+        let mut count = 0usize;
+        let mut overflow = false;
+        grid.for_each_row(xi, |range| {
+            let base = range.start;
+            for (off, rec) in recs[range].iter().enumerate() {
+                let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                let hm = if rec.h > hi0 { rec.h } else { hi0 };
+                let rl = reach * hm;
+                if r2 < rl * rl {
+                    if count < list.len() {
+                        list[count] = (base + off) as u32;
+                        count += 1;
+                    } else {
+                        overflow = true;
+                    }
+                }
+            }
+        });
+        if overflow {
+            o.status = 3;
+            return;
+        }
+        let list = &list[..count];
+        o.count = count as u32;
         // Sum at a given h: (ρ, Σ m ∂W/∂h).
         let sums = |h: f64| -> (f64, f64) {
             let r2max = (SUPPORT * h) * (SUPPORT * h);
             let (mut rho, mut drho) = (0.0, 0.0);
-            grid.for_each_row(xi, |range| {
-                for rec in &recs[range] {
-                    let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
-                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                    if r2 < r2max {
-                        let (w, _, dwdh) = k.eval(r2.sqrt(), h);
-                        rho += rec.m * w;
-                        drho += rec.m * dwdh;
-                    }
+            for &slot in list {
+                let rec = &recs[slot as usize];
+                let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                if r2 < r2max {
+                    let (w, _, dwdh) = k.eval(r2.sqrt(), h);
+                    rho += rec.m * w;
+                    drho += rec.m * dwdh;
                 }
-            });
+            }
             (rho, drho)
         };
         let h = match phys.fixed_h {
             Some(h) => h,
             None => {
                 // g(h) = h^d ρ_sum(h) − m η^d is non-decreasing in h: Newton inside a bracket.
-                let target = mi * phys.eta.powf(dim);
-                let hcap = 0.5 * radius;
+                let target = mi * eta_d;
+                let hcap = grow * hi0;
                 let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
                 let mut h = stage.h[i].min(hcap);
                 let mut converged = false;
                 for _ in 0..100 {
                     let (rho, drho) = sums(h);
-                    let hd = h.powf(dim);
+                    let hd = powd(h);
                     let g = hd * rho - target;
                     if g < 0.0 {
                         lo = lo.max(h);
@@ -301,7 +375,7 @@ fn density_pass(
                         }
                         hn = hcap;
                     }
-                    let done = (hn - h).abs() <= 1e-12 * h;
+                    let done = (hn - h).abs() <= 1e-11 * h;
                     h = hn;
                     if done {
                         converged = true;
@@ -320,25 +394,24 @@ fn density_pass(
         let r2max = (SUPPORT * h) * (SUPPORT * h);
         let (mut rho, mut drho, mut nd, mut nn, mut div) = (0.0, 0.0, 0.0, 0u32, 0.0);
         let mut curl = [0.0; 3];
-        grid.for_each_row(xi, |range| {
-            for rec in &recs[range] {
-                let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
-                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                if r2 < r2max {
-                    let (w, f, dwdh) = k.eval(r2.sqrt(), h);
-                    rho += rec.m * w;
-                    drho += rec.m * dwdh;
-                    nd += w;
-                    nn += 1;
-                    let dv = [vi[0] - rec.v[0], vi[1] - rec.v[1], vi[2] - rec.v[2]];
-                    let mf = rec.m * f;
-                    div += mf * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
-                    curl[0] += mf * (dv[1] * d[2] - dv[2] * d[1]);
-                    curl[1] += mf * (dv[2] * d[0] - dv[0] * d[2]);
-                    curl[2] += mf * (dv[0] * d[1] - dv[1] * d[0]);
-                }
+        for &slot in list {
+            let rec = &recs[slot as usize];
+            let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
+            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            if r2 < r2max {
+                let (w, f, dwdh) = k.eval(r2.sqrt(), h);
+                rho += rec.m * w;
+                drho += rec.m * dwdh;
+                nd += w;
+                nn += 1;
+                let dv = [vi[0] - rec.v[0], vi[1] - rec.v[1], vi[2] - rec.v[2]];
+                let mf = rec.m * f;
+                div += mf * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
+                curl[0] += mf * (dv[1] * d[2] - dv[2] * d[1]);
+                curl[1] += mf * (dv[2] * d[0] - dv[0] * d[2]);
+                curl[2] += mf * (dv[0] * d[1] - dv[1] * d[0]);
             }
-        });
+        }
         let rho = if summation { rho } else { stage.rho[i] };
         o.rho = rho;
         o.h = h;
@@ -458,7 +531,6 @@ fn force_pass(
     let n = stage.len();
     ws.force.clear();
     ws.force.resize(n, ForceOut::default());
-    let grid = &ws.grid_b;
     let recs = &ws.recs;
     let k = phys.kernel;
     let fixed = phys.fixed_h.is_some();
@@ -474,7 +546,9 @@ fn force_pass(
     let energy = phys.energy_equation;
     let (c, alpha_eff, pterm) = (&ws.c, &ws.alpha_eff, &ws.pterm);
     let p_all = &out.p;
+    let (nbr, stride, dens) = (&ws.nbr, ws.stride, &ws.dens);
     for_each(pool, &mut ws.force, |i, o| {
+        let list = &nbr[i * stride..i * stride + dens[i].count as usize];
         let xi = stage.x[i];
         let vi = stage.v[i];
         let hi = stage.h[i];
@@ -487,8 +561,9 @@ fn force_pass(
         let mut acc = [0.0; 3];
         let mut dedt = 0.0;
         let mut vsig = 2.0 * ci;
-        grid.for_each_row(xi, |range| {
-            for rec in &recs[range] {
+        {
+            for &slot in list {
+                let rec = &recs[slot as usize];
                 let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
                 let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
                 let hj = if rec.h > 0.0 { rec.h } else { hi };
@@ -539,7 +614,7 @@ fn force_pass(
                     vsig = vs;
                 }
             }
-        });
+        }
         o.acc = acc;
         o.dedt = if energy { dedt } else { 0.0 };
         o.vsig = vsig;

@@ -131,6 +131,22 @@ impl Solver {
         Ok((n as u32).max(1))
     }
 
+    /// Re-evaluates the rates at the current state (after the state was edited, e.g. velocities
+    /// set by a relaxation) and resets the step counter and the external work.
+    pub fn restart(&mut self) -> Result<(), String> {
+        evaluate(
+            &self.phys,
+            self.pool.as_ref(),
+            &mut self.ws,
+            &mut self.run.cur,
+            &mut self.run.eval,
+        )?;
+        self.run.step = 0;
+        self.run.time = 0.0;
+        self.run.external_work = 0.0;
+        Ok(())
+    }
+
     /// Stable step of the fluid alone at the current state [s].
     pub fn stable_dt(&self) -> f64 {
         self.run.eval.dt_stable

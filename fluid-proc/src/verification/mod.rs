@@ -1,8 +1,17 @@
 //! Verification cases of SPEC §6 for the gas solver, each against an exact answer, and the
 //! generic driver [`run_isolated`] that runs a [`FluidSetup`] without coupler forces.
 
+pub mod acoustic;
+pub mod energy;
+pub mod rest;
 pub mod scenes;
+pub mod sod;
+
+pub use acoustic::{acoustic, acoustic_with, AcousticParams};
+pub use energy::{energy_conservation, energy_conservation_with};
+pub use rest::{rest_box, rest_box_with, RestParams};
 pub use scenes::{paper_tank, SchemeChoice};
+pub use sod::{sod_1d, sod_1d_convergence, sod_1d_with, sod_3d, sod_3d_with, SodParams};
 
 use crate::setup::FluidSetup;
 use crate::solver::Solver;

@@ -1,0 +1,252 @@
+//! Sod's shock tube (SPEC §6): ρ, v, p = 1, 0, 1 left and 0.125, 0, 0.1 right of x = 0,
+//! γ = 1.4, t = 0.15 on x ∈ [−0.5, 0.5], equal-mass particles (640 + 80 at full size). The ends
+//! are closed by three layers of fixed wall particles carrying the end states (the waves do not
+//! reach them by t = 0.15). Metric: L1 density error, volume-weighted over |x| < 0.4,
+//! Σ V_i |ρ_i − ρ_exact(x_i)| / Σ V_i, V_i = m_i/ρ_i, against the exact Riemann solution.
+
+use super::run_isolated;
+use super::scenes::SchemeChoice;
+use crate::exact::riemann::{Primitive, Riemann};
+use crate::geometry::{box_walls, cubic_lattice};
+use crate::setup::*;
+use crate::solver::Solver;
+use protocol::verify::CaseResult;
+
+pub const SOD_TOLERANCE: f64 = 3.5e-3;
+const GAMMA: f64 = 1.4;
+const T_END: f64 = 0.15;
+
+/// Parameters of a Sod run (the knobs of `coupler bench`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SodParams {
+    /// Particles left of the membrane (right: n_left/8 in 1-D, equal masses).
+    pub n_left: usize,
+    /// Coupling steps to t = 0.15 (sub-cycled further if the CFL step is smaller).
+    pub steps: u64,
+    pub scheme: Scheme,
+    /// Cross-section of the 3-D duct in right-side spacings (ignored in 1-D).
+    pub duct_cells: usize,
+}
+
+impl SodParams {
+    /// The default improved scheme (variable h, grad-h, Morris–Monaghan, conductivity).
+    pub fn improved(n_left: usize) -> SodParams {
+        let mut scheme = SchemeChoice::Improved.scheme(1.2, Integrator::Leapfrog);
+        scheme.courant = 0.25;
+        SodParams {
+            n_left,
+            steps: (n_left as u64 * 5 / 2).max(200),
+            scheme,
+            duct_cells: 4,
+        }
+    }
+}
+
+fn exact() -> Riemann {
+    Riemann::new(
+        Primitive {
+            rho: 1.0,
+            u: 0.0,
+            p: 1.0,
+        },
+        Primitive {
+            rho: 0.125,
+            u: 0.0,
+            p: 0.1,
+        },
+        GAMMA,
+    )
+}
+
+/// L1 density error of the solver's state at t (volume-weighted, |x| < 0.4).
+pub fn density_error(s: &Solver, t: f64) -> f64 {
+    let ex = exact();
+    let c = &s.run.cur;
+    let (mut num, mut den) = (0.0, 0.0);
+    for i in 0..c.len() {
+        let x = c.x[i][0];
+        if x.abs() < 0.4 {
+            let v = s.phys.mass[i] / c.rho[i];
+            num += v * (c.rho[i] - ex.sample(x / t).rho).abs();
+            den += v;
+        }
+    }
+    num / den
+}
+
+fn side(x: f64) -> (f64, f64) {
+    if x < 0.0 {
+        (1.0, 1.0)
+    } else {
+        (0.125, 0.1)
+    }
+}
+
+/// The 1-D or 3-D Sod setup.
+pub fn sod_setup(p: &SodParams, dim: u8) -> FluidSetup {
+    let dxl = 0.5 / p.n_left as f64;
+    // Equal masses: spacing ratio 8 in 1-D, 2 per axis in 3-D.
+    let ratio = if dim == 1 { 8.0 } else { 2.0 };
+    let dxr = ratio * dxl;
+    let width = if dim == 1 {
+        0.0
+    } else {
+        p.duct_cells as f64 * dxr
+    };
+    let mut particles = Vec::new();
+    let mut walls = Vec::new();
+    for (x0, x1, dx) in [(-0.5, 0.0, dxl), (0.0, 0.5, dxr)] {
+        let nx = ((x1 - x0) / dx).round() as usize;
+        let (rho, pr) = side(0.5 * (x0 + x1));
+        let mass = rho * dx.powi(dim as i32);
+        let e = pr / ((GAMMA - 1.0) * rho);
+        let nyz = if dim == 1 {
+            1
+        } else {
+            (width / dx).round() as usize
+        };
+        let (min, n) = if dim == 1 {
+            ([x0, -0.5 * dx, -0.5 * dx], [nx, 1, 1])
+        } else {
+            ([x0, 0.0, 0.0], [nx, nyz, nyz])
+        };
+        for mut pos in cubic_lattice(min, n, dx) {
+            if dim == 1 {
+                pos[1] = 0.0;
+                pos[2] = 0.0;
+            }
+            particles.push(ParticleInit {
+                position: pos,
+                velocity: [0.0; 3],
+                mass,
+                density: rho,
+                internal_energy: e,
+            });
+        }
+        let (bmin, bmax) = if dim == 1 {
+            ([x0, 0.0, 0.0], [x1, 0.0, 0.0])
+        } else {
+            ([x0, 0.0, 0.0], [x1, width, width])
+        };
+        for w in box_walls(bmin, bmax, dx, 3, &[]) {
+            // Drop the walls of the inner face x = 0 (the two halves meet there).
+            if (x0 < 0.0 && w.position[0] > 0.0) || (x0 >= 0.0 && w.position[0] < 0.0) {
+                continue;
+            }
+            walls.push(WallParticle {
+                position: w.position,
+                normal: w.normal,
+                layer: w.layer,
+                mass,
+                density: rho,
+            });
+        }
+    }
+    let mut scheme = p.scheme;
+    if let SmoothingLength::Fixed { h } = scheme.smoothing {
+        // A fixed-h scheme gets h as a factor of the left spacing.
+        scheme.smoothing = SmoothingLength::Fixed { h: h * dxl };
+    }
+    FluidSetup {
+        scene: format!("sod-{dim}d"),
+        dim,
+        gas: Gas {
+            kappa: GAMMA,
+            gas_constant: 1.0,
+        },
+        scheme,
+        particles,
+        walls,
+        periodic: [None; 3],
+        mesh: None,
+        tracked: vec![],
+        dt: T_END / p.steps as f64,
+        max_substeps: 64,
+        domain: None,
+    }
+}
+
+/// Runs one Sod case: (L1 density error, wall seconds, particles).
+pub fn sod_run(p: &SodParams, dim: u8) -> Result<(f64, f64, usize), String> {
+    let setup = sod_setup(p, dim);
+    let n = setup.particles.len();
+    let run = run_isolated(&setup, p.steps, |_| true).map_err(|e| e.to_string())?;
+    Ok((density_error(&run.solver, T_END), run.wall_seconds, n))
+}
+
+/// 1-D Sod with the given parameters: (L1 density error, wall seconds).
+pub fn sod_1d_with(p: &SodParams) -> Result<(f64, f64), String> {
+    sod_run(p, 1).map(|(e, w, _)| (e, w))
+}
+
+/// 3-D Sod in a walled duct: (L1 density error, wall seconds).
+pub fn sod_3d_with(p: &SodParams) -> Result<(f64, f64), String> {
+    sod_run(p, 3).map(|(e, w, _)| (e, w))
+}
+
+fn failed(name: &str, metric: &str, tol: f64, msg: String) -> CaseResult {
+    let mut r = CaseResult::new(
+        name,
+        &format!("{metric} (run failed: {msg})"),
+        f64::NAN,
+        tol,
+    );
+    r.passed = false;
+    r
+}
+
+const METRIC: &str = "L1 density error (volume-weighted, |x|<0.4)";
+
+/// The `sod-1d` case: 640 + 80 particles (the same in quick: it takes well under a second).
+pub fn sod_1d(_quick: bool) -> CaseResult {
+    let p = SodParams::improved(640);
+    match sod_run(&p, 1) {
+        Ok((e, w, n)) => CaseResult::new("sod-1d", METRIC, e, SOD_TOLERANCE)
+            .with("wall_seconds", w)
+            .with("particles", n as f64),
+        Err(m) => failed("sod-1d", METRIC, SOD_TOLERANCE, m),
+    }
+}
+
+/// Errors at four resolutions (n_left = 80, 160, 320, 640) and the least-squares order of
+/// error ∝ dx^order.
+pub fn sod_1d_convergence() -> (Vec<(usize, f64)>, f64) {
+    let mut out = Vec::new();
+    for n in [80, 160, 320, 640] {
+        let e = sod_run(&SodParams::improved(n), 1)
+            .map(|r| r.0)
+            .unwrap_or(f64::NAN);
+        out.push((n, e));
+    }
+    let pts: Vec<(f64, f64)> = out
+        .iter()
+        .map(|&(n, e)| ((1.0 / n as f64).ln(), e.ln()))
+        .collect();
+    let m = pts.len() as f64;
+    let (sx, sy) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    let (mx, my) = (sx / m, sy / m);
+    let (mut sxy, mut sxx) = (0.0, 0.0);
+    for p in &pts {
+        sxy += (p.0 - mx) * (p.1 - my);
+        sxx += (p.0 - mx) * (p.0 - mx);
+    }
+    (out, sxy / sxx)
+}
+
+/// The `sod-3d` case: the duct (4 × 4 right-side spacings across, walls around), compared with
+/// the 1-D error at the same left spacing; passes if error ≤ 2 × that (and the value reported
+/// is the 3-D error, tolerance 2 × the 1-D error).
+pub fn sod_3d(quick: bool) -> CaseResult {
+    let n = if quick { 60 } else { 160 };
+    let p = SodParams::improved(n);
+    let one = sod_run(&p, 1);
+    let three = sod_run(&p, 3);
+    match (one, three) {
+        (Ok((e1, _, _)), Ok((e3, w, n3))) => CaseResult::new("sod-3d", METRIC, e3, 2.0 * e1)
+            .with("error_1d_same_spacing", e1)
+            .with("wall_seconds", w)
+            .with("particles", n3 as f64)
+            .with("n_left", n as f64),
+        (Err(m), _) | (_, Err(m)) => failed("sod-3d", METRIC, f64::NAN, m),
+    }
+}

@@ -1,0 +1,63 @@
+//! A run restored from a checkpoint continues with exactly the bits of the uninterrupted run.
+
+mod common;
+use fluid::setup::Integrator;
+use fluid::verification::SchemeChoice;
+use fluid::FluidParticipant;
+use protocol::participant::{Participant, StateReport, StepInput};
+
+fn step(p: &mut FluidParticipant, n: u64, dt: f64) {
+    let input = StepInput {
+        step: n,
+        time: n as f64 * dt,
+        dt,
+        forces: vec![[1e-3, 0.0, 0.0]],
+        force_ids: vec![3],
+        ..Default::default()
+    };
+    p.advance(&input).unwrap();
+}
+
+#[test]
+fn restore_continues_bit_identically() {
+    for (choice, integ) in [
+        (SchemeChoice::Improved, Integrator::Leapfrog),
+        (SchemeChoice::Paper, Integrator::Rk4),
+    ] {
+        let setup = common::periodic_box(5, choice, integ);
+        let dt = setup.dt;
+        let mut a = FluidParticipant::new();
+        a.setup(setup.clone()).unwrap();
+        for n in 0..4 {
+            step(&mut a, n, dt);
+        }
+        let bytes = a.checkpoint().expect("checkpoint supported");
+        for n in 4..8 {
+            step(&mut a, n, dt);
+        }
+        let mut b = FluidParticipant::new();
+        b.setup(setup).unwrap();
+        b.restore(&bytes).unwrap();
+        for n in 4..8 {
+            step(&mut b, n, dt);
+        }
+        let (mut ra, mut rb) = (StateReport::default(), StateReport::default());
+        a.report(None, &mut ra);
+        b.report(None, &mut rb);
+        assert_eq!(
+            common::bits(&ra.positions),
+            common::bits(&rb.positions),
+            "{choice:?}"
+        );
+        assert_eq!(
+            common::bits(&ra.velocities),
+            common::bits(&rb.velocities),
+            "{choice:?}"
+        );
+        assert_eq!(ra.diagnostics, rb.diagnostics);
+        assert!(
+            b.restore(&bytes[..bytes.len() - 1]).is_err(),
+            "a truncated checkpoint is an error"
+        );
+    }
+}

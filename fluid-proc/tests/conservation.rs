@@ -1,0 +1,77 @@
+//! With no walls and no external force the discrete equations conserve momentum and total
+//! energy exactly (SPEC §1): Σ m_i a_i = 0 and Σ m_i (v_i·a_i + ė_i) = 0 to round-off at every
+//! evaluation, for the paper scheme and for the improved one (grad-h, viscosity, conductivity).
+
+mod common;
+use fluid::setup::Integrator;
+use fluid::solver::Solver;
+use fluid::verification::SchemeChoice;
+
+fn check_rates(choice: SchemeChoice) {
+    let mut setup = common::periodic_box(6, choice, Integrator::Rk4);
+    // Uneven pressure so that the pressure forces are not zero by symmetry.
+    for (i, p) in setup.particles.iter_mut().enumerate() {
+        p.internal_energy *= 1.0 + 0.2 * ((i * 7919 % 101) as f64 / 101.0 - 0.5);
+    }
+    let s = Solver::new(&setup).unwrap();
+    let ev = &s.run.eval;
+    let c = &s.run.cur;
+    let (mut p, mut pscale, mut de, mut escale) = ([0.0f64; 3], 0.0f64, 0.0f64, 0.0f64);
+    for i in 0..c.len() {
+        let m = s.phys.mass[i];
+        for k in 0..3 {
+            p[k] += m * ev.acc[i][k];
+            pscale += (m * ev.acc[i][k]).abs();
+        }
+        let w =
+            m * (c.v[i][0] * ev.acc[i][0] + c.v[i][1] * ev.acc[i][1] + c.v[i][2] * ev.acc[i][2]);
+        de += w + m * ev.dedt[i];
+        escale += w.abs() + (m * ev.dedt[i]).abs();
+    }
+    assert!(
+        pscale > 0.0 && escale > 0.0,
+        "the test field must produce forces"
+    );
+    for k in 0..3 {
+        assert!(
+            p[k].abs() < 1e-13 * pscale,
+            "{choice:?}: Σ m a[{k}] = {:e} of {pscale:e}",
+            p[k]
+        );
+    }
+    assert!(
+        de.abs() < 1e-13 * escale,
+        "{choice:?}: dE/dt = {de:e} of {escale:e}"
+    );
+}
+
+#[test]
+fn rates_conserve_momentum_and_energy_paper_scheme() {
+    check_rates(SchemeChoice::Paper);
+}
+
+#[test]
+fn rates_conserve_momentum_and_energy_improved_scheme() {
+    check_rates(SchemeChoice::Improved);
+}
+
+#[test]
+fn momentum_is_conserved_over_steps() {
+    for integrator in [Integrator::Rk4, Integrator::Leapfrog] {
+        let setup = common::periodic_box(5, SchemeChoice::Improved, integrator);
+        let run = fluid::verification::run_isolated(&setup, 20, |_| true).unwrap();
+        let d = fluid::diagnostics::diagnostics(&run.solver);
+        let scale: f64 = setup
+            .particles
+            .iter()
+            .map(|p| p.mass * p.velocity[0].abs())
+            .sum();
+        for k in 0..3 {
+            assert!(
+                d.momentum[k].abs() < 1e-13 * scale,
+                "{integrator:?}: P[{k}] = {:e}",
+                d.momentum[k]
+            );
+        }
+    }
+}

@@ -1,0 +1,56 @@
+//! The SPEC §6 cases of the gas solver at their quick sizes, each against its exact answer and
+//! tolerance (the same tolerance as the full cases that `coupler verify` runs).
+
+use fluid::verification::*;
+
+fn assert_case(r: &protocol::verify::CaseResult) {
+    eprintln!(
+        "{}: {} = {:e} (tolerance {:e}) {:?}",
+        r.name, r.metric, r.value, r.tolerance, r.extra
+    );
+    assert!(
+        r.passed,
+        "{} failed: {:e} > {:e} ({})",
+        r.name, r.value, r.tolerance, r.metric
+    );
+}
+
+#[test]
+fn sod_1d_error_and_observed_order() {
+    let (errors, order) = sod_1d_convergence();
+    eprintln!("sod-1d errors {errors:?}, order {order:.3}");
+    let (n, e) = *errors.last().unwrap();
+    assert_eq!(n, 640);
+    assert!(
+        e <= sod::SOD_TOLERANCE,
+        "sod-1d L1 density error {e:e} > {:e}",
+        sod::SOD_TOLERANCE
+    );
+    assert!(order >= 0.8, "observed order {order:.3} < 0.8");
+    for w in errors.windows(2) {
+        assert!(
+            w[1].1 < w[0].1,
+            "error must fall with resolution: {errors:?}"
+        );
+    }
+}
+
+#[test]
+fn sod_3d_duct_quick() {
+    assert_case(&sod_3d(true));
+}
+
+#[test]
+fn rest_box_quick() {
+    assert_case(&rest_box(true));
+}
+
+#[test]
+fn acoustic_quick() {
+    assert_case(&acoustic(true));
+}
+
+#[test]
+fn energy_conservation_quick() {
+    assert_case(&energy_conservation(true));
+}
