@@ -26,6 +26,19 @@ use protocol::participant::Diagnostics;
 use protocol::setup::PressureLoad;
 use serde::{Deserialize, Serialize};
 
+/// Default safety factor on the stable step: 0.9 for an elastic film; 0.5 with the
+/// wrinkle/slack model. Each state's tangent is no stiffer than the elastic one, but elements
+/// switching between taut and wrinkled from step to step make the explicit map of a wrinkling
+/// film unstable well below the elastic limit: a sheared, wrinkled square (`shear-wrinkle`
+/// mesh, disturbed) blows up at 0.7 × h_min/c and stays bounded at 0.5 ×.
+pub fn safety_for(wrinkling: bool) -> f64 {
+    if wrinkling {
+        0.5
+    } else {
+        0.9
+    }
+}
+
 /// The part of the state that is not derived from positions (what a checkpoint holds).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct DynamicState {
@@ -57,7 +70,7 @@ pub struct ExplicitSolver<M: FilmForces> {
     f_p: Vec<V3>,
     dx: Vec<V3>,
     fields: ElementFields,
-    /// Safety factor on the stable step when choosing sub-steps (0, 1].
+    /// Safety factor on the stable step when choosing sub-steps (0, 1] (see [`safety_for`]).
     pub safety: f64,
     /// Last pressure applied [Pa].
     pub last_pressure: f64,

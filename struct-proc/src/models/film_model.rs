@@ -170,7 +170,9 @@ impl<M: FilmForces> Participant for FilmModel<M> {
             setup.pressure_load,
         )
         .map_err(|e| ParticipantError::Setup(format!("mesh: {e}")))?;
-        solver.safety = options.safety;
+        solver.safety = options
+            .safety
+            .unwrap_or(crate::dynamics::safety_for(setup.wrinkling));
         self.options = options;
         let stable_dt = solver.film.stable_dt();
         let nodes = setup.mesh.positions.len();
@@ -196,7 +198,8 @@ impl<M: FilmForces> Participant for FilmModel<M> {
             format!(
                 "structure stable dt = {stable_dt:.4e} s (safety {}), coupling dt = {:.4e} s → \
                  {substeps} sub-step(s) per step (re-checked every step as the film stretches)",
-                self.options.safety, setup.dt
+                self.solver.as_ref().expect("set").safety,
+                setup.dt
             ),
             describe_load(&setup.pressure_load),
             format!("mass-proportional damping α = {} 1/s", setup.damping),

@@ -7,8 +7,9 @@ use protocol::setup::{PressureLoad, StructureSetup};
 /// Options every bundled model understands (unknown keys are rejected).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ModelOptions {
-    /// `safety=` factor on the stable step when choosing sub-steps, in (0, 1]; default 0.9.
-    pub safety: f64,
+    /// `safety=` factor on the stable step when choosing sub-steps, in (0, 1]; default
+    /// [`crate::dynamics::safety_for`] (0.9, or 0.5 with the wrinkle model).
+    pub safety: Option<f64>,
     /// `substeps=` smallest number of sub-steps per coupling step, ≥ 1; default 1.
     pub min_substeps: u32,
     /// `parallel=` element evaluation on the thread pool: `auto` (default: from 20 000
@@ -19,7 +20,7 @@ pub struct ModelOptions {
 impl Default for ModelOptions {
     fn default() -> Self {
         ModelOptions {
-            safety: 0.9,
+            safety: None,
             min_substeps: 1,
             parallel: None,
         }
@@ -59,7 +60,7 @@ impl ModelOptions {
                             "option safety = {v} out of range (0, 1]"
                         )));
                     }
-                    o.safety = v;
+                    o.safety = Some(v);
                 }
                 "substeps" => {
                     let v: u32 = value.parse().map_err(|_| {

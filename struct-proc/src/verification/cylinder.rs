@@ -16,7 +16,7 @@ use protocol::verify::CaseResult;
 
 pub fn cylinder_inflation(quick: bool) -> CaseResult {
     let (r, length) = (0.01, 0.06);
-    let (n_around, n_along) = if quick { (40, 30) } else { (64, 48) };
+    let (n_around, n_along) = if quick { (40, 30) } else { (48, 36) };
     let material = Material {
         young: 3e9,
         poisson: 0.34,

@@ -17,7 +17,7 @@ mod stability;
 pub use cylinder::cylinder_inflation;
 pub use frequency::membrane_frequency;
 pub use hencky::hencky;
-pub use shear::{shear_wrinkle, simple_shear_one_element};
+pub use shear::{mesh_error, shear_wrinkle, simple_shear_one_element};
 pub use sphere::sphere;
 pub use stability::{explicit_stability, max_frequency};
 
@@ -80,7 +80,7 @@ pub(crate) fn membrane_solver(
         &mesh.triangles,
     )
     .expect("generated meshes are valid");
-    ExplicitSolver::new(
+    let mut s = ExplicitSolver::new(
         film,
         mesh.positions.clone(),
         mesh.triangles.clone(),
@@ -90,7 +90,9 @@ pub(crate) fn membrane_solver(
         damping,
         load,
     )
-    .expect("generated meshes are valid")
+    .expect("generated meshes are valid");
+    s.safety = crate::dynamics::safety_for(wrinkling);
+    s
 }
 
 /// Static equilibrium of a pressurised membrane expected to be taut everywhere: dynamic
@@ -105,11 +107,13 @@ pub(crate) fn static_taut(
     max_steps: usize,
 ) -> (crate::relax::Relaxed, bool) {
     use crate::film::FilmForces;
-    let wrinkling = s.film.wrinkling;
+    let (wrinkling, safety) = (s.film.wrinkling, s.safety);
     s.film.wrinkling = false;
+    s.safety = crate::dynamics::safety_for(false);
     s.evaluate();
     let first = crate::relax::relax(s, force_scale, tol, max_steps);
     s.film.wrinkling = wrinkling;
+    s.safety = safety;
     s.evaluate();
     let mut second = crate::relax::relax(s, force_scale, tol, max_steps);
     second.steps += first.steps;

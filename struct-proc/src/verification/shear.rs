@@ -9,13 +9,15 @@
 //!   exact at any γ): τ = E γ/4, σ2 = 0 and state wrinkled to round-off; an equibiaxially
 //!   compressed element is slack with zero stress; a stretched one taut.
 //! - A mesh in simple shear u = (γ y, 0): edges prescribed, interior nodes started from the
-//!   sheared state disturbed by ±0.3 γ h (deterministic pattern) and relaxed; mean τ over the
+//!   sheared state disturbed by up to ±0.3 γ h along the tension diagonal (deterministic
+//!   pattern) and relaxed; mean τ over the
 //!   elements against E γ/4 (γ = 10⁻³: the finite-strain deviation is γ/2). Starting from an
 //!   undeformed interior would not do: an unstrained wrinkle-model film is slack and has no
 //!   stiffness, so that state is itself an equilibrium (tension-field solutions are not
 //!   unique in the slack directions).
 
 use super::result;
+use crate::dynamics::ExplicitSolver;
 use crate::element::Element;
 use crate::material::Film;
 use crate::mesh;
@@ -95,11 +97,17 @@ pub fn simple_shear_one_element() -> CaseResult {
 }
 
 /// Mean shear stress error on a sheared mesh of `n × n` cells.
-fn mesh_error(n: u32) -> (f64, f64, bool, crate::relax::Relaxed) {
-    let gamma = 1e-3;
+/// Shear strain of the sheared-mesh checks.
+const GAMMA: f64 = 1e-3;
+
+/// A square of `n × n` cells in simple shear u = (γ y, 0) with the wrinkle model; interior
+/// nodes disturbed along the tension diagonal by up to ±`amp`·γ h (deterministic pattern).
+pub(crate) fn sheared_square(
+    n: u32,
+    amp: f64,
+) -> ExplicitSolver<crate::membrane_film::MembraneFilm> {
     let m = mesh::rectangle(1.0, 1.0, n, n);
-    let mat = material();
-    let mut s = super::membrane_solver(&m, mat, 0.0, true, PressureLoad::None, 0.0);
+    let mut s = super::membrane_solver(&m, material(), 0.0, true, PressureLoad::None, 0.0);
     let h = 1.0 / n as f64;
     let mut seed = 0x853C49E6748FEA9Bu64;
     let mut rnd = || {
@@ -110,13 +118,26 @@ fn mesh_error(n: u32) -> (f64, f64, bool, crate::relax::Relaxed) {
     };
     let is_fixed = |i: usize| m.fixed.contains(&(i as u32));
     for (i, x) in s.state.x.iter_mut().enumerate() {
-        x[0] += gamma * m.positions[i][1];
+        x[0] += GAMMA * m.positions[i][1];
         if !is_fixed(i) {
-            x[0] += 0.6 * gamma * h * rnd();
-            x[1] += 0.6 * gamma * h * rnd();
+            // Along the tension diagonal n = (1, 1)/√2 only: across it a wrinkled film has
+            // no elastic stiffness (only the tiny geometric one), so a disturbance there
+            // would relax at a crawl (and the solution is not unique there anyway).
+            let d = amp * GAMMA * h * rnd();
+            x[0] += d;
+            x[1] += d;
         }
     }
     s.evaluate();
+    s
+}
+
+/// Mean shear stress error on a sheared mesh of `n × n` cells: (error, max |σ2|/τ, converged
+/// with every element wrinkled, relaxation).
+pub fn mesh_error(n: u32) -> (f64, f64, bool, crate::relax::Relaxed) {
+    let gamma = GAMMA;
+    let mat = material();
+    let mut s = sheared_square(n, 0.3);
     let tau = mat.young * gamma / 4.0;
     let node_force = tau * mat.thickness / n as f64;
     let relaxed = relax(&mut s, node_force, 1e-6, 50_000);

@@ -77,11 +77,12 @@ pub fn max_frequency<M: FilmForces>(solver: &mut ExplicitSolver<M>, iterations: 
 }
 
 /// Runs `steps` sub-steps of size `dt` from a small deterministic perturbation and tells
-/// whether the energy stayed bounded (grew less than 10³-fold).
+/// whether the energy stayed bounded (grew less than `growth`-fold).
 fn stays_bounded(
     mut solver: ExplicitSolver<crate::membrane_film::MembraneFilm>,
     dt: f64,
     steps: usize,
+    growth: f64,
 ) -> bool {
     let mut seed = 0x9E3779B97F4A7C15u64;
     let amp = 1e-6 * solver.film.elements[0].min_altitude;
@@ -103,7 +104,7 @@ fn stays_bounded(
         }
     }
     let e = solver.film.strain_energy() + solver.kinetic_energy();
-    e.is_finite() && e < 1e3 * e0
+    e.is_finite() && e < growth * e0
 }
 
 /// Estimate, limit and the two runs for one mesh: (dt_est, dt_limit, stable at 0.9·limit and
@@ -118,9 +119,9 @@ fn check_mesh(
     let mut s = membrane_solver(m, material, tension, false, PressureLoad::None, 0.0);
     let dt_est = s.film.stable_dt();
     let dt_limit = 2.0 / max_frequency(&mut s, iterations);
-    let stable =
-        stays_bounded(s.clone(), 0.9 * dt_limit, steps) && stays_bounded(s.clone(), dt_est, steps);
-    let unstable = !stays_bounded(s, 1.1 * dt_limit, steps);
+    let stable = stays_bounded(s.clone(), 0.9 * dt_limit, steps, 1e3)
+        && stays_bounded(s.clone(), dt_est, steps, 1e3);
+    let unstable = !stays_bounded(s, 1.1 * dt_limit, steps, 1e3);
     (dt_est, dt_limit, stable, unstable)
 }
 
@@ -152,6 +153,10 @@ pub fn explicit_stability(quick: bool) -> CaseResult {
         iterations,
         if quick { 600 } else { steps },
     );
+    // A wrinkling film (sheared square, disturbed) at the default wrinkle-model safety.
+    let sq = super::shear::sheared_square(8, 0.3);
+    let h = sq.safety * sq.film.stable_dt();
+    let wrinkled_ok = stays_bounded(sq, h, if quick { 10_000 } else { 40_000 }, 1.5);
     let conservatism = |r: &(f64, f64, bool, bool)| (r.1 - r.0) / r.1;
     let value = conservatism(&a).max(conservatism(&b));
     let ok = [&a, &b].iter().all(|r| r.0 <= r.1 && r.2 && r.3);
@@ -160,7 +165,8 @@ pub fn explicit_stability(quick: bool) -> CaseResult {
         "how conservative the printed stable dt h_min/c is: max over meshes of \
          (dt_limit − dt_estimate)/dt_limit with dt_limit = 2/ω_max (power iteration); the \
          estimate must not exceed the limit, runs must be stable at the estimate and at \
-         0.9·dt_limit and blow up at 1.1·dt_limit",
+         0.9·dt_limit and blow up at 1.1·dt_limit; a wrinkling film must stay bounded at the \
+         wrinkle-model safety factor",
         value,
         0.5,
         ok,
@@ -169,4 +175,8 @@ pub fn explicit_stability(quick: bool) -> CaseResult {
     .with("square_dt_limit", a.1)
     .with("tube_dt_estimate", b.0)
     .with("tube_dt_limit", b.1)
+    .with(
+        "wrinkled_bounded_at_default_safety",
+        wrinkled_ok as u8 as f64,
+    )
 }
