@@ -161,9 +161,18 @@ fn analytic_sphere_is_reproduced_on_a_fine_mesh() {
     ));
     let d = 0.5e-3;
     let mut rng = coupler::contact::rng::SplitMix64::new(3);
+    let mut search = ContactSearch::new(
+        &m.triangles,
+        m.positions.len(),
+        params(FallbackRule::ClosestFeature),
+    )
+    .unwrap();
+    let mut out = ContactForces::default();
     for _ in 0..50 {
         let u = rng.unit_vector();
-        let out = probe(&m, FallbackRule::ClosestFeature, scale(u, r + d));
+        search
+            .compute(&m.positions, &[scale(u, r + d)], &[0], &mut out)
+            .unwrap();
         let f = force_of(&out);
         assert!((norm(f) - EPS * d).abs() < 0.01 * EPS * d, "{f:?}");
         let cos = -dot(f, u) / norm(f);

@@ -1,11 +1,6 @@
 //! Uniform cell grid (broad phase) over the current mesh, rebuilt every step by a counting sort
 //! into reused buffers (no allocation after warm-up). Items are node indices (nearest-node
 //! search) or triangle indices binned by their bounding boxes (collision guard).
-//!
-//! Each grid also carries a Chebyshev "ring distance" per cell: the number of cell rings to the
-//! nearest non-empty cell (exact L∞ distance transform by the two-pass 3×3×3 chamfer of
-//! Rosenfeld & Pfaltz). A point in a cell at ring distance k is at least (k − 1)·h away from every
-//! item, so particles far from the membrane are rejected with one lookup.
 
 use protocol::geometry::Aabb;
 
@@ -18,7 +13,6 @@ pub struct CellGrid {
     start: Vec<u32>,
     items: Vec<u32>,
     fill: Vec<u32>,
-    ring: Vec<u8>,
 }
 
 impl CellGrid {
@@ -71,12 +65,6 @@ impl CellGrid {
     pub fn cell(&self, c: [usize; 3]) -> &[u32] {
         let l = self.linear(c);
         &self.items[self.start[l] as usize..self.start[l + 1] as usize]
-    }
-
-    /// Ring distance of cell `c` (see module doc), capped at the value given to the build.
-    #[inline]
-    pub fn ring(&self, c: [usize; 3]) -> u8 {
-        self.ring[self.linear(c)]
     }
 
     /// Bins points (item `i` = point `i`); points outside the grid are clamped to its border.
@@ -146,49 +134,5 @@ impl CellGrid {
         }
         self.fill.clear();
         self.fill.extend_from_slice(&self.start[..n]);
-    }
-
-    /// Computes the ring distance of every cell, capped at `cap`.
-    pub fn build_ring_distance(&mut self, cap: u8) {
-        let n = self.n_cells();
-        self.ring.clear();
-        self.ring.resize(n, cap);
-        for l in 0..n {
-            if self.start[l + 1] > self.start[l] {
-                self.ring[l] = 0;
-            }
-        }
-        let [nx, ny, nz] = self.dims.map(|d| d as i64);
-        let pass = |ring: &mut Vec<u8>, forward: bool| {
-            let total = nx * ny * nz;
-            for i in 0..total {
-                let l = if forward { i } else { total - 1 - i };
-                let (x, y, z) = (l % nx, (l / nx) % ny, l / (nx * ny));
-                let mut best = ring[l as usize];
-                if best == 0 {
-                    continue;
-                }
-                for dz in -1..=1i64 {
-                    for dy in -1..=1i64 {
-                        for dx in -1..=1i64 {
-                            let m = (dz * ny + dy) * nx + dx;
-                            // the half mask already visited in this pass
-                            if (forward && m >= 0) || (!forward && m <= 0) {
-                                continue;
-                            }
-                            let (xx, yy, zz) = (x + dx, y + dy, z + dz);
-                            if xx < 0 || yy < 0 || zz < 0 || xx >= nx || yy >= ny || zz >= nz {
-                                continue;
-                            }
-                            let r = ring[((zz * ny + yy) * nx + xx) as usize].saturating_add(1);
-                            best = best.min(r);
-                        }
-                    }
-                }
-                ring[l as usize] = best;
-            }
-        };
-        pass(&mut self.ring, true);
-        pass(&mut self.ring, false);
     }
 }

@@ -2,21 +2,27 @@
 //! treatment of step ④.
 //!
 //! For each reported particle S:
-//! 1. the nearest mesh node within reach (uniform [`CellGrid`], ring search);
-//! 2. the candidates are the elements sharing it; on each the closest point to S is found
-//!    (Ericson's Voronoi regions; the *face* region is exactly the paper's three same-side
-//!    tests of the projection S′). If the closest point lies on the rim of the candidate fan
-//!    (an edge or vertex not touching the node), the search moves to that node and repeats
-//!    (distance decreases monotonically), so the closest feature's own fan is examined;
-//! 3. closest point inside a face ⇒ that face is the target segment, g = (X_S − X_m1)·ζ − offset;
-//! 4. closest point on an edge or a vertex (S projects into no candidate: ridges, valleys):
-//!    S is penetrating iff (S − C)·n < 0, n the pseudo-normal of that feature (sum of the two
-//!    face normals for an edge, angle-weighted sum for a vertex). This is the exact
-//!    inside/outside sign for a closed, consistently wound mesh (Bærentzen & Aanæs, IEEE TVCG
-//!    11(3), 2005); "some neighbour element has g < 0" is not: a particle well on the gas side
-//!    of one face can be behind the plane of another face sharing the node. Then the reaction
-//!    follows [`FallbackRule`]. Free boundary edges and vertices of an open mesh (the ring glued
-//!    to the tank) give no contact: a particle beside a free edge has not gone through the sheet.
+//! 1–2. *Candidates.* The paper takes the elements sharing the node nearest to S, assuming
+//!    that S touches one of them. That fails for large or elongated elements (a fan closing a
+//!    tube end: S just behind the middle of a fan triangle is nearer to a node of the side wall
+//!    than to any node of that triangle, and leaks). Here the candidates are the elements whose
+//!    bounding box comes within the contact reach ρ of S (uniform [`CellGrid`] over element
+//!    boxes, rebuilt every step): a superset of the nearest node's fan that provably contains
+//!    the closest element. ρ is a bound on how far from the surface a contacting particle can
+//!    be (see [`ContactSearch::search_reach`]), so particles far on the gas side cost one lookup.
+//! 3. *Target segment.* On each candidate the closest point to S is found (Ericson's Voronoi
+//!    regions; the face region is exactly the paper's three same-side tests of the projection
+//!    S′). Closest point inside a face ⇒ that face is the target segment, with gap
+//!    g = (X_S − X_m1)·ζ − offset.
+//! 4. *Ridges and valleys.* Closest point on an edge or a vertex (S projects into no element
+//!    near it): S is penetrating iff (S − C)·n < 0, with n the pseudo-normal of that feature
+//!    (sum of the two face normals for an edge, angle-weighted sum for a vertex). This is the
+//!    exact inside/outside sign for a closed, consistently wound mesh (Bærentzen & Aanæs, IEEE
+//!    TVCG 11(3), 2005); "some neighbour element has g < 0" is not: a particle well on the gas
+//!    side of one face can be behind the plane of another face sharing the node. The reaction
+//!    then follows [`FallbackRule`]. Free boundary edges and vertices of an open mesh (the ring
+//!    glued to the tank) give no contact: a particle beside a free edge has not gone through the
+//!    sheet.
 //!
 //! Node reactions are accumulated serially in particle input order (deterministic).
 
@@ -41,12 +47,11 @@ pub struct ContactSearch {
     /// (x2 − x1) × (x3 − x1) per triangle, and its unit vector ζ (zero if degenerate).
     raw_normals: Vec<[f64; 3]>,
     normals: Vec<[f64; 3]>,
-    node_grid: CellGrid,
+    /// Element boxes binned in a uniform grid; per element its box and the cell of its lower
+    /// corner (each element is examined once per query, in the first cell it shares with it).
     tri_grid: CellGrid,
-    /// Longest current edge and the full search reach `max_depth + offset + max_edge`.
-    max_edge: f64,
-    reach: f64,
-    max_ring: usize,
+    tri_box: Vec<Aabb>,
+    tri_lo: Vec<[usize; 3]>,
     /// Node positions of the previous call and the largest node displacement since then.
     prev_nodes: Vec<[f64; 3]>,
     mesh_motion: f64,
@@ -99,11 +104,9 @@ impl ContactSearch {
             boundary_node,
             raw_normals: vec![[0.0; 3]; nt],
             normals: vec![[0.0; 3]; nt],
-            node_grid: CellGrid::default(),
             tri_grid: CellGrid::default(),
-            max_edge: 0.0,
-            reach: 0.0,
-            max_ring: 0,
+            tri_box: vec![Aabb::EMPTY; nt],
+            tri_lo: vec![[0; 3]; nt],
             prev_nodes: Vec::new(),
             mesh_motion: f64::INFINITY,
             guard: Guard::default(),
@@ -129,7 +132,7 @@ impl ContactSearch {
     }
 
     /// Box the fluid must report next step: the mesh box grown by `margin` (choose at least
-    /// 2 × the largest particle travel per step + the kernel support + the contact reach).
+    /// 2 × the largest particle travel per step + the kernel support + `max_depth`).
     pub fn report_box(nodes: &[[f64; 3]], margin: f64) -> Aabb {
         Aabb::of_points(nodes).grown(margin)
     }
@@ -164,8 +167,8 @@ impl ContactSearch {
         self.crossed_ids.clear();
         self.guard.begin_step(self.topo.triangles.len());
         for (i, &s) in particles.iter().enumerate() {
-            let radius = self.search_radius(ids[i], s);
-            let contact = self.resolve(nodes, s, radius);
+            let reach = self.search_reach(ids[i], s);
+            let contact = self.resolve(nodes, s, reach);
             if let Some(c) = contact {
                 stats.contacts += 1;
                 stats.fallback_contacts += c.fallback as usize;
@@ -196,24 +199,24 @@ impl ContactSearch {
         Ok(())
     }
 
-    /// Radius within which the nearest node of particle `id` at `s` must be looked for.
+    /// Bound ρ on the distance between particle `id` at `s` and the membrane if it is in
+    /// contact now.
     ///
     /// The signed distance to the membrane is 1-Lipschitz in the particle position and changes
-    /// by at most the largest node displacement δ_m when the mesh moves. A particle with
-    /// penetration p' = max(0, −g') at its previous report, having moved by δ since, has now
-    /// p ≤ p' + δ + δ_m, and if in contact its distance to the surface is at most
-    /// offset + p' + δ + δ_m; its nearest node is within that plus the longest edge. Particles
-    /// far on the gas side are thus rejected with a small radius, and only particles already in
-    /// contact (or new ones) need the full reach.
-    fn search_radius(&self, id: u32, s: [f64; 3]) -> f64 {
+    /// by at most the largest node displacement δ_m when the mesh moves (every surface point
+    /// is a convex combination of nodes). A particle with penetration p' = max(0, −g') at its
+    /// previous report, having moved by δ since, has now p ≤ p' + δ + δ_m, and if in contact
+    /// its distance to the surface is at most offset + p' + δ + δ_m. Particles not reported in
+    /// the previous step get offset + `max_depth`.
+    pub fn search_reach(&self, id: u32, s: [f64; 3]) -> f64 {
         let depth = match self.guard.motion_hint(id, s) {
             Some((pen, travel)) => (pen + travel + self.mesh_motion).min(self.params.max_depth),
             None => self.params.max_depth,
         };
-        self.params.offset + depth + self.max_edge
+        self.params.offset + depth
     }
 
-    /// Normals, reach and grids for the current node positions.
+    /// Normals and the element grid for the current node positions.
     fn prepare(&mut self, nodes: &[[f64; 3]]) {
         if self.prev_nodes.len() == nodes.len() {
             let mut m2: f64 = 0.0;
@@ -226,161 +229,94 @@ impl ContactSearch {
         }
         self.prev_nodes.clear();
         self.prev_nodes.extend_from_slice(nodes);
-        let mut max_edge2: f64 = 0.0;
         let mut sum_edge = 0.0;
         for (t, tri) in self.topo.triangles.iter().enumerate() {
             let x = tri.map(|i| nodes[i as usize]);
             let n = tri_normal(x[0], x[1], x[2]);
             self.raw_normals[t] = n;
             self.normals[t] = normalize(n);
-            for k in 0..3 {
-                let e2 = norm2(sub(x[(k + 1) % 3], x[k]));
-                max_edge2 = max_edge2.max(e2);
-                sum_edge += e2.sqrt();
-            }
-        }
-        let max_edge = max_edge2.sqrt();
-        let mean_edge = sum_edge / (3 * self.topo.triangles.len()) as f64;
-        self.max_edge = max_edge;
-        self.reach = self.params.max_depth + self.params.offset + max_edge;
-        let bounds = Aabb::of_points(nodes).grown(self.reach * (1.0 + 1e-9) + 1e-300);
-        let max_cells = (16 * nodes.len()).max(1 << 15);
-        let h = mean_edge.max(self.reach / 8.0);
-        self.node_grid.layout(&bounds, h, max_cells);
-        self.max_ring = (self.reach / self.node_grid.h).ceil() as usize + 1;
-        self.node_grid.bin_points(nodes);
-        self.node_grid
-            .build_ring_distance((self.max_ring + 1).min(255) as u8);
-        self.tri_grid.layout(&bounds, self.node_grid.h, max_cells);
-        let (topo, grid) = (&self.topo, &mut self.tri_grid);
-        grid.bin_boxes(topo.triangles.len(), |t| {
-            let tri = topo.triangles[t];
             let mut b = Aabb::EMPTY;
-            for &i in &tri {
-                b.include(nodes[i as usize]);
+            for k in 0..3 {
+                sum_edge += norm2(sub(x[(k + 1) % 3], x[k])).sqrt();
+                b.include(x[k]);
             }
-            b
-        });
+            self.tri_box[t] = b;
+        }
+        let mean_edge = sum_edge / (3 * self.topo.triangles.len()) as f64;
+        let max_reach = self.params.offset + self.params.max_depth;
+        let bounds = Aabb::of_points(nodes).grown(max_reach * (1.0 + 1e-9) + 1e-300);
+        let max_cells = (8 * self.topo.triangles.len()).max(1 << 15);
+        self.tri_grid.layout(&bounds, mean_edge, max_cells);
+        let (boxes, grid) = (&self.tri_box, &mut self.tri_grid);
+        grid.bin_boxes(boxes.len(), |t| boxes[t]);
+        for (lo, b) in self.tri_lo.iter_mut().zip(&self.tri_box) {
+            *lo = grid.cell_range(b).0;
+        }
     }
 
-    /// Step 1: the node nearest to `s` within `radius` (≤ the full reach).
-    fn nearest_node(&self, nodes: &[[f64; 3]], s: [f64; 3], radius: f64) -> Option<usize> {
-        let g = &self.node_grid;
-        let c = g.coords(s);
-        if !g.inside(c) {
-            return None;
-        }
-        let c = [c[0] as usize, c[1] as usize, c[2] as usize];
-        let k = g.ring(c) as usize;
-        let max_ring = ((radius / g.h).ceil() as usize + 1).min(self.max_ring);
-        if k > max_ring {
-            return None;
-        }
-        let mut best = f64::INFINITY;
-        let mut best_node = usize::MAX;
-        let dims = g.dims.map(|d| d as i64);
-        let ci = c.map(|v| v as i64);
-        for r in k..=max_ring {
-            let r_i = r as i64;
-            for dz in -r_i..=r_i {
-                let z = ci[2] + dz;
-                if z < 0 || z >= dims[2] {
-                    continue;
-                }
-                for dy in -r_i..=r_i {
-                    let y = ci[1] + dy;
-                    if y < 0 || y >= dims[1] {
-                        continue;
-                    }
-                    let on_shell = dz.abs() == r_i || dy.abs() == r_i;
-                    let step = if on_shell || r_i == 0 { 1 } else { 2 * r_i };
-                    let mut dx = -r_i;
-                    while dx <= r_i {
-                        let x = ci[0] + dx;
-                        if x >= 0 && x < dims[0] {
-                            for &n in g.cell([x as usize, y as usize, z as usize]) {
-                                let d2 = norm2(sub(nodes[n as usize], s));
-                                if d2 < best || (d2 == best && (n as usize) < best_node) {
-                                    best = d2;
-                                    best_node = n as usize;
-                                }
-                            }
-                        }
-                        dx += step;
-                    }
-                }
-            }
-            let shell = r as f64 * g.h;
-            if best <= shell * shell {
-                break;
-            }
-        }
-        (best <= radius * radius).then_some(best_node)
-    }
-
-    /// Step 2–3: the closest point of the elements sharing node `c`.
-    fn closest_on_fan(
+    /// Steps 1–3: the closest point of the membrane to `s` if nearer than `reach`: distance²,
+    /// element and closest point.
+    fn closest_element(
         &self,
         nodes: &[[f64; 3]],
         s: [f64; 3],
-        c: usize,
+        reach: f64,
     ) -> Option<(f64, u32, Closest)> {
+        let g = &self.tri_grid;
+        let c = g.coords(s);
+        if !g.inside(c) {
+            return None; // the grid covers the mesh box grown by the largest reach
+        }
+        let lo = g.clamp(g.coords(sub(s, [reach; 3])));
+        let hi = g.clamp(g.coords(add(s, [reach; 3])));
         let mut best: Option<(f64, u32, Closest)> = None;
-        for &t in self.topo.elements_of(c) {
-            if self.normals[t as usize] == [0.0; 3] {
-                continue; // degenerate element: no plane, no contact
-            }
-            let tri = self.topo.triangles[t as usize];
-            let x = tri.map(|i| nodes[i as usize]);
-            let cl = closest_point_on_triangle(s, x[0], x[1], x[2]);
-            let d2 = norm2(sub(s, cl.point));
-            if best.as_ref().is_none_or(|b| d2 < b.0) {
-                best = Some((d2, t, cl));
+        let mut d2 = reach * reach;
+        for z in lo[2]..=hi[2] {
+            for y in lo[1]..=hi[1] {
+                for x in lo[0]..=hi[0] {
+                    for &e in g.cell([x, y, z]) {
+                        let tl = &self.tri_lo[e as usize];
+                        if lo[0].max(tl[0]) != x || lo[1].max(tl[1]) != y || lo[2].max(tl[2]) != z {
+                            continue;
+                        }
+                        // culls: distance to the element's box, then to its plane
+                        let b = &self.tri_box[e as usize];
+                        let mut db = 0.0;
+                        for k in 0..3 {
+                            let o = (b.min[k] - s[k]).max(s[k] - b.max[k]).max(0.0);
+                            db += o * o;
+                        }
+                        if db > d2 {
+                            continue;
+                        }
+                        let z = self.normals[e as usize];
+                        let xe = self.topo.triangles[e as usize].map(|i| nodes[i as usize]);
+                        let dp = dot(sub(s, xe[0]), z);
+                        if dp * dp > d2 || z == [0.0; 3] {
+                            continue;
+                        }
+                        let ce = closest_point_on_triangle(s, xe[0], xe[1], xe[2]);
+                        let de = norm2(sub(s, ce.point));
+                        if de < d2 || (de == d2 && best.is_none()) {
+                            d2 = de;
+                            best = Some((de, e, ce));
+                        }
+                    }
+                }
             }
         }
         best
     }
 
     /// Steps 1–4 for one particle: the contact, if S is penetrating.
-    fn resolve(&self, nodes: &[[f64; 3]], s: [f64; 3], radius: f64) -> Option<Contact> {
-        let mut c = self.nearest_node(nodes, s, radius)?;
-        let mut visited = [usize::MAX; 8];
-        let (mut d2, mut t, mut cl) = self.closest_on_fan(nodes, s, c)?;
-        for it in 0..visited.len() {
-            visited[it] = c;
+    fn resolve(&self, nodes: &[[f64; 3]], s: [f64; 3], reach: f64) -> Option<Contact> {
+        let (d2, t, cl) = self.closest_element(nodes, s, reach)?;
+        // the paper's "nearest node": the node of the target element nearest to C
+        let c = {
             let tri = self.topo.triangles[t as usize];
-            let next = match cl.feature {
-                Feature::Face => break,
-                Feature::Edge(k) => {
-                    let (a, b) = (tri[k as usize] as usize, tri[(k as usize + 1) % 3] as usize);
-                    if a == c || b == c {
-                        break;
-                    }
-                    if cl.bary[k as usize] >= cl.bary[(k as usize + 1) % 3] {
-                        a
-                    } else {
-                        b
-                    }
-                }
-                Feature::Vertex(k) => {
-                    let v = tri[k as usize] as usize;
-                    if v == c {
-                        break;
-                    }
-                    v
-                }
-            };
-            if visited.contains(&next) {
-                break;
-            }
-            match self.closest_on_fan(nodes, s, next) {
-                Some(b) if b.0 <= d2 => {
-                    (d2, t, cl) = b;
-                    c = next;
-                }
-                _ => break,
-            }
-        }
+            let k = (0..3).fold(0, |k, j| if cl.bary[j] > cl.bary[k] { j } else { k });
+            tri[k] as usize
+        };
         let eps = self.params.penalty;
         let offset = self.params.offset;
         let tri = self.topo.triangles[t as usize];
