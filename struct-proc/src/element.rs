@@ -97,11 +97,10 @@ impl Element {
     ) -> StressPoint {
         let h = self.displacement_gradient(u);
         let e = self.green_lagrange(h);
-        let mut sp = stress_point(film, e, wrinkling);
+        let sp = stress_point(film, e, wrinkling);
         let fc1 = add(self.basis[0], h[0]);
         let fc2 = add(self.basis[1], h[1]);
         let s = sp.stress;
-        sp.cauchy_principal = cauchy_from(fc1, fc2, s);
         let w = -self.area * film.thickness;
         // F S = [fc1 fc2] S: columns p1 = S11 fc1 + S12 fc2, p2 = S12 fc1 + S22 fc2.
         let p1 = add(scale(fc1, s[0]), scale(fc2, s[2]));

@@ -28,7 +28,7 @@ pub trait FilmForces {
     fn state_counts(&self) -> [usize; 3];
     /// Output fields of the last evaluation, and the largest principal stress [Pa].
     fn element_fields(&self, x0: &[V3], x: &[V3], out: &mut ElementFields) -> f64;
-    /// Largest principal stress of the last evaluation [Pa].
+    /// Largest principal stress of the last evaluation [Pa] (cheap: from the force pass).
     fn stress_max(&self) -> f64;
     /// Number of elements.
     fn elements(&self) -> usize;

@@ -23,7 +23,7 @@ struct Slot {
     f: [V3; 3],
     stress: [f64; 3],
     strain: [f64; 2],
-    cauchy: [f64; 2],
+    sigma1: f64,
     energy: f64,
     state: WrinkleState,
 }
@@ -113,7 +113,7 @@ impl FilmForces for MembraneFilm {
             let sp = el.internal_forces(film, wrinkling, u, &mut slot.f);
             slot.stress = sp.stress;
             slot.strain = sp.strain_principal;
-            slot.cauchy = sp.cauchy_principal;
+            slot.sigma1 = sp.sigma1;
             slot.state = sp.state;
             slot.energy = sp.energy_density * el.area * film.thickness;
         };
@@ -164,23 +164,27 @@ impl FilmForces for MembraneFilm {
         c
     }
 
-    fn element_fields(&self, _x0: &[V3], _x: &[V3], out: &mut ElementFields) -> f64 {
+    fn element_fields(&self, x0: &[V3], x: &[V3], out: &mut ElementFields) -> f64 {
         out.stress_principal.clear();
         out.strain_principal.clear();
         out.state.clear();
-        for s in &self.slots {
-            out.stress_principal.push(s.cauchy);
+        let mut smax = 0.0f64;
+        for (el, s) in self.elements.iter().zip(&self.slots) {
+            let [a, b, c] = el.nodes.map(|v| v as usize);
+            let u = [sub(x[a], x0[a]), sub(x[b], x0[b]), sub(x[c], x0[c])];
+            let sp = el.cauchy_principal(u, s.stress);
+            smax = smax.max(sp[0]);
+            out.stress_principal.push(sp);
             out.strain_principal.push(s.strain);
             out.state.push(s.state);
         }
-        self.stress_max()
+        smax
     }
 
+    /// Largest major principal 2nd PK stress, from the force pass (no extra work; equals the
+    /// Cauchy value of the output field to O(strain)).
     fn stress_max(&self) -> f64 {
-        self.slots
-            .iter()
-            .map(|s| s.cauchy[0])
-            .fold(0.0f64, f64::max)
+        self.slots.iter().map(|s| s.sigma1).fold(0.0f64, f64::max)
     }
 
     fn elements(&self) -> usize {

@@ -28,16 +28,15 @@ pub enum WrinkleState {
 }
 
 /// Stress of one element: 2nd PK components `[S11, S22, S12]`, state, energy density ψ,
-/// the principal strains (ε1, ε2) and principal Cauchy stresses.
+/// the principal strains (ε1, ε2) and the major principal stress.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StressPoint {
     pub stress: [f64; 3],
     pub state: WrinkleState,
     pub energy_density: f64,
     pub strain_principal: [f64; 2],
-    /// Principal Cauchy stresses (σ1, σ2) referred to the reference thickness; filled by
-    /// [`crate::element::Element::internal_forces`] (which knows the deformation), else 0.
-    pub cauchy_principal: [f64; 2],
+    /// Major principal 2nd PK stress (the uniaxial tension when wrinkled, 0 when slack).
+    pub sigma1: f64,
 }
 
 /// Principal values (λ1 ≥ λ2) of the symmetric tensor `[a11, a22, a12]` and the radius of its
@@ -60,7 +59,7 @@ pub fn stress_point(film: &Film, e: [f64; 3], wrinkling: bool) -> StressPoint {
         state,
         energy_density: film.energy_principal(e1, e2),
         strain_principal: [e1, e2],
-        cauchy_principal: [0.0; 2],
+        sigma1: film.prestress + film.plane_modulus() * (e1 + film.poisson * e2),
     };
     if !wrinkling {
         return elastic(WrinkleState::Taut);
@@ -82,7 +81,7 @@ pub fn stress_point(film: &Film, e: [f64; 3], wrinkling: bool) -> StressPoint {
             state: WrinkleState::Wrinkled,
             energy_density: film.energy_principal(e1, e2w),
             strain_principal: [e1, e2],
-            cauchy_principal: [0.0; 2],
+            sigma1: sigma_w,
         };
     }
     let es = -s0 / (eb * (1.0 + nu));
@@ -91,6 +90,6 @@ pub fn stress_point(film: &Film, e: [f64; 3], wrinkling: bool) -> StressPoint {
         state: WrinkleState::Slack,
         energy_density: film.energy_principal(es, es),
         strain_principal: [e1, e2],
-        cauchy_principal: [0.0; 2],
+        sigma1: 0.0,
     }
 }
