@@ -96,9 +96,11 @@ impl MembraneFilm {
 /// `c = sqrt((Ē (1 + 3 ε1⁺) + S0⁺) / ρ_s)`. The factor `1 + 3 ε1` is the tangent stiffness of a
 /// St. Venant–Kirchhoff film stretched to ε1 (`d(λ S)/dλ = E (3λ² − 1)/2`, λ² = 1 + 2ε1), so
 /// the estimate follows the film as it stiffens. Measured against the exact limit 2/ω_max
-/// (`explicit-stability`), it is conservative: by ≈ 13 % on a structured square mesh, ≈ 40 %
-/// on the paper's tube (whose smallest altitudes sit in the cap). (The element-eigenvalue
-/// bound, tried as an alternative, is more conservative still on these meshes.)
+/// (`explicit-stability`), it is conservative: by ≈ 13–18 % on a structured square mesh and
+/// ≈ 18 % on the paper's 24 × 30 tube (whose smallest altitudes sit in the cap). (The
+/// element-eigenvalue bound, tried as an alternative, is more conservative on these meshes.)
+/// With the wrinkle model the solver applies a smaller safety factor
+/// ([`crate::dynamics::safety_for`]).
 pub fn membrane_stable_dt(film: &Film, min_altitude: f64, max_strain: f64) -> f64 {
     let stiff = film.plane_modulus() * (1.0 + 3.0 * max_strain.max(0.0)) + film.prestress.max(0.0);
     min_altitude / (stiff / film.density).sqrt()
