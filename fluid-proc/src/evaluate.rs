@@ -61,7 +61,7 @@ struct DensOut {
     curl: f64,
     /// Entries in the neighbour list.
     count: u32,
-    /// 0 ok, 1 h reached the search radius, 2 iteration did not converge, 3 list overflow.
+    /// 0 ok, 1 h reached the search radius, 2 iteration did not converge.
     status: u8,
 }
 
@@ -92,10 +92,11 @@ pub struct Workspace {
     mirror: MirrorScratch,
     dens: Vec<DensOut>,
     force: Vec<ForceOut>,
-    /// Neighbour lists (sorted slots within the search radius), `stride` per particle.
-    nbr: Vec<u32>,
-    stride: usize,
+    /// Neighbour lists (sorted slots within the search radius), one per fluid particle; each
+    /// keeps its capacity from evaluation to evaluation.
+    lists: Vec<Vec<u32>>,
     c: Vec<f64>,
+    hb: Vec<f64>,
     alpha_eff: Vec<f64>,
     pterm: Vec<f64>,
     /// Membrane node positions of the current coupling step (mirror boundary).
@@ -126,25 +127,24 @@ fn for_each<T: Send>(
     }
 }
 
-/// Like [`for_each`] with a second slice cut in chunks of `stride` per element.
-fn for_each_chunked<T: Send, U: Send>(
+/// Like [`for_each`] over two slices of equal length, element by element.
+fn for_each2<T: Send, U: Send>(
     pool: Option<&rayon::ThreadPool>,
     out: &mut [T],
-    chunks: &mut [U],
-    stride: usize,
-    f: impl Fn(usize, &mut T, &mut [U]) + Sync + Send,
+    other: &mut [U],
+    f: impl Fn(usize, &mut T, &mut U) + Sync + Send,
 ) {
     match pool {
         Some(p) if out.len() >= PARALLEL_MIN => p.install(|| {
             out.par_iter_mut()
-                .zip(chunks.par_chunks_mut(stride))
+                .zip(other.par_iter_mut())
                 .with_min_len(64)
                 .enumerate()
                 .for_each(|(i, (o, c))| f(i, o, c))
         }),
         _ => out
             .iter_mut()
-            .zip(chunks.chunks_mut(stride))
+            .zip(other.iter_mut())
             .enumerate()
             .for_each(|(i, (o, c))| f(i, o, c)),
     }
@@ -167,7 +167,11 @@ pub fn evaluate(
     let mut grow: f64 = if phys.fixed_h.is_some() { 1.0 } else { 1.3 };
     let mut attempt = 0;
     loop {
-        prepare(phys, ws, stage, SUPPORT * hmax * grow);
+        // Cells of grow·h (at least a quarter of the largest h): a particle searches as many
+        // cells as its own and its neighbours' supports need.
+        let hmin = stage.h.iter().cloned().fold(f64::INFINITY, f64::min);
+        let cell = grow * hmin.max(0.25 * hmax);
+        prepare(phys, ws, stage, SUPPORT * hmax * grow, cell);
         let status = density_pass(phys, pool, ws, stage, grow);
         match status {
             Ok(()) => break,
@@ -175,10 +179,6 @@ pub fn evaluate(
                 let _ = i;
                 grow *= 1.5;
                 attempt += 1;
-            }
-            Err((_, 3)) => {
-                // A neighbour list overflowed: widen the lists and redo.
-                ws.stride *= 2;
             }
             Err((i, _)) => {
                 return Err(format!(
@@ -194,11 +194,13 @@ pub fn evaluate(
 }
 
 /// Grid over the fluid, wall extrapolation, images, and the combined grid with its records.
-fn prepare(phys: &Physics, ws: &mut Workspace, stage: &Stage, radius: f64) {
+fn prepare(phys: &Physics, ws: &mut Workspace, stage: &Stage, radius: f64, cell: f64) {
     let n = stage.len();
-    ws.grid_a.build(&stage.x, radius);
+    ws.grid_a.build_cells(&stage.x, cell);
+    ws.grid_a.set_cell_max(&stage.h);
     if !phys.wall_used.is_empty() {
-        walls::extrapolate(phys, stage, &ws.grid_a, &mut ws.walls);
+        let hmin = stage.h.iter().cloned().fold(f64::INFINITY, f64::min);
+        walls::extrapolate(phys, stage, &ws.grid_a, hmin, &mut ws.walls);
     }
     ws.ghosts.clear();
     if phys.mirror && !ws.mesh_nodes.is_empty() {
@@ -230,9 +232,10 @@ fn prepare(phys: &Physics, ws: &mut Workspace, stage: &Stage, radius: f64) {
         ws.pts_b.push(gh.x);
         ws.src_b.push(Src::Ghost(g as u32));
     }
-    ws.grid_b.build(&ws.pts_b, radius);
+    ws.grid_b.build_cells(&ws.pts_b, cell);
     ws.recs.clear();
     ws.recs.resize(ws.pts_b.len(), Rec::default());
+    ws.hb.clear();
     for slot in 0..ws.pts_b.len() {
         let k = ws.grid_b.order[slot] as usize;
         let r = &mut ws.recs[slot];
@@ -262,6 +265,11 @@ fn prepare(phys: &Physics, ws: &mut Workspace, stage: &Stage, radius: f64) {
             }
         }
     }
+    for k in 0..ws.pts_b.len() {
+        let h = ws.recs[ws.grid_b.slot[k] as usize].h;
+        ws.hb.push(h);
+    }
+    ws.grid_b.set_cell_max(&ws.hb);
 }
 
 /// Density, number density, neighbour count, ∇·v, |∇×v| (and h for variable h).
@@ -275,12 +283,7 @@ fn density_pass(
     let n = stage.len();
     ws.dens.clear();
     ws.dens.resize(n, DensOut::default());
-    if ws.stride == 0 {
-        ws.stride = 64;
-    }
-    let stride = ws.stride;
-    ws.nbr.clear();
-    ws.nbr.resize(n * stride, 0);
+    ws.lists.resize_with(n, Vec::new);
     let grid = &ws.grid_b;
     let recs = &ws.recs;
     let k = phys.kernel;
@@ -293,15 +296,23 @@ fn density_pass(
         2 => h * h,
         _ => h * h * h,
     };
-    for_each_chunked(pool, &mut ws.dens, &mut ws.nbr, stride, |i, o, list| {
+    for_each2(pool, &mut ws.dens, &mut ws.lists, |i, o, list| {
         let xi = stage.x[i];
         let vi = stage.v[i];
         let mi = phys.mass[i];
         let hi0 = stage.h[i];
         // Neighbour list: every record within the list radius, in sorted order.
-        let mut count = 0usize;
-        let mut overflow = false;
-        grid.for_each_row(xi, |range| {
+        list.clear();
+        // Search radius: own support and the largest support around (iterated to a fixed point).
+        let mut rad = reach * hi0;
+        for _ in 0..4 {
+            let r = reach * hi0.max(grid.max_within(xi, rad));
+            if r <= rad {
+                break;
+            }
+            rad = r;
+        }
+        grid.for_each_row_within(xi, rad, |range| {
             let base = range.start;
             for (off, rec) in recs[range].iter().enumerate() {
                 let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
@@ -309,21 +320,12 @@ fn density_pass(
                 let hm = if rec.h > hi0 { rec.h } else { hi0 };
                 let rl = reach * hm;
                 if r2 < rl * rl {
-                    if count < list.len() {
-                        list[count] = (base + off) as u32;
-                        count += 1;
-                    } else {
-                        overflow = true;
-                    }
+                    list.push((base + off) as u32);
                 }
             }
         });
-        if overflow {
-            o.status = 3;
-            return;
-        }
-        let list = &list[..count];
-        o.count = count as u32;
+        o.count = list.len() as u32;
+        let list = &list[..];
         // Sum at a given h: (ρ, Σ m ∂W/∂h).
         let sums = |h: f64| -> (f64, f64) {
             let r2max = (SUPPORT * h) * (SUPPORT * h);
@@ -546,9 +548,9 @@ fn force_pass(
     let energy = phys.energy_equation;
     let (c, alpha_eff, pterm) = (&ws.c, &ws.alpha_eff, &ws.pterm);
     let p_all = &out.p;
-    let (nbr, stride, dens) = (&ws.nbr, ws.stride, &ws.dens);
+    let lists = &ws.lists;
     for_each(pool, &mut ws.force, |i, o| {
-        let list = &nbr[i * stride..i * stride + dens[i].count as usize];
+        let list = &lists[i][..];
         let xi = stage.x[i];
         let vi = stage.v[i];
         let hi = stage.h[i];

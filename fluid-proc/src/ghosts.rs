@@ -17,9 +17,10 @@ pub struct Ghost {
 }
 
 /// Appends periodic images of every particle within `margin` of a periodic face (corners by
-/// repeated imaging of the images, axis by axis).
+/// repeated imaging of the images, axis by axis). Ghosts already in `out` (mirror particles)
+/// are imaged too.
 pub fn periodic_images(phys: &Physics, stage: &Stage, margin: f64, out: &mut Vec<Ghost>) {
-    let first = out.len();
+    let first = 0;
     for axis in 0..3 {
         let Some((lo, hi)) = phys.periodic[axis] else {
             continue;

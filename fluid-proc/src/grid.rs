@@ -26,13 +26,19 @@ pub struct Grid {
     /// Sorted slot of each point.
     pub slot: Vec<u32>,
     cell_of: Vec<u32>,
+    /// Per cell: the largest value given to [`Grid::set_cell_max`] (smoothing lengths).
+    cell_max: Vec<f64>,
 }
 
 impl Grid {
     /// Bins `points` for queries of radius at least `radius` (cells of half that edge). The cell is enlarged if the box would need
     /// far more cells than points (a sparse, expanded gas).
     pub fn build(&mut self, points: &[[f64; 3]], radius: f64) {
-        let cell = 0.5 * radius;
+        self.build_cells(points, 0.5 * radius)
+    }
+
+    /// Bins `points` into cells of edge at least `cell` (for [`Grid::for_each_row_within`]).
+    pub fn build_cells(&mut self, points: &[[f64; 3]], cell: f64) {
         let n = points.len();
         let mut lo = [f64::INFINITY; 3];
         let mut hi = [f64::NEG_INFINITY; 3];
@@ -136,6 +142,75 @@ impl Grid {
                 return;
             }
         }
+        for z in lo[2]..=hi[2] {
+            for y in lo[1]..=hi[1] {
+                let a = self.start[self.linear([lo[0], y, z])] as usize;
+                let b = self.start[self.linear([hi[0], y, z]) + 1] as usize;
+                if a < b {
+                    f(a..b);
+                }
+            }
+        }
+    }
+
+    /// Records per cell the largest of `values` (one per point, e.g. h).
+    pub fn set_cell_max(&mut self, values: &[f64]) {
+        self.cell_max.clear();
+        self.cell_max.resize(self.start.len() - 1, 0.0);
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            let m = &mut self.cell_max[c as usize];
+            if values[i] > *m {
+                *m = values[i];
+            }
+        }
+    }
+
+    /// Cell index ranges (per axis) of the cells within `radius` of `p`; None if none.
+    #[inline(always)]
+    fn span(&self, p: [f64; 3], radius: f64) -> Option<([usize; 3], [usize; 3])> {
+        let mut lo = [0usize; 3];
+        let mut hi = [0usize; 3];
+        for k in 0..3 {
+            let a = ((p[k] - radius - self.origin[k]) * self.inv_cell).floor();
+            let b = ((p[k] + radius - self.origin[k]) * self.inv_cell).floor();
+            if b < 0.0 || a > (self.dims[k] - 1) as f64 {
+                return None;
+            }
+            lo[k] = if a <= 0.0 { 0 } else { a as usize };
+            hi[k] = (b as usize).min(self.dims[k] - 1);
+        }
+        Some((lo, hi))
+    }
+
+    /// Largest per-cell value (see [`Grid::set_cell_max`]) over the cells within `radius`.
+    pub fn max_within(&self, p: [f64; 3], radius: f64) -> f64 {
+        let Some((lo, hi)) = self.span(p, radius) else {
+            return 0.0;
+        };
+        let mut m: f64 = 0.0;
+        for z in lo[2]..=hi[2] {
+            for y in lo[1]..=hi[1] {
+                let a = self.linear([lo[0], y, z]);
+                let b = self.linear([hi[0], y, z]);
+                for c in a..=b {
+                    m = m.max(self.cell_max[c]);
+                }
+            }
+        }
+        m
+    }
+
+    /// Calls `f(slot_range)` for the cell rows within `radius` of `p` (any radius).
+    #[inline(always)]
+    pub fn for_each_row_within(
+        &self,
+        p: [f64; 3],
+        radius: f64,
+        mut f: impl FnMut(std::ops::Range<usize>),
+    ) {
+        let Some((lo, hi)) = self.span(p, radius) else {
+            return;
+        };
         for z in lo[2]..=hi[2] {
             for y in lo[1]..=hi[1] {
                 let a = self.start[self.linear([lo[0], y, z])] as usize;

@@ -33,6 +33,8 @@ pub struct Physics {
     /// in CSR form, `wall_inner_start[u]..wall_inner_start[u+1]`.
     pub wall_inner_start: Vec<u32>,
     pub wall_inner: Vec<(u32, f64)>,
+    /// Reference smoothing length of each wall particle: fixed h, or η V_w^(1/d).
+    pub wall_h_ref: Vec<f64>,
     pub periodic: [Option<(f64, f64)>; 3],
     pub triangles: Vec<[u32; 3]>,
     pub mesh_nodes: usize,
@@ -102,6 +104,10 @@ impl Physics {
         wall_used.sort_by_key(|&w| (s.walls[w as usize].layer, w));
 
         // Static inner-neighbour lists for the outer layers (walls never move).
+        let wall_h_ref: Vec<f64> = wall_volume
+            .iter()
+            .map(|v| fixed_h.unwrap_or(eta * v.powf(1.0 / dim as f64)))
+            .collect();
         let mut wall_inner_start = vec![0u32];
         let mut wall_inner = Vec::new();
         if !wall_used.is_empty() {
@@ -178,6 +184,7 @@ impl Physics {
             wall_used,
             wall_inner_start,
             wall_inner,
+            wall_h_ref,
             periodic: s.periodic,
             triangles,
             mesh_nodes,

@@ -35,7 +35,13 @@ impl WallValues {
 }
 
 /// Updates `out` for the walls in use. `fluid_grid` bins the fluid positions of `stage`.
-pub fn extrapolate(phys: &Physics, stage: &Stage, fluid_grid: &Grid, out: &mut WallValues) {
+pub fn extrapolate(
+    phys: &Physics,
+    stage: &Stage,
+    fluid_grid: &Grid,
+    hmin: f64,
+    out: &mut WallValues,
+) {
     out.resize(phys.walls.len());
     for a in out.active.iter_mut() {
         *a = false;
@@ -46,11 +52,22 @@ pub fn extrapolate(phys: &Physics, stage: &Stage, fluid_grid: &Grid, out: &mut W
         let wall = &phys.walls[w];
         let xr = wall.position;
         let n = wall.normal;
-        if !fluid_grid.any_near(xr) {
+        // Fluid supports reaching the wall: the largest h in the cells around it.
+        let mut rad = 0.0;
+        let mut hl = fluid_grid.max_within(xr, SUPPORT * hmin.max(phys.wall_h_ref[w]));
+        for _ in 0..4 {
+            let r = SUPPORT * hl;
+            if r <= rad {
+                break;
+            }
+            rad = r;
+            hl = fluid_grid.max_within(xr, rad);
+        }
+        if rad <= 0.0 {
             continue;
         }
         let (mut sw, mut sv, mut sp, mut sr) = (0.0, [0.0; 3], 0.0, 0.0);
-        fluid_grid.for_each_row(xr, |range| {
+        fluid_grid.for_each_row_within(xr, rad, |range| {
             for slot in range {
                 let l = fluid_grid.order[slot] as usize;
                 let xl = stage.x[l];

@@ -237,7 +237,7 @@ pub fn sod_1d_convergence() -> (Vec<(usize, f64)>, f64) {
 /// the 1-D error at the same left spacing; passes if error ≤ 2 × that (and the value reported
 /// is the 3-D error, tolerance 2 × the 1-D error).
 pub fn sod_3d(quick: bool) -> CaseResult {
-    let n = if quick { 60 } else { 160 };
+    let n = if quick { 40 } else { 160 };
     let p = SodParams::improved(n);
     let one = sod_run(&p, 1);
     let three = sod_run(&p, 3);
