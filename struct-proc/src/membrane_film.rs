@@ -17,10 +17,10 @@ use rayon::prelude::*;
 /// Meshes with at least this many elements evaluate their elements on the rayon pool.
 pub const PARALLEL_ELEMENTS: usize = 20_000;
 
-/// Per-element result slot of a force evaluation.
+/// Per-element result slot of a force evaluation (the nodal forces live in their own array,
+/// which is all the gather pass reads).
 #[derive(Debug, Clone, Copy, Default)]
 struct Slot {
-    f: [V3; 3],
     stress: [f64; 3],
     strain: [f64; 2],
     sigma1: f64,
@@ -36,6 +36,8 @@ pub struct MembraneFilm {
     pub elements: Vec<Element>,
     incidence: NodeElements,
     slots: Vec<Slot>,
+    /// Nodal forces of each element, `[f_a; 3]`.
+    element_forces: Vec<[V3; 3]>,
     min_altitude: f64,
     parallel: bool,
 }
@@ -61,6 +63,7 @@ impl MembraneFilm {
             wrinkling,
             incidence: node_elements(x0.len(), triangles),
             slots: vec![Slot::default(); elements.len()],
+            element_forces: vec![[[0.0; 3]; 3]; elements.len()],
             parallel: elements.len() >= PARALLEL_ELEMENTS,
             elements,
             min_altitude,
@@ -109,10 +112,10 @@ pub fn membrane_stable_dt(film: &Film, min_altitude: f64, max_strain: f64) -> f6
 impl FilmForces for MembraneFilm {
     fn compute(&mut self, x0: &[V3], x: &[V3], f: &mut [V3]) {
         let (film, wrinkling) = (&self.film, self.wrinkling);
-        let eval = |(el, slot): (&Element, &mut Slot)| {
+        let eval = |((el, slot), fe): ((&Element, &mut Slot), &mut [V3; 3])| {
             let [a, b, c] = el.nodes.map(|v| v as usize);
             let u = [sub(x[a], x0[a]), sub(x[b], x0[b]), sub(x[c], x0[c])];
-            let sp = el.internal_forces(film, wrinkling, u, &mut slot.f);
+            let sp = el.internal_forces(film, wrinkling, u, fe);
             slot.stress = sp.stress;
             slot.strain = sp.strain_principal;
             slot.sigma1 = sp.sigma1;
@@ -123,19 +126,21 @@ impl FilmForces for MembraneFilm {
             self.elements
                 .par_iter()
                 .zip(self.slots.par_iter_mut())
+                .zip(self.element_forces.par_iter_mut())
                 .with_min_len(1024)
                 .for_each(eval);
         } else {
             self.elements
                 .iter()
                 .zip(self.slots.iter_mut())
+                .zip(self.element_forces.iter_mut())
                 .for_each(eval);
         }
-        let (inc, slots) = (&self.incidence, &self.slots);
+        let (inc, forces) = (&self.incidence, &self.element_forces);
         let gather = |(i, fi): (usize, &mut V3)| {
             let mut s = [0.0; 3];
             for &(e, k) in inc.of(i) {
-                s = add(s, slots[e as usize].f[k as usize]);
+                s = add(s, forces[e as usize][k as usize]);
             }
             *fi = s;
         };
