@@ -105,3 +105,17 @@ fn tank_and_capped_tube_form_the_gas_domain() {
     let bad = GasDomain::new(tank, &m.triangles, &[0, 2, 4]);
     assert!(matches!(bad, Err(ContactError::CapRing(_))));
 }
+
+#[test]
+fn ring_capped_tube_is_a_consistent_closed_mesh() {
+    let m = coupler::contact::testmesh::tube_ring_caps(10e-3, 58e-3, 40, 30);
+    ContactSearch::new(&m.triangles, m.positions.len(), ContactParams::paper(1e-3)).unwrap();
+    let d = GasDomain::new(Aabb::EMPTY, &m.triangles, &[]).unwrap();
+    assert!((d.winding_number(&m.positions, [1e-3, 2e-3, 30e-3]).unwrap() - 1.0).abs() < 1e-9);
+    assert!(
+        d.winding_number(&m.positions, [0.0, 0.0, 59e-3])
+            .unwrap()
+            .abs()
+            < 1e-9
+    );
+}

@@ -1,6 +1,6 @@
 //! Uniform cell grid (broad phase) over the current mesh, rebuilt every step by a counting sort
-//! into reused buffers (no allocation after warm-up). Items are node indices (nearest-node
-//! search) or triangle indices binned by their bounding boxes (collision guard).
+//! into reused buffers (no allocation after warm-up). Items are element indices binned into
+//! every cell their bounding box overlaps (contact candidates and the collision guard).
 
 use protocol::geometry::Aabb;
 
@@ -43,10 +43,16 @@ impl CellGrid {
         (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
     }
 
-    /// Signed cell coordinates of `p` (may lie outside the grid).
+    /// Cell coordinates of `p` (may lie outside the grid). Truncation instead of `floor`: it
+    /// differs only for points less than one cell below the origin, which the padded grid
+    /// treats alike (clamped to the first cell).
     #[inline]
     pub fn coords(&self, p: [f64; 3]) -> [i64; 3] {
-        [0, 1, 2].map(|k| ((p[k] - self.origin[k]) * self.inv_h).floor() as i64)
+        [
+            ((p[0] - self.origin[0]) * self.inv_h) as i64,
+            ((p[1] - self.origin[1]) * self.inv_h) as i64,
+            ((p[2] - self.origin[2]) * self.inv_h) as i64,
+        ]
     }
 
     #[inline]
@@ -85,18 +91,17 @@ impl CellGrid {
         }
     }
 
-    /// Bins boxes (item `i` = box `i`, given by `bbox(i)`) into every cell they overlap.
-    pub fn bin_boxes(&mut self, n_items: usize, bbox: impl Fn(usize) -> Aabb) {
+    /// Bins items into every cell of their clamped cell ranges `ranges[i] = (lo, hi)`.
+    pub fn bin_ranges(&mut self, ranges: &[([usize; 3], [usize; 3])]) {
         let n = self.n_cells();
         self.start.clear();
         self.start.resize(n + 1, 0);
-        for i in 0..n_items {
-            let (lo, hi) = self.cell_range(&bbox(i));
+        for (lo, hi) in ranges {
             for z in lo[2]..=hi[2] {
                 for y in lo[1]..=hi[1] {
+                    let row = self.linear([0, y, z]) + 1;
                     for x in lo[0]..=hi[0] {
-                        let l = self.linear([x, y, z]);
-                        self.start[l + 1] += 1;
+                        self.start[row + x] += 1;
                     }
                 }
             }
@@ -104,14 +109,14 @@ impl CellGrid {
         self.finish_counts();
         let total = self.start[n] as usize;
         self.items.resize(total, 0);
-        for i in 0..n_items {
-            let (lo, hi) = self.cell_range(&bbox(i));
+        for (i, (lo, hi)) in ranges.iter().enumerate() {
             for z in lo[2]..=hi[2] {
                 for y in lo[1]..=hi[1] {
+                    let row = self.linear([0, y, z]);
                     for x in lo[0]..=hi[0] {
-                        let l = self.linear([x, y, z]);
-                        self.items[self.fill[l] as usize] = i as u32;
-                        self.fill[l] += 1;
+                        let f = &mut self.fill[row + x];
+                        self.items[*f as usize] = i as u32;
+                        *f += 1;
                     }
                 }
             }

@@ -1,21 +1,24 @@
 //! Contact search and penalty coupling between fluid particles and the membrane mesh (SPEC §4).
 //!
 //! A fluid particle S (the contactor) must not cross the membrane (the target). The search
-//! follows the paper: (1) the mesh node nearest to S ([`grid`], a uniform cell grid rebuilt
-//! every step); (2) the elements sharing it are the candidates; (3) the element into which S
-//! projects is the target segment, its gap g = (X_S − X_m1)·ζ decides contact; (4) where S
-//! projects into none (ridges and valleys) a fallback reaction closes the leak.
-//!
-//! Two refinements make step (4) both leak-proof and correct (see [`search`]):
-//! - *which sign counts as penetration*: not "some candidate has g < 0" (a particle deep on the
-//!   gas side of one face is "behind" the plane of a distant face sharing the node and would be
-//!   pulled), but the sign of (S − C)·n at the closest point C of the mesh, with n the
-//!   angle-weighted pseudo-normal of the closest feature (Bærentzen & Aanæs 2005), which is
-//!   exact for a closed, consistently wound mesh;
-//! - *which force*: by default the exact gradient of the penalty energy ½ ε d² of the
-//!   piecewise-flat surface (force ε d along S → C, reaction at C), which equals the face force
-//!   on faces and is continuous across edges and vertices; the paper's average of the element
-//!   reactions is available as [`FallbackRule::PaperAverage`] for comparison.
+//! ([`search`]) follows the paper's steps with two corrections that make it leak-proof and its
+//! forces correct:
+//! - *candidates*: the paper's "elements sharing the nearest node" misses the closest element
+//!   when elements are large or elongated (a particle just behind the middle of a fan triangle
+//!   closing a tube end is nearer to a node of the side wall; it leaked in our tests). The
+//!   candidates are instead all elements whose box comes within the contact reach of S (uniform
+//!   [`grid`] over element boxes, rebuilt every step), which provably contains the closest one;
+//!   the reach is bounded per particle from its previous penetration and travel, so particles
+//!   far on the gas side cost one cell lookup;
+//! - *which sign counts as penetration* where S projects into no element (ridges, valleys, step
+//!   4): not "some candidate has g < 0" (a particle deep on the gas side of one face is "behind"
+//!   the plane of a distant face sharing the node and would be pulled), but the sign of
+//!   (S − C)·n at the closest point C, with n the angle-weighted pseudo-normal of the closest
+//!   feature (Bærentzen & Aanæs 2005), exact for a closed, consistently wound mesh;
+//! - *which force* there: by default the exact gradient of the penalty energy ½ ε d² of the
+//!   piecewise-flat surface (force ε d along S → C, reaction at C), equal to the face force on
+//!   faces and continuous across edges and vertices; the paper's average of the element
+//!   reactions is [`FallbackRule::PaperAverage`], kept for comparison.
 //!
 //! A collision guard ([`guard`]) tests every particle's path since its previous report against
 //! the triangles and counts particles that went through the membrane and are not held by the
@@ -56,11 +59,11 @@ pub struct ContactParams {
     pub penalty: f64,
     /// Contact surface offset [m] (a particle radius); the gap is g = s − offset (paper: 0).
     pub offset: f64,
-    /// Deepest penetration the search must still resolve [m]. The nearest node is looked for
-    /// within `max_depth + offset +` the longest current edge; a particle farther behind the
-    /// membrane is beyond reach (counted by the guard if it went through). A particle arriving
-    /// at normal speed v penetrates v √(m/ε): choose at least twice the largest such depth
-    /// (see [`ContactParams::depth_for`]).
+    /// Deepest penetration the search must still resolve [m]: candidate elements are looked
+    /// for within `offset + max_depth` of a particle (less when its previous report bounds it);
+    /// a particle farther behind the membrane is beyond reach (counted by the guard if it went
+    /// through). A particle arriving at normal speed v penetrates v √(m/ε): choose at least
+    /// twice the largest such depth (see [`ContactParams::depth_for`]).
     pub max_depth: f64,
     pub fallback: FallbackRule,
 }

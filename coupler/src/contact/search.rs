@@ -7,8 +7,8 @@
 //!    tube end: S just behind the middle of a fan triangle is nearer to a node of the side wall
 //!    than to any node of that triangle, and leaks). Here the candidates are the elements whose
 //!    bounding box comes within the contact reach ρ of S (uniform [`CellGrid`] over element
-//!    boxes, rebuilt every step): a superset of the nearest node's fan that provably contains
-//!    the closest element. ρ is a bound on how far from the surface a contacting particle can
+//!    boxes, rebuilt every step), which provably contains the closest
+//!    element. ρ is a bound on how far from the surface a contacting particle can
 //!    be (see [`ContactSearch::search_reach`]), so particles far on the gas side cost one lookup.
 //! 3. *Target segment.* On each candidate the closest point to S is found (Ericson's Voronoi
 //!    regions; the face region is exactly the paper's three same-side tests of the projection
@@ -51,7 +51,7 @@ pub struct ContactSearch {
     /// corner (each element is examined once per query, in the first cell it shares with it).
     tri_grid: CellGrid,
     tri_box: Vec<Aabb>,
-    tri_lo: Vec<[usize; 3]>,
+    tri_range: Vec<([usize; 3], [usize; 3])>,
     /// Node positions of the previous call and the largest node displacement since then.
     prev_nodes: Vec<[f64; 3]>,
     mesh_motion: f64,
@@ -106,7 +106,7 @@ impl ContactSearch {
             normals: vec![[0.0; 3]; nt],
             tri_grid: CellGrid::default(),
             tri_box: vec![Aabb::EMPTY; nt],
-            tri_lo: vec![[0; 3]; nt],
+            tri_range: vec![([0; 3], [0; 3]); nt],
             prev_nodes: Vec::new(),
             mesh_motion: f64::INFINITY,
             guard: Guard::default(),
@@ -245,13 +245,12 @@ impl ContactSearch {
         let mean_edge = sum_edge / (3 * self.topo.triangles.len()) as f64;
         let max_reach = self.params.offset + self.params.max_depth;
         let bounds = Aabb::of_points(nodes).grown(max_reach * (1.0 + 1e-9) + 1e-300);
-        let max_cells = (8 * self.topo.triangles.len()).max(1 << 15);
-        self.tri_grid.layout(&bounds, mean_edge, max_cells);
-        let (boxes, grid) = (&self.tri_box, &mut self.tri_grid);
-        grid.bin_boxes(boxes.len(), |t| boxes[t]);
-        for (lo, b) in self.tri_lo.iter_mut().zip(&self.tri_box) {
-            *lo = grid.cell_range(b).0;
+        let max_cells = (4 * self.topo.triangles.len()).max(1 << 12);
+        self.tri_grid.layout(&bounds, 1.5 * mean_edge, max_cells);
+        for (r, b) in self.tri_range.iter_mut().zip(&self.tri_box) {
+            *r = self.tri_grid.cell_range(b);
         }
+        self.tri_grid.bin_ranges(&self.tri_range);
     }
 
     /// Steps 1–3: the closest point of the membrane to `s` if nearer than `reach`: distance²,
@@ -275,7 +274,7 @@ impl ContactSearch {
             for y in lo[1]..=hi[1] {
                 for x in lo[0]..=hi[0] {
                     for &e in g.cell([x, y, z]) {
-                        let tl = &self.tri_lo[e as usize];
+                        let tl = &self.tri_range[e as usize].0;
                         if lo[0].max(tl[0]) != x || lo[1].max(tl[1]) != y || lo[2].max(tl[2]) != z {
                             continue;
                         }

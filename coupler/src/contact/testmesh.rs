@@ -164,6 +164,89 @@ pub fn tube(
     mesh
 }
 
+/// Closed tube of `radius` along z from 0 to `length` with flat end caps meshed in
+/// concentric rings (element size close to the side wall's, as a membrane mesher makes them).
+/// Gas inside.
+pub fn tube_ring_caps(radius: f64, length: f64, n_around: usize, n_along: usize) -> TriMesh {
+    let (na, nl) = (n_around.max(3), n_along.max(1));
+    let tau = 2.0 * std::f64::consts::PI;
+    let mut positions = Vec::new();
+    for j in 0..=nl {
+        for i in 0..na {
+            let th = tau * i as f64 / na as f64;
+            positions.push([
+                radius * th.cos(),
+                radius * th.sin(),
+                length * j as f64 / nl as f64,
+            ]);
+        }
+    }
+    let id = |i: usize, j: usize| (j * na + i % na) as u32;
+    let mut triangles = Vec::new();
+    for j in 0..nl {
+        for i in 0..na {
+            triangles.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            triangles.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    let edge = tau * radius / na as f64;
+    let k_rings = ((radius / edge).round() as usize).max(1);
+    for (z, outer_first) in [(0.0, 0usize), (length, nl * na)] {
+        // rings from the outer one (the tube's end ring) inward; the last is the centre
+        let mut rings: Vec<(u32, usize)> = vec![(outer_first as u32, na)];
+        for k in (0..k_rings).rev() {
+            let n_k = if k == 0 {
+                1
+            } else {
+                ((na * k) as f64 / k_rings as f64).round().max(3.0) as usize
+            };
+            let first = positions.len() as u32;
+            let r_k = radius * k as f64 / k_rings as f64;
+            for i in 0..n_k {
+                let th = tau * i as f64 / n_k as f64;
+                positions.push([r_k * th.cos(), r_k * th.sin(), z]);
+            }
+            rings.push((first, n_k));
+        }
+        for w in rings.windows(2) {
+            let ((fa, na_), (fb, nb)) = (w[0], w[1]);
+            let a = |i: usize| fa + (i % na_) as u32;
+            let b = |j: usize| fb + (j % nb) as u32;
+            let (mut i, mut j) = (0, 0);
+            while i < na_ || j < nb {
+                let next_a = (i + 1) as f64 / na_ as f64;
+                let next_b = (j + 1) as f64 / nb as f64;
+                if j == nb || (i < na_ && next_a <= next_b) {
+                    triangles.push([a(i), a(i + 1), b(j)]);
+                    i += 1;
+                } else {
+                    triangles.push([a(i), b(j + 1), b(j)]);
+                    j += 1;
+                }
+            }
+        }
+    }
+    // orient every element toward the inside (the shape is convex)
+    let centre = [0.0, 0.0, 0.5 * length];
+    for t in &mut triangles {
+        let x = t.map(|i| positions[i as usize]);
+        let n = tri_normal(x[0], x[1], x[2]);
+        let c = scale(add(add(x[0], x[1]), x[2]), 1.0 / 3.0);
+        if dot(n, sub(centre, c)) < 0.0 {
+            t.swap(1, 2);
+        }
+    }
+    triangles.retain(|t| {
+        let x = t.map(|i| positions[i as usize]);
+        dot(tri_normal(x[0], x[1], x[2]), tri_normal(x[0], x[1], x[2])) > 0.0
+    });
+    TriMesh {
+        positions,
+        triangles,
+        fixed: Vec::new(),
+    }
+}
+
 /// Moves every node by a random vector with components uniform in [−amplitude, amplitude]
 /// (nodes listed in `mesh.fixed` stay), creating ridges and valleys.
 pub fn perturb(mesh: &mut TriMesh, amplitude: f64, rng: &mut SplitMix64) {
