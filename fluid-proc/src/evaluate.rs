@@ -290,6 +290,7 @@ fn density_pass(
     let dim = phys.dim as f64;
     let summation = phys.summation;
     let reach = SUPPORT * grow;
+    let fixed_h = phys.fixed_h.is_some();
     let eta_d = phys.eta.powi(phys.dim as i32);
     let powd = |h: f64| match phys.dim {
         1 => h,
@@ -305,7 +306,7 @@ fn density_pass(
         list.clear();
         // Search radius: own support and the largest support around (iterated to a fixed point).
         let mut rad = reach * hi0;
-        for _ in 0..4 {
+        for _ in 0..if fixed_h { 0 } else { 4 } {
             let r = reach * hi0.max(grid.max_within(xi, rad));
             if r <= rad {
                 break;
@@ -329,13 +330,14 @@ fn density_pass(
         // Sum at a given h: (ρ, Σ m ∂W/∂h).
         let sums = |h: f64| -> (f64, f64) {
             let r2max = (SUPPORT * h) * (SUPPORT * h);
+            let a = k.at(h);
             let (mut rho, mut drho) = (0.0, 0.0);
             for &slot in list {
                 let rec = &recs[slot as usize];
                 let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
                 let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
                 if r2 < r2max {
-                    let (w, _, dwdh) = k.eval(r2.sqrt(), h);
+                    let (w, dwdh) = k.w_dh_at(&a, r2.sqrt());
                     rho += rec.m * w;
                     drho += rec.m * dwdh;
                 }
@@ -394,6 +396,7 @@ fn density_pass(
         };
         // Full pass at the final h.
         let r2max = (SUPPORT * h) * (SUPPORT * h);
+        let a = k.at(h);
         let (mut rho, mut drho, mut nd, mut nn, mut div) = (0.0, 0.0, 0.0, 0u32, 0.0);
         let mut curl = [0.0; 3];
         for &slot in list {
@@ -401,7 +404,8 @@ fn density_pass(
             let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
             let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
             if r2 < r2max {
-                let (w, f, dwdh) = k.eval(r2.sqrt(), h);
+                let inv_r = 1.0 / r2.max(1e-300).sqrt();
+                let (w, f, dwdh) = k.eval_at(&a, r2 * inv_r, inv_r);
                 rho += rec.m * w;
                 drho += rec.m * dwdh;
                 nd += w;
@@ -554,6 +558,7 @@ fn force_pass(
         let xi = stage.x[i];
         let vi = stage.v[i];
         let hi = stage.h[i];
+        let at_i = k.at(hi);
         let pi = pterm[i];
         let ci = c[i];
         let rhoi = stage.rho[i];
@@ -573,9 +578,14 @@ fn force_pass(
                 if r2 >= (SUPPORT * hm) * (SUPPORT * hm) || r2 == 0.0 {
                     continue;
                 }
-                let r = r2.sqrt();
-                let fi = k.grad_factor(r, hi);
-                let fj = if fixed { fi } else { k.grad_factor(r, hj) };
+                let inv_r = 1.0 / r2.sqrt();
+                let r = r2 * inv_r;
+                let fi = k.grad_at(&at_i, r, inv_r);
+                let fj = if fixed || hj == hi {
+                    fi
+                } else {
+                    k.grad_at(&k.at(hj), r, inv_r)
+                };
                 let fb = 0.5 * (fi + fj);
                 let dv = [vi[0] - rec.v[0], vi[1] - rec.v[1], vi[2] - rec.v[2]];
                 let vr = dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2];
@@ -610,7 +620,7 @@ fn force_pass(
                     let vu = ((p_i - rec.p).abs() / rhob).sqrt();
                     dedt += rec.conducts * m * cond * vu * (ei - rec.e) / rhob * fb * r;
                 }
-                let w = vr / r;
+                let w = vr * inv_r;
                 let vs = ci + rec.c - beta_sig * w.min(0.0);
                 if vs > vsig {
                     vsig = vs;

@@ -17,6 +17,16 @@ pub struct Kernel {
     sigma: f64,
 }
 
+/// Per-h constants: h, 1/h, σ/h^d, σ/h^{d+2}, σ/h^{d+1}.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AtH {
+    pub h: f64,
+    pub inv_h: f64,
+    s: f64,
+    g: f64,
+    sh: f64,
+}
+
 /// Support radius in units of h.
 pub const SUPPORT: f64 = 2.0;
 
@@ -67,6 +77,70 @@ impl Kernel {
                 }
             }
         }
+    }
+
+    /// Shape f(q) and f'(q), without any division.
+    #[inline(always)]
+    fn shape_d(&self, q: f64) -> (f64, f64) {
+        match self.kind {
+            KernelKind::CubicSpline => {
+                let a = (2.0 - q).max(0.0);
+                let b = (1.0 - q).max(0.0);
+                (0.25 * a * a * a - b * b * b, -0.75 * a * a + 3.0 * b * b)
+            }
+            KernelKind::WendlandC2 => {
+                let a = (1.0 - 0.5 * q).max(0.0);
+                if self.dim == 1 {
+                    let a2 = a * a;
+                    (a2 * a * (1.5 * q + 1.0), -3.0 * q * a2)
+                } else {
+                    let a3 = a * a * a;
+                    (a3 * a * (2.0 * q + 1.0), -5.0 * q * a3)
+                }
+            }
+        }
+    }
+
+    /// Constants of one smoothing length, for many evaluations at that h.
+    #[inline(always)]
+    pub fn at(&self, h: f64) -> AtH {
+        let inv_h = 1.0 / h;
+        let s = self.sigma * self.inv_hd(inv_h);
+        AtH {
+            h,
+            inv_h,
+            s,
+            g: s * inv_h * inv_h,
+            sh: s * inv_h,
+        }
+    }
+
+    /// (W, ∂W/∂h) at distance r for the constants `a` (no division).
+    #[inline(always)]
+    pub fn w_dh_at(&self, a: &AtH, r: f64) -> (f64, f64) {
+        let q = r * a.inv_h;
+        let (f, fp) = self.shape_d(q);
+        (a.s * f, -a.sh * (self.dim as f64 * f + q * fp))
+    }
+
+    /// (W, F, ∂W/∂h) with F = (1/r) ∂W/∂r; `inv_r` = 1/r (any finite value at r = 0, where
+    /// f'(0) = 0 makes F·r_ij vanish).
+    #[inline(always)]
+    pub fn eval_at(&self, a: &AtH, r: f64, inv_r: f64) -> (f64, f64, f64) {
+        let q = r * a.inv_h;
+        let (f, fp) = self.shape_d(q);
+        (
+            a.s * f,
+            a.g * fp * a.h * inv_r,
+            -a.sh * (self.dim as f64 * f + q * fp),
+        )
+    }
+
+    /// F = (1/r) ∂W/∂r only (force pass).
+    #[inline(always)]
+    pub fn grad_at(&self, a: &AtH, r: f64, inv_r: f64) -> f64 {
+        let (_, fp) = self.shape_d(r * a.inv_h);
+        a.g * fp * a.h * inv_r
     }
 
     /// W(r, h).
@@ -170,6 +244,15 @@ mod tests {
                     assert!((f * r - dwdr).abs() < 1e-6, "{kind:?} d={dim} r={r}");
                     assert!((dwdh - dwdh_fd).abs() < 1e-6, "{kind:?} d={dim} r={r}");
                     assert_eq!(k.grad_factor(r, h), f);
+                    let a = k.at(h);
+                    let (w2, f2, dh2) = k.eval_at(&a, r, 1.0 / r);
+                    assert!(
+                        (w2 - k.w(r, h)).abs() < 1e-12
+                            && (f2 - f).abs() < 1e-9 * f.abs().max(1.0)
+                            && (dh2 - dwdh).abs() < 1e-9 * dwdh.abs().max(1.0)
+                    );
+                    assert!((k.w_dh_at(&a, r).1 - dwdh).abs() < 1e-9 * dwdh.abs().max(1.0));
+                    assert!((k.grad_at(&a, r, 1.0 / r) - f).abs() < 1e-9 * f.abs().max(1.0));
                 }
                 // Gradient vanishes at r = 0 (self term) and is finite there.
                 let (_, f0, _) = k.eval(0.0, h);

@@ -131,6 +131,18 @@ impl Solver {
         Ok((n as u32).max(1))
     }
 
+    /// One evaluation (density + force pass) at the current state, replacing the cached one
+    /// (benchmarks; the state itself is unchanged apart from summation ρ and h).
+    pub fn reevaluate(&mut self) -> Result<(), String> {
+        evaluate(
+            &self.phys,
+            self.pool.as_ref(),
+            &mut self.ws,
+            &mut self.run.cur,
+            &mut self.run.eval,
+        )
+    }
+
     /// Re-evaluates the rates at the current state (after the state was edited, e.g. velocities
     /// set by a relaxation) and resets the step counter and the external work.
     pub fn restart(&mut self) -> Result<(), String> {

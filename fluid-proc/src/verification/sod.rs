@@ -29,10 +29,13 @@ pub struct SodParams {
 }
 
 impl SodParams {
-    /// The default improved scheme (variable h, grad-h, Morris–Monaghan, conductivity).
+    /// The default improved scheme (variable h, grad-h, Morris–Monaghan, conductivity), leapfrog.
     pub fn improved(n_left: usize) -> SodParams {
         let mut scheme = SchemeChoice::Improved.scheme(1.2, Integrator::Leapfrog);
         scheme.courant = 0.25;
+        // Conductivity α_u = 0.3: smooths the contact's pressure blip without widening it much
+        // (measured: L1 3.1e-3 at 640 vs 3.4e-3 with α_u = 1).
+        scheme.viscosity.conductivity = 0.3;
         SodParams {
             n_left,
             steps: (n_left as u64 * 5 / 2).max(200),
