@@ -140,3 +140,35 @@ fn results_are_bit_identical_between_runs() {
     assert_eq!(bits(&a.node_forces), bits(&b.node_forces));
     assert_eq!(a.stats, b.stats);
 }
+
+#[test]
+fn thread_count_does_not_change_the_bits() {
+    let mut m = tube(10e-3, 58e-3, 24, 30, true);
+    let mut rng = SplitMix64::new(8);
+    perturb(&mut m, 0.3e-3, &mut rng);
+    let x = particles_near(&m, 6000, &mut rng); // above the parallel threshold
+    let ids: Vec<u32> = (0..x.len() as u32).collect();
+    let go = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let params = ContactParams::paper(3e-3);
+            let mut s = ContactSearch::new(&m.triangles, m.positions.len(), params).unwrap();
+            let mut out = ContactForces::default();
+            s.compute(&m.positions, &x, &ids, &mut out).unwrap();
+            out
+        })
+    };
+    let (a, b) = (go(1), go(2));
+    assert!(a.stats.contacts > 100);
+    let bits = |v: &[[f64; 3]]| {
+        v.iter()
+            .flat_map(|f| f.map(f64::to_bits))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(a.particle_ids, b.particle_ids);
+    assert_eq!(bits(&a.particle_forces), bits(&b.particle_forces));
+    assert_eq!(bits(&a.node_forces), bits(&b.node_forces));
+}

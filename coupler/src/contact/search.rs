@@ -36,6 +36,7 @@ use super::topology::{Topology, NONE};
 use super::vec3::{add, axpy, dot, norm2, normalize, scale, sub, tri_normal};
 use super::{ContactError, ContactForces, ContactParams, ContactStats, FallbackRule};
 use protocol::geometry::Aabb;
+use rayon::prelude::*;
 
 /// Contact search between reported fluid particles and the membrane mesh, built once from the
 /// topology; buffers are reused across steps.
@@ -57,7 +58,12 @@ pub struct ContactSearch {
     mesh_motion: f64,
     guard: Guard,
     crossed_ids: Vec<u32>,
+    results: Vec<Option<Contact>>,
 }
+
+/// Below this many reported particles the search runs on the calling thread (waking a thread
+/// costs tens of µs, PERF-NOTES.md).
+const PARALLEL_MIN: usize = 4096;
 
 /// How the reaction of one contact is spread on the nodes.
 #[derive(Debug, Clone, Copy)]
@@ -111,6 +117,7 @@ impl ContactSearch {
             mesh_motion: f64::INFINITY,
             guard: Guard::default(),
             crossed_ids: Vec::new(),
+            results: Vec::new(),
         })
     }
 
@@ -166,9 +173,32 @@ impl ContactSearch {
         let mut stats = ContactStats::default();
         self.crossed_ids.clear();
         self.guard.begin_step(self.topo.triangles.len());
+        // Resolution is a pure function of (mesh, particle, its previous report): parallel over
+        // particles into a reused buffer, then everything order-dependent (reactions, guard)
+        // serially in input order, so the bits do not depend on the thread count.
+        let mut results = std::mem::take(&mut self.results);
+        results.clear();
+        results.resize(particles.len(), None);
+        {
+            let this = &*self;
+            let job = |(r, (s, id)): (&mut Option<Contact>, (&[f64; 3], &u32))| {
+                *r = this.resolve(nodes, *s, this.search_reach(*id, *s));
+            };
+            if particles.len() >= PARALLEL_MIN {
+                results
+                    .par_iter_mut()
+                    .zip(particles.par_iter().zip(ids.par_iter()))
+                    .with_min_len(1024)
+                    .for_each(job);
+            } else {
+                results
+                    .iter_mut()
+                    .zip(particles.iter().zip(ids.iter()))
+                    .for_each(job);
+            }
+        }
         for (i, &s) in particles.iter().enumerate() {
-            let reach = self.search_reach(ids[i], s);
-            let contact = self.resolve(nodes, s, reach);
+            let contact = results[i];
             if let Some(c) = contact {
                 stats.contacts += 1;
                 stats.fallback_contacts += c.fallback as usize;
@@ -195,6 +225,7 @@ impl ContactSearch {
                 self.crossed_ids.push(ids[i]);
             }
         }
+        self.results = results;
         out.stats = stats;
         Ok(())
     }

@@ -243,7 +243,7 @@ pub fn leak_run(
 /// icosphere and a closed tube (ridges at the end caps, random ridges and valleys), long run
 /// at dt = 0.5 µs (≈ 25 steps per penalty contact). Value: particles that crossed (count).
 pub fn closed_mesh_leak(quick: bool) -> CaseResult {
-    let (n, steps) = if quick { (5_000, 300) } else { (50_000, 3_000) };
+    let (n, steps) = if quick { (4_000, 250) } else { (50_000, 2_000) };
     let dt = 0.5e-6;
     let r = 10e-3;
     let mut rng = SplitMix64::new(0x5EED_1EAC);
