@@ -26,14 +26,17 @@ use protocol::participant::Diagnostics;
 use protocol::setup::PressureLoad;
 use serde::{Deserialize, Serialize};
 
-/// Default safety factor on the stable step: 0.9 for an elastic film; 0.5 with the
+/// Default safety factor on the stable step: 0.9 for an elastic film; 0.25 with the
 /// wrinkle/slack model. Each state's tangent is no stiffer than the elastic one, but elements
-/// switching between taut and wrinkled from step to step make the explicit map of a wrinkling
-/// film unstable well below the elastic limit: a sheared, wrinkled square (`shear-wrinkle`
-/// mesh, disturbed) blows up at 0.7 × h_min/c and stays bounded at 0.5 ×.
+/// switching between taut and wrinkled act like a unilateral spring, and the explicit scheme
+/// pumps energy into that chatter unless ω h is small. Measured: a sheared, wrinkled square
+/// blows up at 0.7 × h_min/c (fixed step) and stays bounded at 0.5 ×; the paper's tube
+/// (24 × 30, control-volume inflation from 100 kPa, 10 ms) gains 21 % energy at 0.5 ×, 3.5 % at
+/// 0.35 × and 0.8 % at 0.25 × (strain + kinetic against pressure work). The option
+/// `safety=` overrides it.
 pub fn safety_for(wrinkling: bool) -> f64 {
     if wrinkling {
-        0.5
+        0.25
     } else {
         0.9
     }

@@ -8,7 +8,7 @@ use protocol::setup::{PressureLoad, StructureSetup};
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ModelOptions {
     /// `safety=` factor on the stable step when choosing sub-steps, in (0, 1]; default
-    /// [`crate::dynamics::safety_for`] (0.9, or 0.5 with the wrinkle model).
+    /// [`crate::dynamics::safety_for`] (0.9, or 0.25 with the wrinkle model).
     pub safety: Option<f64>,
     /// `substeps=` smallest number of sub-steps per coupling step, ≥ 1; default 1.
     pub min_substeps: u32,

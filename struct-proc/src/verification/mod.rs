@@ -113,9 +113,12 @@ pub(crate) fn static_taut(
     s.evaluate();
     let first = crate::relax::relax(s, force_scale, tol, max_steps);
     s.film.wrinkling = wrinkling;
-    s.safety = safety;
+    // Kinetic damping removes the energy the taut/wrinkled chatter gains at larger steps
+    // (see `safety_for`), so the relaxation may use 0.5 where a dynamic run uses 0.25.
+    s.safety = 0.5f64.max(safety);
     s.evaluate();
     let mut second = crate::relax::relax(s, force_scale, tol, max_steps);
+    s.safety = safety;
     second.steps += first.steps;
     let c = s.film.state_counts();
     (second, c[1] == 0 && c[2] == 0)
