@@ -288,3 +288,39 @@ fn coupling_step_beyond_the_stable_step_is_sub_cycled() {
     assert!(r.positions.iter().flatten().all(|c| c.is_finite()));
     assert!(r.diagnostics.enclosed_volume > reply.initial.enclosed_volume);
 }
+
+#[test]
+fn wrinkling_inflation_balances_pressure_work_at_the_default_step() {
+    // The paper's tube inflated by the control-volume pressure (wrinkled and slack regions
+    // appear): strain + kinetic energy must equal the pressure work. At the elastic safety
+    // factor the taut/wrinkled chatter gains > 1 % here; the wrinkle-model default keeps it
+    // well below.
+    let s = StructureSetup {
+        mesh: mesh::tube(0.01, 0.058, 16, 20, true, [0.0; 3]),
+        pressure_load: PressureLoad::ControlVolume {
+            pressure0: 1e5,
+            volume0: 19.7e-6,
+            tank_volume: 19.7e-6,
+            kappa: 1.4,
+        },
+        ..setup()
+    };
+    let n = s.mesh.positions.len();
+    let mut m = by_name("membrane").unwrap();
+    m.setup(s).unwrap();
+    let mut inp = StepInput {
+        dt: 1e-6,
+        forces: vec![[0.0; 3]; n],
+        ..Default::default()
+    };
+    for k in 0..10_000u64 {
+        inp.step = k;
+        m.advance(&inp).unwrap();
+    }
+    let mut r = StateReport::default();
+    m.report(None, &mut r);
+    let d = r.diagnostics;
+    assert!(d.wrinkled > 0.0 && d.pressure_work > 0.0);
+    let balance = (d.strain_energy + d.kinetic_energy - d.pressure_work) / d.pressure_work;
+    assert!(balance.abs() < 5e-3, "energy balance {balance}");
+}
