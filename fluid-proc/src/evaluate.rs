@@ -97,6 +97,7 @@ pub struct Workspace {
     lists: Vec<Vec<u32>>,
     c: Vec<f64>,
     hb: Vec<f64>,
+    xh: Vec<[f64; 4]>,
     alpha_eff: Vec<f64>,
     pterm: Vec<f64>,
     /// Membrane node positions of the current coupling step (mirror boundary).
@@ -270,6 +271,11 @@ fn prepare(phys: &Physics, ws: &mut Workspace, stage: &Stage, radius: f64, cell:
         ws.hb.push(h);
     }
     ws.grid_b.set_cell_max(&ws.hb);
+    // Compact sorted (x, y, z, h) for the candidate scan: 32 bytes per neighbour candidate
+    // instead of a whole record keeps the scan in L1.
+    ws.xh.clear();
+    ws.xh
+        .extend(ws.recs.iter().map(|r| [r.x[0], r.x[1], r.x[2], r.h]));
 }
 
 /// Density, number density, neighbour count, ∇·v, |∇×v| (and h for variable h).
@@ -286,6 +292,7 @@ fn density_pass(
     ws.lists.resize_with(n, Vec::new);
     let grid = &ws.grid_b;
     let recs = &ws.recs;
+    let xh = &ws.xh;
     let k = phys.kernel;
     let dim = phys.dim as f64;
     let summation = phys.summation;
@@ -315,10 +322,10 @@ fn density_pass(
         }
         grid.for_each_row_within(xi, rad, |range| {
             let base = range.start;
-            for (off, rec) in recs[range].iter().enumerate() {
-                let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
+            for (off, p) in xh[range].iter().enumerate() {
+                let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
                 let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                let hm = if rec.h > hi0 { rec.h } else { hi0 };
+                let hm = if p[3] > hi0 { p[3] } else { hi0 };
                 let rl = reach * hm;
                 if r2 < rl * rl {
                     list.push((base + off) as u32);
