@@ -57,16 +57,17 @@ pub fn build(scene: &Scene) -> Result<Built, String> {
     } else {
         Vec::new()
     };
-    let walls: Vec<WallParticle> = box_walls(tank.min, tank.max, d.dx, scene.tank.wall_layers, &holes)
-        .into_iter()
-        .map(|w| WallParticle {
-            position: w.position,
-            normal: w.normal,
-            layer: w.layer,
-            mass: d.particle_mass,
-            density: d.density,
-        })
-        .collect();
+    let walls: Vec<WallParticle> =
+        box_walls(tank.min, tank.max, d.dx, scene.tank.wall_layers, &holes)
+            .into_iter()
+            .map(|w| WallParticle {
+                position: w.position,
+                normal: w.normal,
+                layer: w.layer,
+                mass: d.particle_mass,
+                density: d.density,
+            })
+            .collect();
 
     let mesh = if scene.tube.enabled {
         Some(tube_mesh(scene)?)

@@ -122,9 +122,7 @@ impl<P: Participant> Endpoint for InProcess<P> {
         let setup: P::Setup = protocol::codec::decode(payload)
             .map_err(|e| self.error(0, ParticipantError::Setup(e.to_string())))?;
         self.report_box = report_box;
-        self.participant
-            .setup(setup)
-            .map_err(|e| self.error(0, e))
+        self.participant.setup(setup).map_err(|e| self.error(0, e))
     }
 
     fn restore(&mut self, payload: &[u8]) -> Result<(), RunError> {

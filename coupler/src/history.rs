@@ -2,8 +2,8 @@
 //! Each row is flushed as it is written, so a run that fails keeps what it had.
 
 use crate::contact::ContactForces;
+use crate::output::csv::CsvWriter;
 use protocol::participant::StateReport;
-use std::io::{BufRead, Write};
 use std::path::Path;
 
 /// Column names, in order.
@@ -49,34 +49,28 @@ pub const COLUMNS: &[&str] = &[
 ];
 
 pub struct History {
-    file: std::io::BufWriter<std::fs::File>,
+    file: CsvWriter,
     /// Rows as written (for plots).
     pub rows: Vec<Vec<f64>>,
 }
 
 impl History {
-    /// Create `path`; when resuming from `keep_until`, keep the rows of steps ≤ it and append.
-    pub fn open(path: &Path, keep_until: Option<u64>) -> std::io::Result<History> {
+    /// Create `path`; when resuming from the checkpoint at step `resume_from`, keep the rows of
+    /// the steps before it (the resumed loop writes the checkpoint's own row again) and append.
+    pub fn open(path: &Path, resume_from: Option<u64>) -> std::io::Result<History> {
+        let file = match resume_from {
+            Some(step) => CsvWriter::resume(path, COLUMNS, step as f64 - 0.5)?,
+            None => CsvWriter::create(path, COLUMNS)?,
+        };
         let mut rows = Vec::new();
-        if let Some(limit) = keep_until {
-            if let Ok(f) = std::fs::File::open(path) {
-                for line in std::io::BufReader::new(f).lines().skip(1) {
-                    let line = line?;
-                    let row: Vec<f64> = line.split(',').filter_map(|v| v.parse().ok()).collect();
-                    if row.len() == COLUMNS.len() && row[0] <= limit as f64 {
-                        rows.push(row);
-                    }
+        if resume_from.is_some() {
+            for line in std::fs::read_to_string(path)?.lines().skip(1) {
+                let row: Vec<f64> = line.split(',').filter_map(|v| v.parse().ok()).collect();
+                if row.len() == COLUMNS.len() {
+                    rows.push(row);
                 }
             }
-            // The checkpoint's own step is written again by the resumed loop.
-            rows.retain(|r| r[0] < limit as f64);
         }
-        let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
-        writeln!(file, "{}", COLUMNS.join(","))?;
-        for r in &rows {
-            write_row(&mut file, r)?;
-        }
-        file.flush()?;
         Ok(History { file, rows })
     }
 
@@ -92,7 +86,11 @@ impl History {
     ) {
         let f = &reports[0].diagnostics;
         let s = reports.get(1).map(|r| r.diagnostics).unwrap_or_default();
-        let total = f.internal_energy + f.kinetic_energy + s.strain_energy + s.kinetic_energy + penalty_energy;
+        let total = f.internal_energy
+            + f.kinetic_energy
+            + s.strain_energy
+            + s.kinetic_energy
+            + penalty_energy;
         let drift = if energy_initial != 0.0 {
             (total - energy_initial) / energy_initial
         } else {
@@ -139,30 +137,20 @@ impl History {
             f.external_work,
             s.external_work,
         ];
-        // A failed write must not stop the physics: the summary reports missing output.
-        let _ = write_row(&mut self.file, &row);
+        // A failed write must not stop the physics (each row is flushed as it is written).
+        let _ = self.file.row_f64(&row);
         self.rows.push(row);
     }
 
-    pub fn flush(&mut self) {
-        let _ = self.file.flush();
-    }
+    /// Rows are flushed as they are written; kept for the callers' symmetry with other outputs.
+    pub fn flush(&mut self) {}
 
     /// The (time, value) series of a column.
     pub fn series(&self, column: &str) -> Vec<(f64, f64)> {
-        let k = COLUMNS.iter().position(|c| *c == column).expect("known column");
+        let k = COLUMNS
+            .iter()
+            .position(|c| *c == column)
+            .expect("known column");
         self.rows.iter().map(|r| (r[1], r[k])).collect()
     }
-}
-
-fn write_row(w: &mut impl Write, row: &[f64]) -> std::io::Result<()> {
-    let mut line = String::with_capacity(row.len() * 24);
-    for (i, v) in row.iter().enumerate() {
-        if i > 0 {
-            line.push(',');
-        }
-        // Shortest representation that reads back to the same bits.
-        line.push_str(&format!("{v:?}"));
-    }
-    writeln!(w, "{line}")
 }

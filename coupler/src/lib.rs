@@ -8,8 +8,10 @@
 //! - [`run`]: the staggered exchange loop, audit, guards, checkpoints;
 //! - [`contact`]: contact search and penalty forces (SPEC §4);
 //! - [`output`], [`vtkout`], [`plots`], [`history`], [`summary`]: the run folder;
-//! - [`verify`]: the verification cases of SPEC §6.
+//! - [`verify`]: the verification cases of SPEC §6;
+//! - [`bench`], [`stress`]: run time against error, and the stable envelope.
 
+pub mod bench;
 pub mod build;
 pub mod contact;
 pub mod driver;
@@ -20,6 +22,7 @@ pub mod progress;
 pub mod remote;
 pub mod run;
 pub mod scene;
+pub mod stress;
 pub mod summary;
 pub mod verify;
 pub mod vtkout;

@@ -7,7 +7,11 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "coupler", version, about = "Fluid–structure co-simulation of an inflatable tube deploying in space: SPH gas, membrane FEM, penalty contact, three processes over iceoryx2")]
+#[command(
+    name = "coupler",
+    version,
+    about = "Fluid–structure co-simulation of an inflatable tube deploying in space: SPH gas, membrane FEM, penalty contact, three processes over iceoryx2"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -58,6 +62,42 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Measure run time against error over resolutions, time steps and model options; writes
+    /// DIR/bench.csv and the time-vs-error plot DIR/bench.png.
+    #[command(after_help = coupler::bench::help())]
+    Bench {
+        /// Cases to run (default: all; listed below).
+        cases: Vec<String>,
+        /// A few points per case, about a minute in all (for CI).
+        #[arg(long)]
+        quick: bool,
+        /// Output folder (default: a new folder runs/bench-<timestamp>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Wall-clock budget of one run in seconds (default 120 with --quick, 900 without).
+        #[arg(long)]
+        budget: Option<f64>,
+    },
+    /// Drive scenes toward instability (pressure ratio, dt/CFL, penalty stiffness, lattices,
+    /// long runs, films); writes DIR/stress.json with the stable envelope found.
+    #[command(after_help = coupler::stress::help())]
+    Stress {
+        /// Axes to run (default: all; listed below).
+        axes: Vec<String>,
+        /// Fewer values per axis and shorter runs, about a minute in all (for CI).
+        #[arg(long)]
+        quick: bool,
+        /// Output folder (default: a new folder runs/stress-<timestamp>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Wall-clock budget of one run in seconds (default 60 with --quick, 600 without;
+        /// long runs get at least 2 ms per step).
+        #[arg(long)]
+        budget: Option<f64>,
+    },
+    /// Runs one bench/stress configuration (JSON) and prints its outcome (internal).
+    #[command(hide = true)]
+    BenchWorker { config: String },
     /// Continue the run in DIR from its last checkpoint, up to N steps in all.
     Resume {
         dir: PathBuf,
@@ -79,7 +119,10 @@ fn main() -> ExitCode {
                 }
                 None => {
                     let names: Vec<&str> = scene::SHIPPED.iter().map(|(n, _)| *n).collect();
-                    eprintln!("coupler: no shipped scene '{name}'; choose one of {}", names.join(", "));
+                    eprintln!(
+                        "coupler: no shipped scene '{name}'; choose one of {}",
+                        names.join(", ")
+                    );
                     ExitCode::from(2)
                 }
             }
@@ -103,7 +146,10 @@ fn main() -> ExitCode {
                         return ExitCode::from(2);
                     }
                 },
-                None => (scene::SHIPPED[0].1.to_string(), "<built-in paper scene>".to_string()),
+                None => (
+                    scene::SHIPPED[0].1.to_string(),
+                    "<built-in paper scene>".to_string(),
+                ),
             };
             let sc = match Scene::parse(&src, &file) {
                 Ok(s) => s,
@@ -121,7 +167,11 @@ fn main() -> ExitCode {
             }
             let mut opts = RunOptions::new(out.unwrap_or_else(|| default_out(&sc.name)));
             opts.steps = steps;
-            opts.mode = if in_process { Mode::InProcess } else { Mode::Processes };
+            opts.mode = if in_process {
+                Mode::InProcess
+            } else {
+                Mode::Processes
+            };
             opts.structure_command = structure;
             opts.checkpoint_every = checkpoint_every;
             opts.progress = true;
@@ -153,17 +203,89 @@ fn main() -> ExitCode {
                 );
                 return ExitCode::from(2);
             }
-            opts.mode = if cp.in_process { Mode::InProcess } else { Mode::Processes };
+            opts.mode = if cp.in_process {
+                Mode::InProcess
+            } else {
+                Mode::Processes
+            };
             opts.structure_command = cp.structure_command.clone();
             opts.progress = true;
             let (src, file) = (cp.scene_source.clone(), cp.scene_file.clone());
             execute(&sc, &src, &file, &opts, Some(cp))
         }
+        Command::BenchWorker { config } => {
+            ExitCode::from(coupler::bench::worker_main(&config) as u8)
+        }
+        Command::Bench {
+            cases,
+            quick,
+            out,
+            budget,
+        } => {
+            let Some(exe) = self_exe() else {
+                return ExitCode::FAILURE;
+            };
+            let opts = coupler::bench::BenchOptions {
+                cases,
+                quick,
+                out_dir: out.unwrap_or_else(|| default_out("bench")),
+                exe,
+                budget: std::time::Duration::from_secs_f64(budget.unwrap_or(if quick {
+                    120.0
+                } else {
+                    900.0
+                })),
+            };
+            match coupler::bench::run_bench(&opts) {
+                Ok(_) => {
+                    println!("wrote {}", opts.out_dir.join("bench.csv").display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("coupler: {e}");
+                    ExitCode::from(2)
+                }
+            }
+        }
+        Command::Stress {
+            axes,
+            quick,
+            out,
+            budget,
+        } => {
+            let Some(exe) = self_exe() else {
+                return ExitCode::FAILURE;
+            };
+            let opts = coupler::stress::StressOptions {
+                axes,
+                quick,
+                out_dir: out.unwrap_or_else(|| default_out("stress")),
+                exe,
+                budget: std::time::Duration::from_secs_f64(budget.unwrap_or(if quick {
+                    60.0
+                } else {
+                    600.0
+                })),
+            };
+            match coupler::stress::run_stress(&opts) {
+                Ok(_) => {
+                    println!("wrote {}", opts.out_dir.join("stress.json").display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("coupler: {e}");
+                    ExitCode::from(2)
+                }
+            }
+        }
         Command::Verify { quick, out } => {
             let dir = out.unwrap_or_else(|| default_out("verify"));
             let cases = coupler::verify::all_cases(quick, &dir);
             if let Err(e) = coupler::verify::report(&cases, &dir) {
-                eprintln!("coupler: cannot write {}: {e}", dir.join("verify.json").display());
+                eprintln!(
+                    "coupler: cannot write {}: {e}",
+                    dir.join("verify.json").display()
+                );
                 return ExitCode::FAILURE;
             }
             let failed = cases.iter().filter(|c| !c.passed).count();
@@ -178,7 +300,13 @@ fn main() -> ExitCode {
     }
 }
 
-fn execute(sc: &Scene, src: &str, file: &str, opts: &RunOptions, resume: Option<run::Checkpoint>) -> ExitCode {
+fn execute(
+    sc: &Scene,
+    src: &str,
+    file: &str,
+    opts: &RunOptions,
+    resume: Option<run::Checkpoint>,
+) -> ExitCode {
     let summary = match opts.mode {
         Mode::InProcess => run::run(sc, src, file, opts, &mut InProcessLauncher, resume),
         Mode::Processes => {
@@ -258,6 +386,17 @@ fn check_scene(sc: &Scene) -> ExitCode {
         Err(e) => {
             eprintln!("coupler: {e}");
             ExitCode::from(2)
+        }
+    }
+}
+
+/// This executable (it serves the `bench-worker` children).
+fn self_exe() -> Option<PathBuf> {
+    match std::env::current_exe() {
+        Ok(p) => Some(p),
+        Err(e) => {
+            eprintln!("coupler: cannot locate the coupler executable for the bench workers: {e}");
+            None
         }
     }
 }

@@ -31,10 +31,19 @@ pub fn write_run_plots(dir: &Path, h: &History, s: &Summary) -> std::io::Result<
             y_label: "pressure [kPa]".into(),
             log_x: false,
             log_y: false,
-            series: vec![line("tracked particle", ms(h.series("tracked_pressure"), 1e-3))],
+            series: vec![line(
+                "tracked particle",
+                ms(h.series("tracked_pressure"), 1e-3),
+            )],
             hlines: vec![
-                HLine { label: "adiabatic estimate".into(), y: s.p_adiabatic * 1e-3 },
-                HLine { label: "isothermal estimate".into(), y: s.p_isothermal * 1e-3 },
+                HLine {
+                    label: "adiabatic estimate".into(),
+                    y: s.p_adiabatic * 1e-3,
+                },
+                HLine {
+                    label: "isothermal estimate".into(),
+                    y: s.p_isothermal * 1e-3,
+                },
             ],
         },
         &plots.join("tracked_pressure.png"),
@@ -49,8 +58,14 @@ pub fn write_run_plots(dir: &Path, h: &History, s: &Summary) -> std::io::Result<
             log_x: false,
             log_y: false,
             series: vec![
-                line("tracked particle", ms(h.series("tracked_number_density"), 1e-9)),
-                line("mean over particles", ms(h.series("number_density_mean"), 1e-9)),
+                line(
+                    "tracked particle",
+                    ms(h.series("tracked_number_density"), 1e-9),
+                ),
+                line(
+                    "mean over particles",
+                    ms(h.series("number_density_mean"), 1e-9),
+                ),
             ],
             hlines: vec![],
         },
@@ -70,8 +85,14 @@ pub fn write_run_plots(dir: &Path, h: &History, s: &Summary) -> std::io::Result<
                 line("max pressure", ms(h.series("pressure_max"), 1e-3)),
             ],
             hlines: vec![
-                HLine { label: "adiabatic p0 (V0/V1)^k".into(), y: s.p_adiabatic * 1e-3 },
-                HLine { label: "isothermal p0 V0/V1".into(), y: s.p_isothermal * 1e-3 },
+                HLine {
+                    label: "adiabatic p0 (V0/V1)^k".into(),
+                    y: s.p_adiabatic * 1e-3,
+                },
+                HLine {
+                    label: "isothermal p0 V0/V1".into(),
+                    y: s.p_isothermal * 1e-3,
+                },
             ],
         },
         &plots.join("mean_pressure.png"),
@@ -89,8 +110,14 @@ pub fn write_run_plots(dir: &Path, h: &History, s: &Summary) -> std::io::Result<
                 line("total", ms(h.series("total_energy"), 1.0)),
                 line("gas internal", ms(h.series("gas_internal_energy"), 1.0)),
                 line("gas kinetic", ms(h.series("gas_kinetic_energy"), 1.0)),
-                line("membrane strain", ms(h.series("membrane_strain_energy"), 1.0)),
-                line("membrane kinetic", ms(h.series("membrane_kinetic_energy"), 1.0)),
+                line(
+                    "membrane strain",
+                    ms(h.series("membrane_strain_energy"), 1.0),
+                ),
+                line(
+                    "membrane kinetic",
+                    ms(h.series("membrane_kinetic_energy"), 1.0),
+                ),
                 line("penalty", ms(h.series("penalty_energy"), 1.0)),
             ],
             hlines: vec![],

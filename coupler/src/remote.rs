@@ -43,7 +43,12 @@ impl ProcessLauncher {
         &self.prefix
     }
 
-    fn launch(&mut self, role: Role, program: &str, args: &[String]) -> Result<Box<dyn Endpoint>, RunError> {
+    fn launch(
+        &mut self,
+        role: Role,
+        program: &str,
+        args: &[String],
+    ) -> Result<Box<dyn Endpoint>, RunError> {
         let link_err = |e: LinkError| RunError::Link {
             role,
             step: 0,
@@ -64,10 +69,7 @@ impl ProcessLauncher {
         let child = cmd.spawn().map_err(|e| RunError::Link {
             role,
             step: 0,
-            message: format!(
-                "cannot start the {role} program '{}': {e}",
-                exe.display()
-            ),
+            message: format!("cannot start the {role} program '{}': {e}", exe.display()),
         })?;
         let mut remote = Remote {
             link,
@@ -121,13 +123,18 @@ impl crate::run::Launcher for ProcessLauncher {
         self.launch(Role::Fluid, "fluid-proc", &[])
     }
 
-    fn structure(&mut self, model: &str, command: Option<&str>) -> Result<Box<dyn Endpoint>, RunError> {
+    fn structure(
+        &mut self,
+        model: &str,
+        command: Option<&str>,
+    ) -> Result<Box<dyn Endpoint>, RunError> {
         match command {
             Some(cmd) => {
-                let words = split_command(cmd).map_err(|e| RunError::Other(format!("structure command '{cmd}': {e}")))?;
-                let (program, args) = words.split_first().ok_or_else(|| {
-                    RunError::Other("the structure command is empty".into())
-                })?;
+                let words = split_command(cmd)
+                    .map_err(|e| RunError::Other(format!("structure command '{cmd}': {e}")))?;
+                let (program, args) = words
+                    .split_first()
+                    .ok_or_else(|| RunError::Other("the structure command is empty".into()))?;
                 self.launch(Role::Structure, program, args)
             }
             None => self.launch(
@@ -140,7 +147,10 @@ impl crate::run::Launcher for ProcessLauncher {
 
     fn finish(&mut self) {
         if let Err(e) = cleanup_prefix(&self.prefix) {
-            eprintln!("coupler: shared memory of run {} not fully removed: {e}", self.prefix);
+            eprintln!(
+                "coupler: shared memory of run {} not fully removed: {e}",
+                self.prefix
+            );
         }
     }
 }
@@ -225,7 +235,10 @@ fn describe_exit(status: std::process::ExitStatus) -> String {
         };
         format!("the process was killed by signal {sig}{name}")
     } else {
-        format!("the process exited with status {}", status.code().unwrap_or(-1))
+        format!(
+            "the process exited with status {}",
+            status.code().unwrap_or(-1)
+        )
     }
 }
 
@@ -265,7 +278,9 @@ impl Remote {
             loop {
                 match c.try_wait() {
                     Ok(Some(_)) => return,
-                    Ok(None) if t0.elapsed() < limit => std::thread::sleep(Duration::from_millis(5)),
+                    Ok(None) if t0.elapsed() < limit => {
+                        std::thread::sleep(Duration::from_millis(5))
+                    }
                     _ => {
                         let _ = c.kill();
                         let _ = c.wait();
@@ -302,7 +317,12 @@ impl Endpoint for Remote {
 
     fn setup(&mut self, payload: &[u8], report_box: Option<Aabb>) -> Result<SetupReply, RunError> {
         let timeout = self.timeout.max(Duration::from_secs(60));
-        let r = with_alive!(self, |link, a| link.setup(payload.to_vec(), report_box, timeout, a));
+        let r = with_alive!(self, |link, a| link.setup(
+            payload.to_vec(),
+            report_box,
+            timeout,
+            a
+        ));
         r.map_err(|e| self.err(e))
     }
 

@@ -94,7 +94,11 @@ pub struct Checkpoint {
 /// Starts the participants of a run.
 pub trait Launcher {
     fn fluid(&mut self) -> Result<Box<dyn Endpoint>, RunError>;
-    fn structure(&mut self, model: &str, command: Option<&str>) -> Result<Box<dyn Endpoint>, RunError>;
+    fn structure(
+        &mut self,
+        model: &str,
+        command: Option<&str>,
+    ) -> Result<Box<dyn Endpoint>, RunError>;
     /// Called at the very end (clean or not): remove shared memory etc.
     fn finish(&mut self) {}
 }
@@ -104,10 +108,16 @@ pub struct InProcessLauncher;
 
 impl Launcher for InProcessLauncher {
     fn fluid(&mut self) -> Result<Box<dyn Endpoint>, RunError> {
-        Ok(Box::new(crate::driver::InProcess::new(fluid::FluidParticipant::new())))
+        Ok(Box::new(crate::driver::InProcess::new(
+            fluid::FluidParticipant::new(),
+        )))
     }
 
-    fn structure(&mut self, model: &str, command: Option<&str>) -> Result<Box<dyn Endpoint>, RunError> {
+    fn structure(
+        &mut self,
+        model: &str,
+        command: Option<&str>,
+    ) -> Result<Box<dyn Endpoint>, RunError> {
         if let Some(cmd) = command {
             return Err(RunError::Other(format!(
                 "an external structure command ('{cmd}') cannot run --in-process; drop --in-process or the command"
@@ -364,8 +374,13 @@ fn run_inner(
     let mirror = fluid_setup.mesh.is_some();
     if resume.is_none() {
         if let (Some(c), Some(_)) = (contact.as_mut(), mesh.as_ref()) {
-            c.compute(&reports[STRUCT].positions, &reports[FLUID].positions, &reports[FLUID].ids, &mut forces)
-                .map_err(|e| RunError::Other(format!("contact search: {e}")))?;
+            c.compute(
+                &reports[STRUCT].positions,
+                &reports[FLUID].positions,
+                &reports[FLUID].ids,
+                &mut forces,
+            )
+            .map_err(|e| RunError::Other(format!("contact search: {e}")))?;
         }
         coupler_state.mass_initial = reports.iter().map(|r| r.diagnostics.mass).sum::<f64>();
         coupler_state.energy_initial = total_energy(&reports, forces.stats.penalty_energy);
@@ -373,7 +388,11 @@ fn run_inner(
     summary.mass_initial = coupler_state.mass_initial;
     summary.energy_initial = coupler_state.energy_initial;
     let mut vtk = if opts.visual_output {
-        Some(crate::vtkout::VtkOutput::new(&opts.out_dir, mesh.clone()))
+        Some(crate::vtkout::VtkOutput::new(
+            &opts.out_dir,
+            mesh.clone(),
+            resume.as_ref().map(|c| c.coupler.step as f64 * dt),
+        ))
     } else {
         None
     };
@@ -386,11 +405,24 @@ fn run_inner(
         // Contact search on the states at t_n.
         let tc = Instant::now();
         if let Some(c) = contact.as_mut() {
-            c.compute(&reports[STRUCT].positions, &reports[FLUID].positions, &reports[FLUID].ids, &mut forces)
-                .map_err(|e| RunError::Unstable { step, message: format!("contact search: {e}") })?;
-            coupler_state.max_penetration = coupler_state.max_penetration.max(forces.stats.max_penetration);
+            c.compute(
+                &reports[STRUCT].positions,
+                &reports[FLUID].positions,
+                &reports[FLUID].ids,
+                &mut forces,
+            )
+            .map_err(|e| RunError::Unstable {
+                step,
+                message: format!("contact search: {e}"),
+            })?;
+            coupler_state.max_penetration = coupler_state
+                .max_penetration
+                .max(forces.stats.max_penetration);
             coupler_state.crossed += forces.stats.crossed as u64;
-            report_box = Some(ContactSearch::report_box(&reports[STRUCT].positions, margin));
+            report_box = Some(ContactSearch::report_box(
+                &reports[STRUCT].positions,
+                margin,
+            ));
         }
         penalty_energy = forces.stats.penalty_energy;
         summary.timing.contact_seconds += tc.elapsed().as_secs_f64();
@@ -399,10 +431,20 @@ fn run_inner(
         let to = Instant::now();
         let last = step == steps;
         if step % scene.run.history_every == 0 || last {
-            history.row(step, step as f64 * dt, &reports, &forces, penalty_energy, coupler_state.energy_initial);
+            history.row(
+                step,
+                step as f64 * dt,
+                &reports,
+                &forces,
+                penalty_energy,
+                coupler_state.energy_initial,
+            );
         }
         if let Some(v) = vtk.as_mut() {
-            if step == start_step || last || (scene.run.vtk_every > 0 && step % scene.run.vtk_every == 0) {
+            if step == start_step
+                || last
+                || (scene.run.vtk_every > 0 && step % scene.run.vtk_every == 0)
+            {
                 let frames: Vec<OutputFrame> = session
                     .endpoints
                     .iter_mut()
@@ -456,7 +498,8 @@ fn run_inner(
             fin.forces.extend_from_slice(&forces.particle_forces);
             fin.report_box = report_box;
             if mirror {
-                fin.mesh_positions.extend_from_slice(&reports[STRUCT].positions);
+                fin.mesh_positions
+                    .extend_from_slice(&reports[STRUCT].positions);
             }
             if let Some(sin) = rest.first_mut() {
                 sin.clear();
@@ -476,7 +519,10 @@ fn run_inner(
         }
         let waited = tx.elapsed().as_secs_f64();
         let fs = reports[FLUID].compute_seconds;
-        let ss = reports.get(STRUCT).map(|r| r.compute_seconds).unwrap_or(0.0);
+        let ss = reports
+            .get(STRUCT)
+            .map(|r| r.compute_seconds)
+            .unwrap_or(0.0);
         summary.timing.fluid_seconds += fs;
         summary.timing.structure_seconds += ss;
         let busy = match opts.mode {
@@ -538,7 +584,11 @@ fn run_inner(
 fn total_energy(reports: &[StateReport], penalty: f64) -> f64 {
     reports
         .iter()
-        .map(|r| r.diagnostics.internal_energy + r.diagnostics.kinetic_energy + r.diagnostics.strain_energy)
+        .map(|r| {
+            r.diagnostics.internal_energy
+                + r.diagnostics.kinetic_energy
+                + r.diagnostics.strain_energy
+        })
         .sum::<f64>()
         + penalty
 }
@@ -610,11 +660,17 @@ fn diagnostics_values(d: &Diagnostics) -> Vec<f64> {
 
 fn prepare_out_dir(dir: &Path) -> Result<(), RunError> {
     std::fs::create_dir_all(dir).map_err(|e| {
-        RunError::Other(format!("cannot create the output folder {}: {e}", dir.display()))
+        RunError::Other(format!(
+            "cannot create the output folder {}: {e}",
+            dir.display()
+        ))
     })?;
     let probe = dir.join(".write-test");
     std::fs::write(&probe, b"ok").map_err(|e| {
-        RunError::Other(format!("the output folder {} is not writable: {e}", dir.display()))
+        RunError::Other(format!(
+            "the output folder {} is not writable: {e}",
+            dir.display()
+        ))
     })?;
     let _ = std::fs::remove_file(probe);
     Ok(())

@@ -11,7 +11,10 @@ use std::fmt;
 pub const SHIPPED: &[(&str, &str)] = &[
     ("paper", include_str!("../scenes/paper.toml")),
     ("improved", include_str!("../scenes/improved.toml")),
-    ("free-expansion", include_str!("../scenes/free-expansion.toml")),
+    (
+        "free-expansion",
+        include_str!("../scenes/free-expansion.toml"),
+    ),
 ];
 
 /// The source of a shipped scene by name.
@@ -287,12 +290,18 @@ impl Scene {
     /// Parse and validate TOML source; `file` names the source in errors.
     pub fn parse(source: &str, file: &str) -> Result<Scene, SceneError> {
         let scene: Scene = toml::from_str(source).map_err(|e| {
-            let line = e.span().map(|s| line_at(source, s.start));
+            let (key, message) = readable_toml_error(source, e.span(), e.message().trim());
+            // A missing key has no line of its own (toml points at the start of its table).
+            let line = if message.starts_with("is required") {
+                None
+            } else {
+                e.span().map(|s| line_at(source, s.start))
+            };
             SceneError {
                 file: file.to_string(),
                 line,
-                key: String::new(),
-                message: e.message().trim().to_string(),
+                key,
+                message,
             }
         })?;
         scene.validate(source, file)?;
@@ -414,13 +423,34 @@ impl Scene {
         open_low("gas", "gas_constant", g.gas_constant, 0.0, 1e5, " J/(kg K)")?;
         let t = &self.tank;
         open_low("tank", "volume", t.volume, 0.0, 1e3, " m³")?;
-        range("tank", "particles_per_edge", t.particles_per_edge as f64, 2.0, 200.0, "")?;
+        range(
+            "tank",
+            "particles_per_edge",
+            t.particles_per_edge as f64,
+            2.0,
+            200.0,
+            "",
+        )?;
         range("tank", "wall_layers", t.wall_layers as f64, 1.0, 4.0, "")?;
         let edge = t.volume.cbrt();
         let tb = &self.tube;
         if tb.enabled {
-            open_low("tank", "outlet_radius", t.outlet_radius, 0.0, 0.5 * edge, " m (half the tank edge)")?;
-            open_low("tube", "radius", tb.radius, 0.0, 0.5 * edge, " m (half the tank edge)")?;
+            open_low(
+                "tank",
+                "outlet_radius",
+                t.outlet_radius,
+                0.0,
+                0.5 * edge,
+                " m (half the tank edge)",
+            )?;
+            open_low(
+                "tube",
+                "radius",
+                tb.radius,
+                0.0,
+                0.5 * edge,
+                " m (half the tank edge)",
+            )?;
             if (tb.radius - t.outlet_radius).abs() > 1e-9 * edge {
                 return Err(err(
                     "tube",
@@ -432,8 +462,22 @@ impl Scene {
                 ));
             }
             open_low("tube", "length", tb.length, 0.0, 1e3, " m")?;
-            range("tube", "segments_around", tb.segments_around as f64, 6.0, 2000.0, "")?;
-            range("tube", "segments_along", tb.segments_along as f64, 1.0, 20000.0, "")?;
+            range(
+                "tube",
+                "segments_around",
+                tb.segments_around as f64,
+                6.0,
+                2000.0,
+                "",
+            )?;
+            range(
+                "tube",
+                "segments_along",
+                tb.segments_along as f64,
+                1.0,
+                20000.0,
+                "",
+            )?;
             let f = &self.film;
             open_low("film", "young", f.young, 0.0, 1e13, " Pa")?;
             range("film", "poisson", f.poisson, 0.0, 0.499, "")?;
@@ -448,11 +492,17 @@ impl Scene {
         range("sph", "h_factor", s.h_factor, 0.8, 2.5, "")?;
         choice("sph", "density", &s.density, &["continuity", "summation"])?;
         if s.smoothing == "variable" && s.density != "summation" {
-            return Err(err(
+            let mut e = err(
                 "sph",
                 "density",
-                "variable smoothing length needs density = \"summation\" (h follows ρ through the summation)".into(),
-            ));
+                format!(
+                    "'{}' does not work with smoothing = \"variable\"; it needs density = \"summation\" (h follows ρ through the summation)",
+                    s.density
+                ),
+            );
+            // Not written in the file (the default): point at the smoothing line instead.
+            e.line = e.line.or_else(|| line_of_key(source, "sph", "smoothing"));
+            return Err(e);
         }
         choice("sph", "integrator", &s.integrator, &["rk4", "leapfrog"])?;
         range("sph", "viscosity_alpha", s.viscosity_alpha, 0.0, 10.0, "")?;
@@ -464,15 +514,32 @@ impl Scene {
         )?;
         range("sph", "conductivity", s.conductivity, 0.0, 10.0, "")?;
         open_low("sph", "courant", s.courant, 0.0, 1.0, "")?;
-        choice("sph", "membrane_boundary", &s.membrane_boundary, &["none", "mirror"])?;
+        choice(
+            "sph",
+            "membrane_boundary",
+            &s.membrane_boundary,
+            &["none", "mirror"],
+        )?;
         range("sph", "threads", s.threads as f64, 0.0, 256.0, "")?;
-        range("sph", "max_substeps", s.max_substeps as f64, 1.0, 10000.0, "")?;
+        range(
+            "sph",
+            "max_substeps",
+            s.max_substeps as f64,
+            1.0,
+            10000.0,
+            "",
+        )?;
         let c = &self.contact;
         open_low("contact", "penalty", c.penalty, 0.0, 1e15, " N/m")?;
         range("contact", "offset", c.offset, 0.0, edge, " m")?;
         let st = &self.structure;
         if let Some(m) = &st.model {
-            choice("structure", "model", m, &["membrane", "rigid", "mass-spring"])?;
+            choice(
+                "structure",
+                "model",
+                m,
+                &["membrane", "rigid", "mass-spring"],
+            )?;
         }
         if let Some(l) = &st.pressure_load {
             choice(
@@ -499,12 +566,16 @@ impl Scene {
         }
         // Memory guard: particles + wall particles (≈ 6·layers·n² for n per edge).
         let n = t.particles_per_edge as f64;
-        let total = n.powi(3) + 6.0 * t.wall_layers as f64 * (n + 2.0 * t.wall_layers as f64).powi(2);
+        let total =
+            n.powi(3) + 6.0 * t.wall_layers as f64 * (n + 2.0 * t.wall_layers as f64).powi(2);
         if total > 5.0e7 {
             return Err(err(
                 "tank",
                 "particles_per_edge",
-                format!("{} gives ≈{total:.2e} particles, beyond the 5e7 this machine's memory allows", t.particles_per_edge),
+                format!(
+                    "{} gives ≈{total:.2e} particles, beyond the 5e7 this machine's memory allows",
+                    t.particles_per_edge
+                ),
             ));
         }
         Ok(())
@@ -522,7 +593,10 @@ pub fn line_of_key(source: &str, section: &str, key: &str) -> Option<usize> {
     for (i, raw) in source.lines().enumerate() {
         let line = raw.trim();
         if line.starts_with('[') {
-            current = line.trim_matches(|c| c == '[' || c == ']').trim().to_string();
+            current = line
+                .trim_matches(|c| c == '[' || c == ']')
+                .trim()
+                .to_string();
             continue;
         }
         if current == section {
@@ -534,6 +608,118 @@ pub fn line_of_key(source: &str, section: &str, key: &str) -> Option<usize> {
         }
     }
     None
+}
+
+/// The key (`section.key`) on the line at byte `offset`, if that line is a `key = value` line
+/// or a `[section]` header.
+fn key_at(source: &str, offset: usize) -> Option<String> {
+    let offset = offset.min(source.len());
+    let start = source[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let line = source[start..].lines().next().unwrap_or("").trim();
+    let bare = |k: &str| {
+        let k = k.trim().trim_matches('"');
+        (!k.is_empty() && k.chars().all(|c| c.is_alphanumeric() || "_-.".contains(c)))
+            .then(|| k.to_string())
+    };
+    if line.starts_with('[') {
+        return bare(line.trim_matches(|c| c == '[' || c == ']'));
+    }
+    let key = bare(line.split_once('=')?.0)?;
+    let section = source[..start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('['))
+        .and_then(|l| bare(l.trim_matches(|c| c == '[' || c == ']')));
+    Some(match section {
+        Some(s) => format!("{s}.{key}"),
+        None => key,
+    })
+}
+
+/// Rust type names in serde's messages, in words.
+fn type_in_words(t: &str) -> String {
+    match t.trim() {
+        "f64" | "f32" => "a number".into(),
+        "u64" => "a whole number ≥ 0".into(),
+        "u32" => format!("a whole number from 0 to {}", u32::MAX),
+        "u8" => "a whole number from 0 to 255".into(),
+        "a boolean" | "bool" => "true or false".into(),
+        "a string" | "string" => "a string".into(),
+        "a sequence" => "an array".into(),
+        t if t.starts_with("struct ") => "a table".into(),
+        t => t.to_string(),
+    }
+}
+
+/// Closest of `allowed` to `word` within two edits (a likely typo), if any.
+fn closest<'a>(word: &str, allowed: &[&'a str]) -> Option<&'a str> {
+    let distance = |a: &str, b: &str| {
+        let b: Vec<char> = b.chars().collect();
+        let mut row: Vec<usize> = (0..=b.len()).collect();
+        for (i, ca) in a.chars().enumerate() {
+            let mut prev = row[0];
+            row[0] = i + 1;
+            for j in 0..b.len() {
+                let cur = row[j + 1];
+                row[j + 1] = (prev + (ca != b[j]) as usize).min(row[j] + 1).min(cur + 1);
+                prev = cur;
+            }
+        }
+        row[b.len()]
+    };
+    allowed
+        .iter()
+        .map(|a| (distance(word, a), *a))
+        .filter(|(d, _)| *d <= 2)
+        .min()
+        .map(|(_, a)| a)
+}
+
+/// The key an error of the TOML deserializer is about, and its message in the scene's terms
+/// (serde speaks of fields and Rust types; a scene has keys and numbers).
+fn readable_toml_error(
+    source: &str,
+    span: Option<std::ops::Range<usize>>,
+    message: &str,
+) -> (String, String) {
+    let key = span
+        .and_then(|s| key_at(source, s.start))
+        .unwrap_or_default();
+    let ticked = |s: &str| s.split('`').nth(1).map(str::to_string);
+    if let Some(rest) = message.strip_prefix("unknown field ") {
+        let field = ticked(rest).unwrap_or_default();
+        let allowed: Vec<&str> = rest.split('`').skip(3).step_by(2).collect();
+        let key = if key.rsplit('.').next() == Some(field.as_str()) {
+            key
+        } else {
+            field.clone()
+        };
+        let mut m = if allowed.is_empty() {
+            "is not a key of the scene format".to_string()
+        } else {
+            format!("is not a known key here; allowed: {}", allowed.join(", "))
+        };
+        if let Some(c) = closest(&field, &allowed) {
+            m.push_str(&format!(" (did you mean '{c}'?)"));
+        }
+        return (key, m);
+    }
+    if let Some(rest) = message.strip_prefix("missing field ") {
+        return (ticked(rest).unwrap_or(key), "is required".into());
+    }
+    for prefix in ["invalid type: ", "invalid value: "] {
+        if let Some(rest) = message.strip_prefix(prefix) {
+            if let Some((found, expected)) = rest.rsplit_once(", expected ") {
+                return (
+                    key,
+                    format!("expected {}, found {found}", type_in_words(expected)),
+                );
+            }
+        }
+    }
+    // A syntax error: the line says where, and the key of that line, if any, what.
+    (key, message.to_string())
 }
 
 #[cfg(test)]

@@ -16,7 +16,14 @@ pub fn free_expansion(quick: bool, dir: &Path) -> CaseResult {
     if quick {
         opts.steps = Some(scene.run.steps / 2);
     }
-    let s = run::run(&scene, src, "free-expansion", &opts, &mut InProcessLauncher, None);
+    let s = run::run(
+        &scene,
+        src,
+        "free-expansion",
+        &opts,
+        &mut InProcessLauncher,
+        None,
+    );
     let metric = "relative error of the late-time mean pressure against p0·V0/V1";
     if s.status != "ok" {
         return CaseResult::new("free-expansion", metric, f64::INFINITY, 0.02)
@@ -114,7 +121,12 @@ pub fn report(cases: &[CaseResult], dir: &Path) -> std::io::Result<()> {
             extra: c
                 .extra
                 .iter()
-                .map(|(k, v)| (k.clone(), serde_json::json!(if v.is_finite() { Some(*v) } else { None })))
+                .map(|(k, v)| {
+                    (
+                        k.clone(),
+                        serde_json::json!(if v.is_finite() { Some(*v) } else { None }),
+                    )
+                })
                 .collect(),
         })
         .collect();

@@ -16,14 +16,29 @@ pub struct VtkOutput {
 }
 
 impl VtkOutput {
-    pub fn new(dir: &Path, mesh: Option<TriMesh>) -> VtkOutput {
-        let vtk = dir.join("vtk");
+    /// New series; when resuming at time `resume_time`, the existing series are kept up to
+    /// (excluding) that time, whose frame the resumed run writes again.
+    pub fn new(dir: &Path, mesh: Option<TriMesh>, resume_time: Option<f64>) -> VtkOutput {
+        let series = |name: &str| -> PvdSeries {
+            let path = dir.join(name);
+            match resume_time {
+                Some(t) => match PvdSeries::load(&path) {
+                    Ok(mut s) => {
+                        let keep = t - 0.5 * t.abs().max(f64::MIN_POSITIVE) * 1e-9;
+                        let _ = s.truncate_after(keep);
+                        s
+                    }
+                    Err(_) => PvdSeries::new(path),
+                },
+                None => PvdSeries::new(path),
+            }
+        };
         VtkOutput {
-            particles: PvdSeries::new(dir.join("particles.pvd")),
-            membrane: PvdSeries::new(dir.join("membrane.pvd")),
-            dir: vtk,
+            particles: series("particles.pvd"),
+            membrane: series("membrane.pvd"),
+            dir: dir.join("vtk"),
             mesh,
-            walls_written: false,
+            walls_written: resume_time.is_some() && dir.join("vtk/walls.vtp").is_file(),
         }
     }
 

@@ -1,0 +1,186 @@
+//! End-to-end runs of the real `coupler` with its two participant processes.
+//!
+//! - The three-process run and the `--in-process` run of the same scene agree bit for bit
+//!   (final state fingerprint, audit figures and every row of history.csv): the strongest test
+//!   that the exchange loses nothing.
+//! - A run leaves every output CONTRACT.md promises, and nothing in shared memory.
+
+use fsi_tests::binaries::{scratch_dir, shm_entries, workspace_binary};
+use fsi_tests::harness::Watchdog;
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+fn run_coupler(args: &[&str]) -> std::process::Output {
+    Command::new(workspace_binary("coupler"))
+        .args(args)
+        .output()
+        .expect("start coupler")
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
+    serde_json::from_str(&text).expect("valid JSON")
+}
+
+#[test]
+fn three_processes_equal_in_process_bit_for_bit() {
+    let _w = Watchdog::new(
+        "three_processes_equal_in_process_bit_for_bit",
+        Duration::from_secs(120),
+    );
+    let d = scratch_dir("bit-identity");
+    let (a, b) = (d.join("processes"), d.join("in-process"));
+    let shm_before = shm_entries("fsi_");
+    let out = run_coupler(&[
+        "run",
+        "--steps",
+        "150",
+        "--no-visual",
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = run_coupler(&[
+        "run",
+        "--steps",
+        "150",
+        "--no-visual",
+        "--in-process",
+        "--out",
+        b.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (sa, sb) = (summary(&a), summary(&b));
+    assert_eq!(sa["mode"], "processes");
+    assert_eq!(sb["mode"], "in-process");
+    for key in [
+        "state_hash",
+        "mass_final",
+        "energy_final",
+        "mean_pressure_final",
+        "max_penetration",
+        "leaked_particles",
+        "steps",
+    ] {
+        assert_eq!(sa[key], sb[key], "{key} differs between the two modes");
+    }
+    let ha = std::fs::read_to_string(a.join("history.csv")).unwrap();
+    let hb = std::fs::read_to_string(b.join("history.csv")).unwrap();
+    assert!(ha.lines().count() > 10);
+    assert_eq!(ha, hb, "history.csv differs between the two modes");
+    let shm_after = shm_entries("fsi_");
+    let new: Vec<_> = shm_after
+        .iter()
+        .filter(|e| !shm_before.contains(e))
+        .collect();
+    assert!(new.is_empty(), "left in /dev/shm: {new:?}");
+}
+
+#[test]
+fn a_run_writes_every_promised_output() {
+    let _w = Watchdog::new(
+        "a_run_writes_every_promised_output",
+        Duration::from_secs(120),
+    );
+    let d = scratch_dir("outputs").join("run");
+    let out = run_coupler(&["run", "--steps", "60", "--out", d.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = summary(&d);
+    for key in [
+        "status",
+        "message",
+        "steps",
+        "dt",
+        "t_end",
+        "wall_seconds",
+        "timing",
+        "fluid_particles",
+        "wall_particles",
+        "structure_nodes",
+        "structure_elements",
+        "mass_initial",
+        "mass_final",
+        "energy_initial",
+        "energy_final",
+        "leaked_particles",
+        "max_penetration",
+        "mean_pressure_final",
+        "p_adiabatic",
+        "p_isothermal",
+    ] {
+        assert!(!s[key].is_null(), "summary.json lacks '{key}'");
+    }
+    for key in [
+        "fluid_seconds",
+        "structure_seconds",
+        "contact_seconds",
+        "exchange_seconds",
+    ] {
+        assert!(s["timing"][key].as_f64().is_some(), "timing lacks '{key}'");
+    }
+    assert_eq!(s["status"], "ok");
+    assert_eq!(s["steps"], 60);
+    assert_eq!(s["fluid_particles"], 216);
+    // Mass is carried by particles: exact.
+    assert_eq!(s["mass_initial"], s["mass_final"]);
+    // The closed-form estimates of the scene (SPEC §5): about 40 and 52 kPa.
+    let pa = s["p_adiabatic"].as_f64().unwrap();
+    let pi = s["p_isothermal"].as_f64().unwrap();
+    assert!(
+        (pa - 40.2e3).abs() < 1.0e3 && (pi - 52.2e3).abs() < 1.0e3,
+        "{pa} {pi}"
+    );
+
+    let history = std::fs::read_to_string(d.join("history.csv")).unwrap();
+    let header = history.lines().next().unwrap();
+    for col in [
+        "time",
+        "pressure_mean",
+        "number_density_mean",
+        "total_energy",
+        "gas_mass",
+        "contacts",
+        "tracked_pressure",
+        "tracked_number_density",
+    ] {
+        assert!(
+            header.split(',').any(|c| c == col),
+            "history.csv lacks column {col}"
+        );
+    }
+    // history_every = 10 in the paper scene: steps 0, 10, …, 60.
+    assert_eq!(history.lines().count(), 1 + 7);
+    for f in [
+        "particles.pvd",
+        "membrane.pvd",
+        "vtk/particles_000000.vtp",
+        "vtk/particles_000060.vtp",
+        "vtk/membrane_000060.vtu",
+        "vtk/walls.vtp",
+    ] {
+        assert!(d.join(f).is_file(), "missing {f}");
+    }
+    for f in [
+        "tracked_pressure.png",
+        "tracked_number_density.png",
+        "mean_pressure.png",
+        "energy.png",
+    ] {
+        let p = d.join("plots").join(f);
+        let bytes = std::fs::read(&p).unwrap_or_else(|_| panic!("missing plots/{f}"));
+        assert_eq!(&bytes[1..4], b"PNG", "plots/{f} is not a PNG");
+    }
+}
