@@ -26,7 +26,8 @@
 //! Any [`ParticipantError`] is sent to the coupler as `Up::Error` before the function returns
 //! it. The coupler's death is noticed while waiting (parent process changed, its iceoryx2 node
 //! dead or gone, or no message for `idle_timeout`), and the function returns an error within
-//! about a second.
+//! about a second; if no live process of the run remains, it removes the run's shared memory
+//! first (the coupler no longer can).
 
 use crate::geometry::Aabb;
 use crate::messages::{Down, Hello, Up};
@@ -175,16 +176,25 @@ pub fn run_participant<P: Participant>(
     let mut watch = CouplerWatch::new(&options.prefix, role).map_err(SdkError::Options)?;
     let link = ParticipantLink::open(&options.prefix, role, OPEN_TIMEOUT, &mut || watch.check())?;
     watch.coupler_seen();
-    let mut alive = || watch.check();
-    let mut session = Session {
-        participant,
-        link,
-        idle: options.idle_timeout,
-        report: StateReport::default(),
-        input: StepInput::default(),
-        report_box: None,
+    let result = {
+        let mut alive = || watch.check();
+        let mut session = Session {
+            participant,
+            link,
+            idle: options.idle_timeout,
+            report: StateReport::default(),
+            input: StepInput::default(),
+            report_box: None,
+        };
+        session.run(&mut alive)
+        // The session drops here: our ports and node are closed before looking for others.
     };
-    session.run(&mut alive)
+    if result.is_err() {
+        // If the coupler is gone, nobody else will remove the run's shared memory: the last
+        // process out does (only when no live node of the run remains).
+        let _ = crate::transport::cleanup_if_abandoned(&options.prefix);
+    }
+    result
 }
 
 struct Session<P: Participant> {

@@ -115,3 +115,32 @@ pub fn cleanup_prefix(prefix: &RunPrefix) -> Result<usize, String> {
         ))
     }
 }
+
+/// Whether any process of the run still has a live iceoryx2 node.
+pub fn any_node_alive(prefix: &RunPrefix) -> bool {
+    let Ok(config) = run_config(prefix) else {
+        return false;
+    };
+    let mut alive = false;
+    let _ = Node::<Ipc>::list(&config, |state| {
+        if matches!(state, NodeState::Alive(_)) {
+            alive = true;
+            CallbackProgression::Stop
+        } else {
+            CallbackProgression::Continue
+        }
+    });
+    alive
+}
+
+/// For the last process of a run whose coupler is gone: if no live node of the run remains
+/// (call it after dropping your own link), removes everything of the run ([`cleanup_prefix`])
+/// and returns `Ok(true)`; otherwise leaves it to whoever is still alive and returns
+/// `Ok(false)`. Two processes calling this at once is harmless: each drops its node before
+/// looking, so the later one sees none alive, and removal is idempotent.
+pub fn cleanup_if_abandoned(prefix: &RunPrefix) -> Result<bool, String> {
+    if any_node_alive(prefix) {
+        return Ok(false);
+    }
+    cleanup_prefix(prefix).map(|_| true)
+}

@@ -226,9 +226,10 @@ impl CouplerLink {
         let role = self.end.role;
         let run_id = self.end.run_id;
         let len = slices::step_len(input);
+        let peer = &self.end.peer;
         let send_err = |detail: String| LinkError::Send {
             role,
-            what: "step input".into(),
+            what: format!("step input to the {peer}"),
             step: Some(input.step),
             detail,
         };

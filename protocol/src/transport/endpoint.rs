@@ -66,7 +66,7 @@ impl<OH: std::fmt::Debug + ZeroCopySend, IH: std::fmt::Debug + ZeroCopySend> End
         })?;
         let send_err = |detail: String| LinkError::Send {
             role: self.role,
-            what: what.to_string(),
+            what: format!("{what} to the {}", self.peer),
             step,
             detail,
         };

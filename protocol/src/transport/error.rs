@@ -44,7 +44,7 @@ pub enum LinkError {
         ours: u32,
     },
     /// The peer sent something that violates the protocol (wrong step, run id, lengths, order).
-    #[error("protocol violation by the {role} side{}: {message}", step_suffix(*step))]
+    #[error("protocol violation on the {role} link{}: {message}", step_suffix(*step))]
     Protocol {
         role: Role,
         step: Option<u64>,
@@ -64,9 +64,10 @@ pub enum LinkError {
         source: crate::codec::CodecError,
     },
     /// Sending failed (loan, shared memory exhausted, receiver not connected or not consuming).
-    #[error("cannot send {what} to the {role} side{}: {detail}", step_suffix(*step))]
+    #[error("cannot send the {what}{}: {detail}", step_suffix(*step))]
     Send {
         role: Role,
+        /// What to whom: "step input to the fluid participant", "state to the coupler".
         what: String,
         step: Option<u64>,
         detail: String,

@@ -21,7 +21,9 @@ mod node;
 mod participant_link;
 mod slices;
 
-pub use cleanup::{cleanup_dead_nodes, cleanup_prefix, leftovers};
+pub use cleanup::{
+    any_node_alive, cleanup_dead_nodes, cleanup_if_abandoned, cleanup_prefix, leftovers,
+};
 pub use coupler_link::{coupler_node_name, CouplerLink};
 pub use error::LinkError;
 pub use node::{create_node, iceoryx_prefix, run_config};

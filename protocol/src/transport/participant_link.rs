@@ -234,7 +234,7 @@ impl ParticipantLink {
         let run_id = self.end.run_id;
         let send_err = |detail: String| LinkError::Send {
             role,
-            what: "state".into(),
+            what: "state to the coupler".into(),
             step: Some(report.step),
             detail,
         };

@@ -6,6 +6,9 @@
 //! - `round trip`: send_step + recv_state as the coupler sees it;
 //! - `compute`: the participant's own advance + report time (from the state header);
 //! - `exchange` = round trip − compute: what the transport adds;
+//! - `coupler CPU`: CPU time of the coupler's thread in send_step + recv_state (its copies and
+//!   syscalls; not the time it waits for a CPU or for the participant; the participant's
+//!   transport work mirrors it);
 //! - `in-process copy`: copying the same step input and state once each inside one process
 //!   (what the in-process mode does instead of the exchange).
 //!
@@ -38,6 +41,17 @@ fn copy_report(src: &StateReport, dst: &mut StateReport) {
     dst.ids.extend_from_slice(&src.ids);
 }
 
+/// CPU time of the calling thread [s] (excludes time spent waiting for a CPU or the peer).
+fn thread_cpu() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes into the timespec we own.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     v[v.len() / 2]
@@ -47,6 +61,8 @@ struct Case {
     name: &'static str,
     points: usize,
     forces: usize,
+    /// Busy time of the participant per step [ms] (0: the echo model only).
+    compute_ms: f64,
 }
 
 fn run_case(exe: &std::path::Path, case: &Case, iters: usize) -> Result<(), String> {
@@ -55,6 +71,7 @@ fn run_case(exe: &std::path::Path, case: &Case, iters: usize) -> Result<(), Stri
         let mut link = CouplerLink::create(&prefix, Role::Fluid, 3).map_err(|e| e.to_string())?;
         let mut child = Command::new(exe)
             .args(["--prefix", prefix.as_str(), "--role", "fluid"])
+            .args(["--compute-ms", &case.compute_ms.to_string()])
             .stdin(Stdio::null())
             .spawn()
             .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
@@ -85,15 +102,17 @@ fn run_case(exe: &std::path::Path, case: &Case, iters: usize) -> Result<(), Stri
             forces: (0..case.forces).map(|k| test_force(k, 0)).collect(),
             ..Default::default()
         };
-        let (mut rt, mut compute) = (Vec::new(), Vec::new());
+        let (mut rt, mut compute, mut cpu) = (Vec::new(), Vec::new(), Vec::new());
         for s in 0..(iters as u64 + 20) {
             input.step = s;
             let t0 = Instant::now();
+            let c0 = thread_cpu();
             link.send_step(&input).map_err(|e| e.to_string())?;
             link.recv_state(s + 1, t, &mut alive, &mut state)
                 .map_err(|e| e.to_string())?;
             if s >= 20 {
                 rt.push(t0.elapsed().as_secs_f64());
+                cpu.push(thread_cpu() - c0);
                 compute.push(state.compute_seconds);
             }
         }
@@ -118,16 +137,18 @@ fn run_case(exe: &std::path::Path, case: &Case, iters: usize) -> Result<(), Stri
             copy.push(t0.elapsed().as_secs_f64());
         }
         let (rt, compute, copy) = (median(&mut rt), median(&mut compute), median(&mut copy));
+        let cpu = median(&mut cpu);
         let exchange = rt - compute;
         println!(
             "{:<22} points {:>8} forces {:>8}: round trip {:>9.1} µs, compute {:>9.1} µs, \
-             exchange {:>9.1} µs, in-process copy {:>8.1} µs",
+             exchange {:>9.1} µs (coupler CPU {:>7.1} µs), in-process copy {:>8.1} µs",
             case.name,
             case.points,
             case.forces,
             rt * 1e6,
             compute * 1e6,
             exchange * 1e6,
+            cpu * 1e6,
             copy * 1e6
         );
         Ok(())
@@ -148,27 +169,19 @@ fn main() {
     let exe = std::env::current_exe()
         .expect("own path")
         .with_file_name("scripted_participant");
+    let case = |name, points, forces, compute_ms| Case {
+        name,
+        points,
+        forces,
+        compute_ms,
+    };
     let cases = [
-        Case {
-            name: "paper scene (1728)",
-            points: 1728,
-            forces: 200,
-        },
-        Case {
-            name: "1e3 all forces",
-            points: 1_000,
-            forces: 1_000,
-        },
-        Case {
-            name: "1e5 all forces",
-            points: 100_000,
-            forces: 100_000,
-        },
-        Case {
-            name: "1e5 sparse forces",
-            points: 100_000,
-            forces: 5_000,
-        },
+        case("paper scene (1728)", 1728, 200, 0.0),
+        case("paper scene, 1 ms step", 1728, 200, 1.0),
+        case("1e3 all forces", 1_000, 1_000, 0.0),
+        case("1e5 all forces", 100_000, 100_000, 0.0),
+        case("1e5 sparse forces", 100_000, 5_000, 0.0),
+        case("1e5 sparse, 50 ms step", 100_000, 5_000, 50.0),
     ];
     let only = args
         .iter()

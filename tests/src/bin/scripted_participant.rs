@@ -6,6 +6,7 @@
 //! scripted_participant --prefix P [--role fluid|structure]
 //!     [--crash-at S] [--hang-at S] [--wrong-step-at S] [--short-at S] [--unstable-at S]
 //!     [--fail-setup] [--mode normal|wrong-version|flood] [--idle-timeout-seconds T]
+//!     [--compute-ms MS]   (busy time per step, standing in for a solver)
 //! ```
 
 use fsi_tests::echo::{EchoModel, ScriptSetup};
@@ -28,6 +29,8 @@ struct Faults {
     short_at: Option<u64>,
     unstable_at: Option<u64>,
     fail_setup: bool,
+    /// Busy time per step (a stand-in for a solver's compute), milliseconds.
+    compute_ms: f64,
 }
 
 struct Scripted {
@@ -100,6 +103,12 @@ impl Participant for Scripted {
                 step: next,
                 message: "density ρ ≤ 0 at point 3 (--unstable-at)".into(),
             });
+        }
+        if self.faults.compute_ms > 0.0 {
+            let t0 = std::time::Instant::now();
+            while t0.elapsed().as_secs_f64() * 1e3 < self.faults.compute_ms {
+                std::hint::spin_loop();
+            }
         }
         self.model
             .as_mut()
@@ -211,6 +220,12 @@ fn main() -> ExitCode {
                 "--wrong-step-at" => faults.wrong_step_at = step_value(&rest, i, flag)?,
                 "--short-at" => faults.short_at = step_value(&rest, i, flag)?,
                 "--unstable-at" => faults.unstable_at = step_value(&rest, i, flag)?,
+                "--compute-ms" => {
+                    let v = value(&rest, i, flag)?;
+                    faults.compute_ms = v
+                        .parse()
+                        .map_err(|_| format!("--compute-ms needs milliseconds, got '{v}'"))?;
+                }
                 "--fail-setup" => {
                     faults.fail_setup = true;
                     return Ok(1);
