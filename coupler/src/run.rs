@@ -476,6 +476,8 @@ fn run_inner(
         summary.t_end = step as f64 * dt;
         session.reports.clone_from(&reports);
         session.penalty_energy = penalty_energy;
+        summary.max_penetration = coupler_state.max_penetration;
+        summary.crossed_particles = coupler_state.crossed;
         guard(step, &reports, penalty_energy, coupler_state.energy_initial)?;
         if last {
             break;

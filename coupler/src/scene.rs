@@ -138,8 +138,8 @@ impl Default for TubeSection {
             radius: 0.010,
             length: 0.058,
             closed_end: true,
-            segments_around: 24,
-            segments_along: 28,
+            segments_around: 20,
+            segments_along: 24,
             mesh_file: None,
         }
     }

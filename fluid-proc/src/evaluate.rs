@@ -617,7 +617,15 @@ fn force_pass(
                 acc[0] -= s * d[0];
                 acc[1] -= s * d[1];
                 acc[2] -= s * d[2];
-                if fixed {
+                if rec.conducts == 0.0 {
+                    // A fixed wall particle never moves, so it does no work on the gas: the heat
+                    // of the pair must balance the work of its force on i exactly,
+                    // m_i de_i = −m_i a_i·v_i, i.e. de_i += s (v_i·r_ij) with the wall's true
+                    // velocity 0 (its extrapolated slip velocity enters only the continuity
+                    // equation and the viscosity switch). The symmetric ½ (v_i − v_j) form
+                    // would let the walls heat or cool the gas.
+                    dedt += s * (vi[0] * d[0] + vi[1] * d[1] + vi[2] * d[2]);
+                } else if fixed {
                     dedt += 0.5 * s * vr;
                 } else {
                     dedt += (coef_i + 0.5 * coef_v) * vr;
