@@ -163,14 +163,19 @@ impl<OH: std::fmt::Debug + ZeroCopySend, IH: std::fmt::Debug + ZeroCopySend> End
                 return Ok(Waited::TimedOut);
             }
             let slice = (timeout - elapsed).min(TICK);
-            let notifications =
-                self.ports
-                    .listener
-                    .timed_wait(|_| {}, slice)
-                    .map_err(|e| LinkError::Receive {
+            // A signal caught by a handler of the process (the coupler's Ctrl-C flag) ends the
+            // wait early: like a wait without notification, the loop asks `alive` (which may
+            // report the interruption) and goes on; nothing is lost.
+            let notifications = match self.ports.listener.timed_wait(|_| {}, slice) {
+                Ok(n) => n,
+                Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => 0,
+                Err(e) => {
+                    return Err(LinkError::Receive {
                         role: self.role,
                         detail: format!("waiting for the {}: {e:?}", self.peer),
-                    })?;
+                    })
+                }
+            };
             check_alive = notifications == 0;
         }
     }

@@ -1,0 +1,458 @@
+//! `coupler bench`: run time against error over resolutions, time steps and model options.
+//!
+//! Every configuration runs in a child process (`coupler bench-worker <json>`, see [`child`])
+//! so that its CPU time and peak memory are its own. The parent writes one row per run to
+//! `bench.csv` as soon as it finishes, then `bench.png` (error against wall time, log–log, one
+//! series per configuration, each case's Pareto front emphasised) and one plot per case, and
+//! prints the fronts and the co-simulation overhead.
+
+pub mod child;
+pub mod config;
+pub mod sweep;
+pub mod worker;
+
+use crate::output::csv::{Cell, CsvWriter};
+use crate::output::plot::{pareto_front, write_png, Plot, Series};
+use config::{Config, Outcome};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// Columns of bench.csv.
+pub const COLUMNS: &[&str] = &[
+    "case",
+    "label",
+    "resolution",
+    "dt",
+    "steps",
+    "integrator",
+    "kernel",
+    "h_mode",
+    "viscosity",
+    "boundary",
+    "mode",
+    "status",
+    "wall_s",
+    "cpu_s",
+    "peak_rss_mb",
+    "solve_s",
+    "error",
+    "error_metric",
+    "energy_drift",
+    "mass_error",
+    "exchange_s",
+    "message",
+];
+
+/// One finished run: its configuration, the parent's measurements and the worker's outcome.
+#[derive(Debug, Clone)]
+pub struct Row {
+    pub config: Config,
+    pub outcome: Outcome,
+    pub wall_s: f64,
+    pub cpu_s: f64,
+    pub peak_rss_mb: f64,
+}
+
+/// Options of a bench run.
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    pub cases: Vec<String>,
+    pub quick: bool,
+    pub out_dir: PathBuf,
+    /// The `coupler` executable that serves `bench-worker`.
+    pub exe: PathBuf,
+    /// Wall-clock budget of one run.
+    pub budget: Duration,
+}
+
+/// Checks case names (empty = all); an unknown one is an error listing the allowed names.
+pub fn select_cases(names: &[String]) -> Result<Vec<String>, String> {
+    let all = sweep::case_names();
+    if names.is_empty() {
+        return Ok(all.iter().map(|s| s.to_string()).collect());
+    }
+    for n in names {
+        if !all.contains(&n.as_str()) {
+            return Err(format!(
+                "unknown bench case '{n}'; choose from {}",
+                all.join(", ")
+            ));
+        }
+    }
+    Ok(names.to_vec())
+}
+
+/// Runs the sweep and writes bench.csv, bench.png and bench-<case>.png.
+pub fn run_bench(o: &BenchOptions) -> Result<Vec<Row>, String> {
+    let cases = select_cases(&o.cases)?;
+    std::fs::create_dir_all(&o.out_dir)
+        .map_err(|e| format!("cannot create {}: {e}", o.out_dir.display()))?;
+    let csv_path = o.out_dir.join("bench.csv");
+    let mut csv = CsvWriter::create(&csv_path, COLUMNS)
+        .map_err(|e| format!("{}: {e}", csv_path.display()))?;
+    let mut rows: Vec<Row> = Vec::new();
+    for case in &cases {
+        let configs = sweep::configs(case, o.quick);
+        println!("── {case}: {} runs", configs.len());
+        let mut reference: Option<f64> = None;
+        for (k, mut cfg) in configs.into_iter().enumerate() {
+            cfg.out_dir = o
+                .out_dir
+                .join("runs")
+                .join(format!("{case}-{k:02}"))
+                .display()
+                .to_string();
+            let r = child::run_child::<_, Outcome>(&o.exe, "bench-worker", &cfg, o.budget);
+            let mut outcome = r.result.unwrap_or_else(|m| {
+                Outcome::failed(if r.timed_out { "timeout" } else { "failed" }, m, "-")
+            });
+            // Scene cases without an exact answer: against the first (finest / baseline) run.
+            if cfg.kind == "scene" && cfg.scene != "free-expansion" {
+                let p = outcome.get("mean_pressure_final");
+                if k == 0 {
+                    reference = (outcome.status == "ok" && p.is_finite()).then_some(p);
+                    if reference.is_some() {
+                        outcome.error = Some(0.0);
+                    }
+                } else if let (Some(pr), true) = (reference, outcome.status == "ok") {
+                    outcome.error = Some((p - pr).abs() / pr.abs());
+                }
+                if case != "paper" {
+                    outcome.metric =
+                        "relative change of the final mean pressure vs the first row of this case"
+                            .into();
+                }
+            }
+            let row = Row {
+                config: cfg,
+                outcome,
+                wall_s: r.wall_s,
+                cpu_s: r.cpu_s,
+                peak_rss_mb: r.peak_rss_mb,
+            };
+            print_progress(&row);
+            write_row(&mut csv, &row).map_err(|e| format!("{}: {e}", csv_path.display()))?;
+            rows.push(row);
+        }
+    }
+    if cases.iter().any(|c| c == "skip") {
+        note_unmeasurable(&mut csv).map_err(|e| format!("{}: {e}", csv_path.display()))?;
+    }
+    write_plots(&rows, &o.out_dir).map_err(|e| format!("plot: {e}"))?;
+    print_fronts(&rows);
+    print_overhead(&rows);
+    print_skip(&rows);
+    Ok(rows)
+}
+
+fn fmt(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.3e}")
+    } else {
+        "-".into()
+    }
+}
+
+fn print_progress(r: &Row) {
+    let c = &r.config;
+    println!(
+        "  {:<52} n={:<5} dt={:<9} {:<9} wall {:>7.2} s cpu {:>7.2} s rss {:>6.1} MB error {:>10} {}",
+        c.label,
+        c.resolution,
+        fmt(r.outcome.dt),
+        r.outcome.status,
+        r.wall_s,
+        r.cpu_s,
+        r.peak_rss_mb,
+        r.outcome.error.map(fmt).unwrap_or("-".into()),
+        if r.outcome.status != "ok" { r.outcome.message.as_str() } else { "" }
+    );
+}
+
+fn write_row(csv: &mut CsvWriter, r: &Row) -> std::io::Result<()> {
+    let c = &r.config;
+    let o = &r.outcome;
+    let opt = |v: f64| {
+        if v.is_finite() {
+            Cell::Num(v)
+        } else {
+            Cell::Text("")
+        }
+    };
+    csv.row(&[
+        Cell::Text(&c.case),
+        Cell::Text(&c.label),
+        Cell::Int(c.resolution as i64),
+        opt(if o.dt > 0.0 { o.dt } else { f64::NAN }),
+        opt(if c.steps > 0 {
+            c.steps as f64
+        } else {
+            o.get("steps")
+        }),
+        Cell::Text(&c.integrator),
+        Cell::Text(&c.kernel),
+        Cell::Text(&c.h_mode),
+        Cell::Text(&c.viscosity),
+        Cell::Text(&c.boundary),
+        Cell::Text(&c.mode),
+        Cell::Text(&o.status),
+        Cell::Num(r.wall_s),
+        Cell::Num(r.cpu_s),
+        Cell::Num(r.peak_rss_mb),
+        opt(o.solve_s),
+        opt(o.error.unwrap_or(f64::NAN)),
+        Cell::Text(&o.metric),
+        opt(o.get("energy_drift")),
+        opt(o.get("mass_error")),
+        opt(o.get("exchange_seconds")),
+        Cell::Text(&o.message),
+    ])
+}
+
+/// Stages the run plan lists that no switch can turn off are recorded as such, not measured.
+fn note_unmeasurable(csv: &mut CsvWriter) -> std::io::Result<()> {
+    let mut cells: Vec<Cell> = vec![Cell::Text(""); COLUMNS.len()];
+    cells[0] = Cell::Text("skip");
+    cells[1] = Cell::Text("contact search over all particles (vs the membrane's box)");
+    cells[11] = Cell::Text("not-measurable");
+    cells[21] = Cell::Text(
+        "the coupler always restricts the search to particles inside the membrane's box grown by 2h; no switch turns the restriction off",
+    );
+    csv.row(&cells)
+}
+
+/// Finite, positive (wall, error) points of a row set.
+fn points(rows: &[&Row]) -> Vec<(f64, f64)> {
+    rows.iter()
+        .filter_map(|r| match r.outcome.error {
+            Some(e) if e > 0.0 && e.is_finite() && r.outcome.status == "ok" && r.wall_s > 0.0 => {
+                Some((r.wall_s, e))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+/// Rows of one case on its Pareto front of (wall time, error).
+pub fn front<'a>(rows: &[&'a Row]) -> Vec<&'a Row> {
+    let usable: Vec<&Row> = rows
+        .iter()
+        .copied()
+        .filter(|r| {
+            matches!(r.outcome.error, Some(e) if e > 0.0 && e.is_finite())
+                && r.outcome.status == "ok"
+        })
+        .collect();
+    let pts: Vec<(f64, f64)> = usable
+        .iter()
+        .map(|r| (r.wall_s, r.outcome.error.unwrap()))
+        .collect();
+    pareto_front(&pts).into_iter().map(|i| usable[i]).collect()
+}
+
+fn cases_of(rows: &[Row]) -> Vec<String> {
+    let mut v: Vec<String> = Vec::new();
+    for r in rows {
+        if !v.contains(&r.config.case) {
+            v.push(r.config.case.clone());
+        }
+    }
+    v
+}
+
+fn case_series(rows: &[&Row], case_tag: bool) -> Vec<Series> {
+    let mut labels: Vec<&str> = Vec::new();
+    for r in rows {
+        if !labels.contains(&r.config.label.as_str()) {
+            labels.push(&r.config.label);
+        }
+    }
+    let mut out = Vec::new();
+    for l in labels {
+        let mut sel: Vec<&Row> = rows
+            .iter()
+            .copied()
+            .filter(|r| r.config.label == l)
+            .collect();
+        sel.sort_by(|a, b| a.wall_s.total_cmp(&b.wall_s));
+        let pts = points(&sel);
+        if !pts.is_empty() {
+            out.push(Series::line_markers(l, pts));
+        }
+    }
+    let f = front(rows);
+    if f.len() > 0 {
+        let pts: Vec<(f64, f64)> = f
+            .iter()
+            .map(|r| (r.wall_s, r.outcome.error.unwrap()))
+            .collect();
+        let name = if case_tag {
+            format!("Pareto front {}", rows[0].config.case)
+        } else {
+            "Pareto front".into()
+        };
+        out.push(Series::line_markers(name, pts).emphasized());
+    }
+    out
+}
+
+fn write_plots(rows: &[Row], dir: &Path) -> std::io::Result<()> {
+    let mut all = Vec::new();
+    for case in cases_of(rows) {
+        if case == "skip" || case == "overhead" {
+            continue;
+        }
+        let sel: Vec<&Row> = rows.iter().filter(|r| r.config.case == case).collect();
+        let series = case_series(&sel, true);
+        if series.is_empty() {
+            continue;
+        }
+        let plot = Plot {
+            title: format!("{case}: error against wall time (Pareto front emphasised)"),
+            x_label: "wall time per run [s]".into(),
+            y_label: sel[0].outcome.metric.clone(),
+            log_x: true,
+            log_y: true,
+            series: series.clone(),
+            hlines: vec![],
+        };
+        write_png(&plot, &dir.join(format!("bench-{case}.png")), 1000, 650)?;
+        all.extend(series);
+    }
+    let plot = Plot {
+        title: "coupler bench: error against wall time, all cases (each case's Pareto front emphasised)".into(),
+        x_label: "wall time per run [s]".into(),
+        y_label: "error (the case's metric, see bench.csv)".into(),
+        log_x: true,
+        log_y: true,
+        series: all,
+        hlines: vec![],
+    };
+    write_png(&plot, &dir.join("bench.png"), 1400, 900)
+}
+
+fn print_fronts(rows: &[Row]) {
+    println!("\nPareto front (wall time vs error) per case:");
+    println!(
+        "{:<20} {:<50} {:>6} {:>10} {:>9} {:>9} {:>8} {:>11}",
+        "case", "configuration", "res", "dt [s]", "wall [s]", "cpu [s]", "RSS MB", "error"
+    );
+    for case in cases_of(rows) {
+        if case == "skip" || case == "overhead" {
+            continue;
+        }
+        let sel: Vec<&Row> = rows.iter().filter(|r| r.config.case == case).collect();
+        for r in front(&sel) {
+            println!(
+                "{:<20} {:<50} {:>6} {:>10} {:>9.3} {:>9.3} {:>8.1} {:>11.3e}",
+                case,
+                r.config.label,
+                r.config.resolution,
+                fmt(r.outcome.dt),
+                r.wall_s,
+                r.cpu_s,
+                r.peak_rss_mb,
+                r.outcome.error.unwrap_or(f64::NAN)
+            );
+        }
+    }
+}
+
+fn print_overhead(rows: &[Row]) {
+    let sel: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.config.case == "overhead")
+        .collect();
+    if sel.is_empty() {
+        return;
+    }
+    println!("\nCo-simulation overhead (three processes vs in-process):");
+    println!(
+        "{:<34} {:>8} {:>10} {:>10} {:>12} {:>10} {:>9}",
+        "run", "steps", "wall [s]", "loop [s]", "exchange [s]", "exch/loop", "cpu [s]"
+    );
+    for r in &sel {
+        let o = &r.outcome;
+        println!(
+            "{:<34} {:>8} {:>10.3} {:>10.3} {:>12.4} {:>9.2}% {:>9.2}",
+            r.config.label,
+            r.config.steps,
+            r.wall_s,
+            o.get("loop_seconds"),
+            o.get("exchange_seconds"),
+            100.0 * o.get("exchange_seconds") / o.get("loop_seconds"),
+            r.cpu_s
+        );
+    }
+    for pair in sel.chunks(2) {
+        if let [a, b] = pair {
+            let (la, lb) = (a.outcome.get("loop_seconds"), b.outcome.get("loop_seconds"));
+            println!(
+                "  {} → {}: step loop {:+.1}%, whole run {:+.1}%",
+                a.config.label,
+                b.config.label,
+                100.0 * (lb - la) / la,
+                100.0 * (b.wall_s - a.wall_s) / a.wall_s
+            );
+        }
+    }
+}
+
+fn print_skip(rows: &[Row]) {
+    let sel: Vec<&Row> = rows.iter().filter(|r| r.config.case == "skip").collect();
+    if sel.is_empty() {
+        return;
+    }
+    let base = sel[0].outcome.get("loop_seconds");
+    println!("\nSkip what a scene does not need (paper scene, in-process; saving vs the baseline's step loop):");
+    println!(
+        "{:<56} {:>9} {:>9} {:>9} {:>9} {:>11}",
+        "variant", "loop [s]", "wall [s]", "output", "saving", "Δp/p"
+    );
+    for r in &sel {
+        let l = r.outcome.get("loop_seconds");
+        println!(
+            "{:<56} {:>9.3} {:>9.3} {:>9.3} {:>8.1}% {:>11}",
+            r.config.label,
+            l,
+            r.wall_s,
+            r.outcome.get("output_seconds"),
+            100.0 * (base - l) / base,
+            r.outcome.error.map(fmt).unwrap_or("-".into())
+        );
+    }
+    println!(
+        "{:<56} not measurable: the coupler has no switch to search all particles",
+        "contact search over all particles"
+    );
+}
+
+/// `coupler bench-worker <json>`: runs one configuration, prints its outcome line.
+pub fn worker_main(json: &str) -> i32 {
+    match serde_json::from_str::<Config>(json) {
+        Ok(c) => {
+            let o = worker::run_config(&c);
+            child::print_result(&o);
+            0
+        }
+        Err(e) => {
+            eprintln!("coupler bench-worker: bad configuration: {e}");
+            2
+        }
+    }
+}
+
+/// The case list for `coupler bench --help`.
+pub fn help() -> String {
+    let mut s = String::from("Cases (default: all):\n");
+    for (n, d) in sweep::CASES {
+        s.push_str(&format!("  {n:<20} {d}\n"));
+    }
+    s.push_str(
+        "\nEach configuration runs in its own child process: wall_s, cpu_s (user + system of the run and \
+         its participant processes) and peak_rss_mb (largest process) come from wait4. \
+         DIR/bench.csv has one row per run, DIR/bench.png error against wall time (log–log, \
+         Pareto fronts emphasised), DIR/bench-<case>.png one plot per case.",
+    );
+    s
+}

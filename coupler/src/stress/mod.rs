@@ -1,0 +1,615 @@
+//! `coupler stress`: drives scenes toward failure along one axis at a time and reports the
+//! stable envelope found, against the limit the solvers predict.
+//!
+//! Every run is a child process under a wall-clock budget ([`crate::bench::child`]), so a run
+//! that hangs is stopped and reported, never waited for. A run counts as stable when it
+//! finished with status "ok", its final state is finite, no particle leaked out of the gas
+//! domain, and its output files hold no NaN/inf. An unstable run is reported with the reason its
+//! stability guard gave (status "unstable" and message), or "failed"/"timeout" when no guard
+//! caught it — which is itself a finding.
+
+use crate::bench::child::run_child;
+use crate::bench::config::{Config, Outcome};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// The axes, in the order they run: (name, what is varied).
+pub const AXES: &[(&str, &str)] = &[
+    ("pressure-ratio", "paper scene, tank pressure 100 kPa × r into the evacuated tube"),
+    ("dt-coupled", "paper scene, coupling dt (both participants sub-cycle; the penalty force is held over dt)"),
+    ("dt-fluid-cfl", "rest tank alone, dt as a multiple k of the fluid's predicted CFL step (courant 0.3), no sub-cycling"),
+    ("dt-membrane", "paper scene, membrane sub-step as a multiple (structure option safety=) of its predicted stable step"),
+    ("dt-penalty", "particle bounce with the penalty force held over dt, dt as a multiple of 2√(m/ε)"),
+    ("penalty", "paper scene, penalty constant ε over four decades at dt = 1 µs"),
+    ("jitter", "rest tank, lattice jittered by ±a·dx per axis"),
+    ("clump", "rest tank, lattice pairs pulled together by a·dx"),
+    ("long-run", "closed tank at rest (tube.enabled=false), three processes, number of steps"),
+    ("film-thickness", "paper scene, film thickness 50 µm × f"),
+    ("film-young", "paper scene, Young's modulus 3 GPa × f"),
+];
+
+pub fn axis_names() -> Vec<&'static str> {
+    AXES.iter().map(|a| a.0).collect()
+}
+
+/// One run along an axis.
+#[derive(Debug, Clone, Serialize)]
+pub struct Trial {
+    pub value: f64,
+    pub stable: bool,
+    pub status: String,
+    pub message: String,
+    pub wall_s: f64,
+    /// Figures of the run (penetration, leak count, predicted steps, …).
+    pub details: std::collections::BTreeMap<String, f64>,
+    /// A NaN or inf was found in an output file of the run.
+    pub nan_in_output: bool,
+}
+
+/// One axis of the envelope (an entry of stress.json's "axes").
+#[derive(Debug, Clone, Serialize)]
+pub struct AxisResult {
+    pub axis: String,
+    pub description: String,
+    pub unit: String,
+    /// Direction of the stress: "up" (larger is harder) or "down".
+    pub direction: String,
+    pub values_tried: Vec<f64>,
+    pub trials: Vec<Trial>,
+    /// Largest (or, for "down", smallest) value that ran stably; None if none did.
+    pub largest_stable: Option<f64>,
+    pub first_unstable: Option<f64>,
+    /// An unstable value on the easy side of the stable block (e.g. too soft a penalty).
+    pub unstable_below: Option<f64>,
+    pub first_unstable_reason: Option<String>,
+    /// Whether the first unstable run was stopped by a stability guard with a clear reason.
+    pub guard_stopped: Option<bool>,
+    /// The limit the solvers predict, in the axis' unit (None: no closed-form prediction).
+    pub predicted_limit: Option<f64>,
+    pub predicted_note: String,
+    /// measured / predicted (largest stable over predicted).
+    pub measured_over_predicted: Option<f64>,
+}
+
+#[derive(Debug, Clone)]
+pub struct StressOptions {
+    pub axes: Vec<String>,
+    pub quick: bool,
+    pub out_dir: PathBuf,
+    pub exe: PathBuf,
+    pub budget: Duration,
+}
+
+pub fn select_axes(names: &[String]) -> Result<Vec<String>, String> {
+    let all = axis_names();
+    if names.is_empty() {
+        return Ok(all.iter().map(|s| s.to_string()).collect());
+    }
+    for n in names {
+        if !all.contains(&n.as_str()) {
+            return Err(format!(
+                "unknown stress axis '{n}'; choose from {}",
+                all.join(", ")
+            ));
+        }
+    }
+    Ok(names.to_vec())
+}
+
+/// Paper mass and penalty: the penalty oscillator's critical step 2√(m/ε).
+fn penalty_critical(m: f64, eps: f64) -> f64 {
+    2.0 * (m / eps).sqrt()
+}
+
+struct AxisPlan {
+    unit: &'static str,
+    direction: &'static str,
+    values: Vec<f64>,
+    /// Refine between the last stable and the first unstable value (geometric bisection).
+    bisect: usize,
+    make: Box<dyn Fn(f64) -> Config>,
+}
+
+fn paper(label: &str, steps: u64, overrides: Vec<String>) -> Config {
+    let mut c = Config::scene("stress", label, "paper", &[]);
+    c.overrides = overrides;
+    c.steps = steps;
+    c
+}
+
+fn plan(axis: &str, quick: bool) -> AxisPlan {
+    let steps = if quick { 100 } else { 3000 };
+    let geo =
+        |lo: f64, f: f64, n: usize| (0..n).map(|i| lo * f.powi(i as i32)).collect::<Vec<f64>>();
+    match axis {
+        "pressure-ratio" => AxisPlan {
+            unit: "× 100 kPa",
+            direction: "up",
+            values: if quick {
+                vec![1.0, 10.0, 100.0, 1000.0]
+            } else {
+                vec![1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0]
+            },
+            bisect: if quick { 0 } else { 2 },
+            make: Box::new(move |r| {
+                paper(
+                    "pressure-ratio",
+                    steps,
+                    vec![format!("gas.pressure={:e}", 1e5 * r)],
+                )
+            }),
+        },
+        "dt-coupled" => AxisPlan {
+            unit: "s",
+            direction: "up",
+            values: if quick {
+                geo(1e-6, 4.0, 3)
+            } else {
+                geo(0.5e-6, 2.0, 7)
+            },
+            bisect: if quick { 0 } else { 3 },
+            make: Box::new(move |dt| {
+                // Same simulated time for every dt.
+                let t_end = if quick { 0.3e-3 } else { 3e-3 };
+                let mut c = paper("dt-coupled", (t_end / dt).round().max(1.0) as u64, vec![]);
+                c.dt = dt;
+                c
+            }),
+        },
+        "dt-fluid-cfl" => AxisPlan {
+            unit: "× predicted fluid step",
+            direction: "up",
+            values: if quick {
+                vec![0.5, 1.0, 2.0, 4.0]
+            } else {
+                vec![0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.33, 4.0]
+            },
+            bisect: if quick { 0 } else { 2 },
+            make: Box::new(move |k| {
+                let mut c = Config::new("jitter", "stress", "dt-fluid-cfl");
+                c.param = 0.02;
+                c.steps = if quick { 500 } else { 5000 };
+                // The worker sets dt = k × the predicted step at courant 0.3, then courant 1
+                // and max_substeps 1 so that the solver itself does not sub-cycle.
+                c.overrides = vec![format!("cfl_multiple={k}")];
+                c
+            }),
+        },
+        "dt-membrane" => AxisPlan {
+            unit: "× predicted membrane step (safety)",
+            direction: "up",
+            values: vec![0.25, 0.5, 0.75, 1.0, 1.5],
+            bisect: 0,
+            make: Box::new(move |s| {
+                let mut c = paper(
+                    "dt-membrane",
+                    steps,
+                    vec![format!("structure.options=[\"safety={s}\"]")],
+                );
+                c.param = s;
+                c
+            }),
+        },
+        "dt-penalty" => AxisPlan {
+            unit: "× 2√(m/ε)",
+            direction: "up",
+            values: if quick {
+                vec![0.1, 0.5, 1.0, 2.0]
+            } else {
+                vec![0.05, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0, 1.1, 1.5, 2.0]
+            },
+            bisect: if quick { 0 } else { 3 },
+            make: Box::new(|k| {
+                let m = crate::contact::verification::PAPER_MASS;
+                let eps = crate::contact::verification::PAPER_PENALTY;
+                let mut c = Config::new("penalty-bounce", "stress", "dt-penalty");
+                c.integrator = "held-force".into();
+                c.dt = k * penalty_critical(m, eps);
+                c.param = 100.0;
+                c
+            }),
+        },
+        "penalty" => AxisPlan {
+            unit: "N/m",
+            direction: "up",
+            values: if quick {
+                vec![70.0, 7e3, 7e5]
+            } else {
+                geo(70.0, 10f64.sqrt(), 9)
+            },
+            bisect: if quick { 0 } else { 2 },
+            make: Box::new(move |eps| {
+                paper("penalty", steps, vec![format!("contact.penalty={eps:e}")])
+            }),
+        },
+        "jitter" => AxisPlan {
+            unit: "× dx",
+            direction: "up",
+            values: if quick {
+                vec![0.0, 0.2, 0.45]
+            } else {
+                vec![0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.45, 0.49]
+            },
+            bisect: 0,
+            make: Box::new(move |a| {
+                let mut c = Config::new("jitter", "stress", "jitter");
+                c.param = a.max(1e-12);
+                c.steps = if quick { 500 } else { 5000 };
+                c
+            }),
+        },
+        "clump" => AxisPlan {
+            unit: "× dx",
+            direction: "up",
+            values: if quick {
+                vec![0.2, 0.6, 0.9]
+            } else {
+                vec![0.1, 0.2, 0.4, 0.6, 0.8, 0.9, 0.95]
+            },
+            bisect: 0,
+            make: Box::new(move |a| {
+                let mut c = Config::new("jitter", "stress", "clump");
+                c.param = -a;
+                c.steps = if quick { 500 } else { 5000 };
+                c
+            }),
+        },
+        "long-run" => AxisPlan {
+            unit: "steps",
+            direction: "up",
+            values: if quick {
+                vec![1e3, 1e4]
+            } else {
+                vec![1e4, 1e5, 1e6]
+            },
+            bisect: 0,
+            make: Box::new(|n| {
+                let mut c = Config::scene(
+                    "stress",
+                    "long-run",
+                    "paper",
+                    &["tube.enabled=false", "run.history_every=1000"],
+                );
+                c.steps = n as u64;
+                c.mode = "processes".into();
+                c
+            }),
+        },
+        "film-thickness" => AxisPlan {
+            unit: "× 50 µm",
+            direction: "down",
+            values: if quick {
+                vec![1.0, 0.1, 0.01]
+            } else {
+                vec![1.0, 0.3, 0.1, 0.03, 0.01, 0.003]
+            },
+            bisect: 0,
+            make: Box::new(move |f| {
+                paper(
+                    "film-thickness",
+                    steps,
+                    vec![format!("film.thickness={:e}", 50e-6 * f)],
+                )
+            }),
+        },
+        "film-young" => AxisPlan {
+            unit: "× 3 GPa",
+            direction: "up",
+            values: if quick {
+                vec![1.0, 100.0]
+            } else {
+                vec![1.0, 10.0, 100.0, 1000.0]
+            },
+            bisect: 0,
+            make: Box::new(move |f| {
+                paper(
+                    "film-young",
+                    steps,
+                    vec![format!("film.young={:e}", 3e9 * f)],
+                )
+            }),
+        },
+        _ => unreachable!("axis names are checked by select_axes"),
+    }
+}
+
+/// Is a file of the run folder carrying a NaN or an infinity?
+fn nan_in_outputs(dir: &Path) -> bool {
+    for f in ["summary.json", "history.csv"] {
+        if let Ok(t) = std::fs::read_to_string(dir.join(f)) {
+            let lower = t.to_ascii_lowercase();
+            if lower.contains("nan")
+                || lower.contains("inf,")
+                || lower.contains("inf\n")
+                || lower.contains("infinity")
+            {
+                return true;
+            }
+        }
+    }
+    false
+}
+
+fn trial(o: &StressOptions, axis: &str, value: f64, k: usize, cfg: Config) -> Trial {
+    let mut cfg = cfg;
+    let dir = o.out_dir.join("runs").join(format!("{axis}-{k:02}"));
+    cfg.out_dir = dir.display().to_string();
+    let budget = if axis == "long-run" {
+        // 10⁶ steps of the 216-particle tank: allow 2 ms per step.
+        o.budget
+            .max(Duration::from_secs_f64(2e-3 * cfg.steps as f64))
+    } else {
+        o.budget
+    };
+    let r = run_child::<_, Outcome>(&o.exe, "bench-worker", &cfg, budget);
+    let out = r.result.unwrap_or_else(|m| {
+        Outcome::failed(if r.timed_out { "timeout" } else { "failed" }, m, "-")
+    });
+    let nan = cfg.kind == "scene" && nan_in_outputs(&dir);
+    let leaked = out.get("leaked_particles");
+    let mut message = out.message.clone();
+    let mut stable = out.status == "ok" && !nan;
+    if stable && leaked.is_finite() && leaked > 0.0 {
+        stable = false;
+        message = format!("{} particles leaked out of the gas domain", leaked);
+    }
+    if stable && cfg.kind == "penalty-bounce" {
+        // A bounce is stable while it returns the particle with bounded energy error.
+        if !matches!(out.error, Some(e) if e < 1.0) {
+            stable = false;
+            message = format!(
+                "energy error {:.3e} ≥ 1 (the held force pumps energy)",
+                out.error.unwrap_or(f64::NAN)
+            );
+        }
+    }
+    if stable && cfg.kind == "jitter" && !matches!(out.error, Some(e) if e < 1.0) {
+        stable = false;
+        message = format!(
+            "max speed {:.3e} c from a rest state",
+            out.error.unwrap_or(f64::NAN)
+        );
+    }
+    let mut details = out.extra.clone();
+    if let Some(e) = out.error {
+        details.insert("error".into(), e);
+    }
+    if out.dt > 0.0 {
+        details.insert("dt".into(), out.dt);
+    }
+    Trial {
+        value,
+        stable,
+        status: out.status.clone(),
+        message,
+        wall_s: r.wall_s,
+        details,
+        nan_in_output: nan,
+    }
+}
+
+/// Runs one axis: the geometric sweep, then bisection between the last stable and the first
+/// unstable value.
+pub fn run_axis(o: &StressOptions, axis: &str) -> AxisResult {
+    let p = plan(axis, o.quick);
+    let mut trials: Vec<Trial> = Vec::new();
+    let mut k = 0;
+    for &v in &p.values {
+        let t = trial(o, axis, v, k, (p.make)(v));
+        k += 1;
+        print_trial(axis, &t);
+        let unstable = !t.stable;
+        trials.push(t);
+        if unstable && axis != "penalty" {
+            // Beyond the first failure the sweep only gets harder.
+            break;
+        }
+    }
+    // Bisection (geometric mean) inside the bracket.
+    for _ in 0..p.bisect {
+        let last_ok = trials
+            .iter()
+            .filter(|t| t.stable)
+            .map(|t| t.value)
+            .fold(f64::NAN, f64::max);
+        let first_bad = trials
+            .iter()
+            .filter(|t| !t.stable && t.value > last_ok)
+            .map(|t| t.value)
+            .fold(f64::NAN, f64::min);
+        if !(last_ok.is_finite() && first_bad.is_finite()) {
+            break;
+        }
+        let mid = if last_ok > 0.0 {
+            (last_ok * first_bad).sqrt()
+        } else {
+            0.5 * (last_ok + first_bad)
+        };
+        let t = trial(o, axis, mid, k, (p.make)(mid));
+        k += 1;
+        print_trial(axis, &t);
+        trials.push(t);
+    }
+    let mut sorted = trials.clone();
+    sorted.sort_by(|a, b| a.value.total_cmp(&b.value));
+    if p.direction == "down" {
+        sorted.reverse();
+    }
+    // The envelope: the contiguous block of stable values that starts at the first stable one
+    // in the direction of stress; the first failure after it bounds it. Failures before it
+    // (e.g. too soft a penalty lets particles leak) are reported as `unstable_below`.
+    let start = sorted.iter().position(|t| t.stable);
+    let mut largest_stable = None;
+    let first_unstable: Option<&Trial>;
+    let mut unstable_below = None;
+    match start {
+        Some(s0) => {
+            if s0 > 0 {
+                unstable_below = Some(sorted[s0 - 1].value);
+            }
+            let mut i = s0;
+            while i < sorted.len() && sorted[i].stable {
+                largest_stable = Some(sorted[i].value);
+                i += 1;
+            }
+            first_unstable = sorted.get(i);
+        }
+        None => first_unstable = sorted.first(),
+    }
+    let (predicted_limit, predicted_note) = predicted(axis, &trials);
+    let measured_over_predicted = match (largest_stable, predicted_limit) {
+        (Some(m), Some(p)) if p > 0.0 => Some(m / p),
+        _ => None,
+    };
+    AxisResult {
+        axis: axis.into(),
+        description: AXES
+            .iter()
+            .find(|a| a.0 == axis)
+            .map(|a| a.1)
+            .unwrap_or("")
+            .into(),
+        unit: p.unit.into(),
+        direction: p.direction.into(),
+        values_tried: trials.iter().map(|t| t.value).collect(),
+        largest_stable,
+        first_unstable: first_unstable.map(|t| t.value),
+        unstable_below,
+        first_unstable_reason: first_unstable.map(|t| format!("{}: {}", t.status, t.message)),
+        guard_stopped: first_unstable.map(|t| t.status == "unstable" && !t.message.is_empty()),
+        predicted_limit,
+        predicted_note,
+        measured_over_predicted,
+        trials,
+    }
+}
+
+/// The solvers' predicted limit along an axis, from what the runs reported.
+fn predicted(axis: &str, trials: &[Trial]) -> (Option<f64>, String) {
+    let first = |key: &str| {
+        trials
+            .iter()
+            .map(|t| t.details.get(key).copied())
+            .find_map(|v| v)
+    };
+    match axis {
+        "dt-coupled" => {
+            let pen = first("stable_dt_penalty");
+            let fl = first("stable_dt_fluid");
+            let st = first("stable_dt_structure");
+            (
+                pen,
+                format!(
+                    "penalty oscillator 2√(m/ε) = {}; the fluid ({} s) and the membrane ({} s) sub-cycle inside dt (fluid up to sph.max_substeps = 16)",
+                    pen.map(|v| format!("{v:.3e} s")).unwrap_or("?".into()),
+                    fl.map(|v| format!("{v:.3e}")).unwrap_or("?".into()),
+                    st.map(|v| format!("{v:.3e}")).unwrap_or("?".into())
+                ),
+            )
+        }
+        "dt-fluid-cfl" => (
+            Some(1.0 / 0.3),
+            "explicit CFL: dt ≤ h/v_signal, i.e. 1/0.3 = 3.33 × the predicted step (which carries courant 0.3)".into(),
+        ),
+        "dt-membrane" => (Some(1.0), "membrane sub-step h_min/c_wave × safety: stable for safety ≤ 1".into()),
+        "dt-penalty" => (Some(1.0), "the penalty oscillator's critical step 2√(m/ε) (for a symplectic update; a force held over dt gains energy in every contact)".into()),
+        "penalty" => {
+            let m = first("particle_mass").unwrap_or(crate::contact::verification::PAPER_MASS);
+            let dt = first("dt").unwrap_or(1e-6);
+            (
+                Some(4.0 * m / (dt * dt)),
+                format!("dt < 2√(m/ε) ⇔ ε < 4m/dt² with m = {m:.4e} kg, dt = {dt:.1e} s"),
+            )
+        }
+        "jitter" => (Some(0.5), "a jitter of ±0.5 dx lets two particles coincide".into()),
+        "clump" => (Some(1.0), "pulled together by 1 dx two particles coincide".into()),
+        "pressure-ratio" => (
+            None,
+            "no closed-form limit: c0 does not depend on p, the particle mass (∝ p) lengthens the penalty period; penetration at the escape speed ∝ √p (details: max_penetration)".into(),
+        ),
+        "long-run" => (None, "a conservative scheme has none; measured drift in details (energy_drift, mass_error)".into()),
+        "film-thickness" | "film-young" => (
+            None,
+            "the membrane sub-cycles to its stable step (stable_dt_structure in details) so no limit is predicted on the coupling step".into(),
+        ),
+        _ => (None, String::new()),
+    }
+}
+
+fn print_trial(axis: &str, t: &Trial) {
+    println!(
+        "  {:<15} {:>11.4e} {:<8} {:<8} {:>7.2} s  {}",
+        axis,
+        t.value,
+        if t.stable { "stable" } else { "UNSTABLE" },
+        t.status,
+        t.wall_s,
+        if t.stable { "" } else { t.message.as_str() }
+    );
+}
+
+/// Runs the axes, writes stress.json and prints the envelope table.
+pub fn run_stress(o: &StressOptions) -> Result<Vec<AxisResult>, String> {
+    let axes = select_axes(&o.axes)?;
+    std::fs::create_dir_all(&o.out_dir)
+        .map_err(|e| format!("cannot create {}: {e}", o.out_dir.display()))?;
+    let mut results = Vec::new();
+    let path = o.out_dir.join("stress.json");
+    for a in &axes {
+        println!("── {a}");
+        results.push(run_axis(o, a));
+        // Rewritten after every axis, so a stopped sweep keeps what it found.
+        write_json(&results, &path)?;
+    }
+    print_table(&results);
+    Ok(results)
+}
+
+fn write_json(results: &[AxisResult], path: &Path) -> Result<(), String> {
+    let text = serde_json::to_string_pretty(&serde_json::json!({ "axes": results }))
+        .map_err(|e| e.to_string())?;
+    crate::output::write_atomic(path, |w| {
+        std::io::Write::write_all(w, (text + "\n").as_bytes())
+    })
+    .map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn print_table(results: &[AxisResult]) {
+    let f = |v: Option<f64>| v.map(|v| format!("{v:.4e}")).unwrap_or("-".into());
+    println!("\nStable envelope:");
+    println!(
+        "{:<15} {:<36} {:>11} {:>11} {:>11} {:>8}  first unstable: reason",
+        "axis", "unit", "stable to", "predicted", "1st unstab.", "meas/pr"
+    );
+    for r in results {
+        println!(
+            "{:<15} {:<36} {:>11} {:>11} {:>11} {:>8}  {}",
+            r.axis,
+            r.unit,
+            f(r.largest_stable),
+            f(r.predicted_limit),
+            f(r.first_unstable),
+            r.measured_over_predicted
+                .map(|v| format!("{v:.2}"))
+                .unwrap_or("-".into()),
+            r.first_unstable_reason
+                .clone()
+                .unwrap_or("none found in the range tried".into())
+        );
+    }
+}
+
+/// The axis list for `coupler stress --help`.
+pub fn help() -> String {
+    let mut s = String::from("Axes (default: all):\n");
+    for (n, d) in AXES {
+        s.push_str(&format!("  {n:<15} {d}\n"));
+    }
+    s.push_str(
+        "\nEvery run is a child process under a wall-clock budget. DIR/stress.json: {\"axes\": [{axis, \
+         values_tried, largest_stable, predicted_limit, first_unstable, first_unstable_reason, \
+         guard_stopped, trials, …}]}.",
+    );
+    s
+}

@@ -1,0 +1,127 @@
+//! `coupler bench` and `coupler stress` machinery on one tiny case / axis each: child workers,
+//! wait4 measurements, bench.csv / bench.png / stress.json structure.
+
+use coupler::bench::{self, BenchOptions};
+use coupler::stress::{self, StressOptions};
+use std::path::PathBuf;
+use std::time::Duration;
+
+fn exe() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_coupler"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("coupler-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn bench_writes_csv_and_png_for_one_case() {
+    let dir = tmp("bench");
+    let opts = BenchOptions {
+        cases: vec!["penalty-bounce".into()],
+        quick: true,
+        out_dir: dir.clone(),
+        exe: exe(),
+        budget: Duration::from_secs(30),
+    };
+    let rows = bench::run_bench(&opts).expect("bench runs");
+    assert_eq!(
+        rows.len(),
+        bench::sweep::configs("penalty-bounce", true).len()
+    );
+    let text = std::fs::read_to_string(dir.join("bench.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header, bench::COLUMNS);
+    let body: Vec<&str> = lines.collect();
+    assert_eq!(body.len(), rows.len());
+    let col = |name: &str| header.iter().position(|c| *c == name).unwrap();
+    for l in &body {
+        let cells: Vec<&str> = l.split(',').collect();
+        assert_eq!(cells.len(), header.len(), "{l}");
+        assert_eq!(cells[col("case")], "penalty-bounce");
+        assert_eq!(cells[col("status")], "ok", "{l}");
+        let wall: f64 = cells[col("wall_s")].parse().unwrap();
+        let rss: f64 = cells[col("peak_rss_mb")].parse().unwrap();
+        let err: f64 = cells[col("error")].parse().unwrap();
+        assert!(wall > 0.0 && wall < 30.0, "{l}");
+        // A child process of this program holds at least a megabyte resident.
+        assert!(rss > 1.0, "{l}");
+        assert!(err.is_finite() && err >= 0.0, "{l}");
+    }
+    // Velocity Verlet at 0.4 µs meets the verify tolerance of the case (1 %).
+    let verlet = rows
+        .iter()
+        .find(|r| r.config.integrator == "verlet" && (r.config.dt - 0.4e-6).abs() < 1e-12)
+        .unwrap();
+    assert!(verlet.outcome.error.unwrap() < 0.01, "{:?}", verlet.outcome);
+    let png = std::fs::read(dir.join("bench.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    assert!(dir.join("bench-penalty-bounce.png").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn stress_writes_envelope_for_one_axis() {
+    let dir = tmp("stress");
+    let opts = StressOptions {
+        axes: vec!["dt-penalty".into()],
+        quick: true,
+        out_dir: dir.clone(),
+        exe: exe(),
+        budget: Duration::from_secs(30),
+    };
+    let res = stress::run_stress(&opts).expect("stress runs");
+    assert_eq!(res.len(), 1);
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("stress.json")).unwrap()).unwrap();
+    let axes = v["axes"].as_array().unwrap();
+    assert_eq!(axes.len(), 1);
+    let a = &axes[0];
+    assert_eq!(a["axis"], "dt-penalty");
+    for key in [
+        "values_tried",
+        "largest_stable",
+        "predicted_limit",
+        "first_unstable_reason",
+        "trials",
+    ] {
+        assert!(a.get(key).is_some(), "stress.json axis lacks {key}");
+    }
+    let tried = a["values_tried"].as_array().unwrap();
+    assert!(!tried.is_empty());
+    assert_eq!(a["predicted_limit"].as_f64(), Some(1.0));
+    // A tenth of the critical step is well inside the envelope.
+    assert!(a["trials"][0]["stable"].as_bool().unwrap(), "{a}");
+    let ls = a["largest_stable"].as_f64().unwrap();
+    assert!(ls >= 0.1, "{a}");
+    // Tried values are reported in order, and the envelope is one of them.
+    assert!(tried.iter().any(|t| t.as_f64() == Some(ls)));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn unknown_names_are_clear_errors() {
+    let e = bench::select_cases(&["nope".into()]).unwrap_err();
+    assert!(e.contains("nope") && e.contains("sod-1d"), "{e}");
+    let e = stress::select_axes(&["nope".into()]).unwrap_err();
+    assert!(e.contains("nope") && e.contains("dt-coupled"), "{e}");
+}
+
+#[test]
+fn scene_overrides_apply_and_are_validated() {
+    let (s, _) = bench::worker::scene_with(
+        "paper",
+        &[
+            "sph.integrator=\"leapfrog\"".into(),
+            "tube.enabled=false".into(),
+        ],
+    )
+    .unwrap();
+    assert_eq!(s.sph.integrator, "leapfrog");
+    assert!(!s.tube.enabled);
+    let e = bench::worker::scene_with("paper", &["gas.pressure=-1.0".into()]).unwrap_err();
+    assert!(e.contains("gas.pressure"), "{e}");
+}
