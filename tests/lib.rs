@@ -8,3 +8,6 @@ pub mod echo;
 pub mod harness;
 #[path = "src/binaries.rs"]
 pub mod binaries;
+/// Helpers of the tests that drive the real binaries (faults, resume, validation).
+#[path = "src/real.rs"]
+pub mod real;
