@@ -58,24 +58,75 @@ pub fn free_expansion(quick: bool, dir: &Path) -> CaseResult {
     r
 }
 
-/// All cases, in a stable order.
+/// The case names, in the stable order of `verify.json`.
+pub const CASES: &[&str] = &[
+    "sod-1d",
+    "sod-3d",
+    "rest-box",
+    "acoustic",
+    "free-expansion",
+    "energy-conservation",
+    "cylinder-inflation",
+    "sphere",
+    "hencky",
+    "shear-wrinkle",
+    "membrane-frequency",
+    "explicit-stability",
+    "penalty-bounce",
+    "closed-mesh-leak",
+];
+
+/// Runs one case by name.
+pub fn run_case(name: &str, quick: bool, dir: &Path) -> CaseResult {
+    match name {
+        "sod-1d" => fluid::verification::sod_1d(quick),
+        "sod-3d" => fluid::verification::sod_3d(quick),
+        "rest-box" => fluid::verification::rest_box(quick),
+        "acoustic" => fluid::verification::acoustic(quick),
+        "free-expansion" => free_expansion(quick, dir),
+        "energy-conservation" => fluid::verification::energy_conservation(quick),
+        "cylinder-inflation" => membrane::verification::cylinder_inflation(quick),
+        "sphere" => membrane::verification::sphere(quick),
+        "hencky" => membrane::verification::hencky(quick),
+        "shear-wrinkle" => membrane::verification::shear_wrinkle(quick),
+        "membrane-frequency" => membrane::verification::membrane_frequency(quick),
+        "explicit-stability" => membrane::verification::explicit_stability(quick),
+        "penalty-bounce" => crate::contact::verification::penalty_bounce(quick),
+        "closed-mesh-leak" => crate::contact::verification::closed_mesh_leak(quick),
+        other => CaseResult::new(other, "unknown case", f64::INFINITY, 0.0),
+    }
+}
+
+/// All cases, in a stable order. Independent cases run on `workers` threads (each case is
+/// deterministic on its own, so the results do not depend on the scheduling); every result
+/// carries its wall time as the extra figure `seconds`.
 pub fn all_cases(quick: bool, dir: &Path) -> Vec<CaseResult> {
-    let mut cases = vec![
-        fluid::verification::sod_1d(quick),
-        fluid::verification::sod_3d(quick),
-        fluid::verification::rest_box(quick),
-        fluid::verification::acoustic(quick),
-        free_expansion(quick, dir),
-        fluid::verification::energy_conservation(quick),
-        membrane::verification::cylinder_inflation(quick),
-        membrane::verification::sphere(quick),
-        membrane::verification::hencky(quick),
-        membrane::verification::shear_wrinkle(quick),
-        membrane::verification::membrane_frequency(quick),
-        membrane::verification::explicit_stability(quick),
-        crate::contact::verification::penalty_bounce(quick),
-        crate::contact::verification::closed_mesh_leak(quick),
-    ];
+    let workers = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+        .clamp(1, 4);
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results: std::sync::Mutex<Vec<Option<CaseResult>>> =
+        std::sync::Mutex::new(vec![None; CASES.len()]);
+    std::thread::scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                if k >= CASES.len() {
+                    break;
+                }
+                let t0 = std::time::Instant::now();
+                let r = run_case(CASES[k], quick, dir).with("seconds", t0.elapsed().as_secs_f64());
+                results.lock().expect("no panic while holding the lock")[k] = Some(r);
+            });
+        }
+    });
+    let mut cases: Vec<CaseResult> = results
+        .into_inner()
+        .expect("workers finished")
+        .into_iter()
+        .map(|r| r.expect("every case ran"))
+        .collect();
     for c in cases.iter_mut() {
         if !c.value.is_finite() {
             c.passed = false;
@@ -87,16 +138,23 @@ pub fn all_cases(quick: bool, dir: &Path) -> Vec<CaseResult> {
 /// Prints the table and writes `verify.json`.
 pub fn report(cases: &[CaseResult], dir: &Path) -> std::io::Result<()> {
     println!(
-        "{:<22} {:>12} {:>12}  {:<6} metric",
-        "case", "value", "tolerance", "passed"
+        "{:<22} {:>12} {:>12}  {:<6} {:>8}  metric",
+        "case", "value", "tolerance", "passed", "seconds"
     );
     for c in cases {
+        let secs = c
+            .extra
+            .iter()
+            .find(|(k, _)| k == "seconds")
+            .map(|(_, v)| *v)
+            .unwrap_or(f64::NAN);
         println!(
-            "{:<22} {:>12.4e} {:>12.4e}  {:<6} {}",
+            "{:<22} {:>12.4e} {:>12.4e}  {:<6} {:>8.1}  {}",
             c.name,
             c.value,
             c.tolerance,
             if c.passed { "yes" } else { "NO" },
+            secs,
             c.metric
         );
     }
