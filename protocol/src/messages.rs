@@ -26,7 +26,8 @@ pub enum Down {
         payload: Vec<u8>,
         report_box: Option<crate::geometry::Aabb>,
     },
-    /// Restore this checkpoint (sent after a successful setup, before step 0 is reported).
+    /// Restore this checkpoint. Sent after a successful setup; the coupler discards the report of
+    /// the fresh step-0 state, and the participant then reports the restored state.
     Restore { payload: Vec<u8> },
     /// Send an output frame of the current state.
     OutputRequest,
