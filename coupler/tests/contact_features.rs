@@ -323,4 +323,23 @@ fn bad_meshes_and_inputs_are_errors() {
     assert!(matches!(e, Err(ContactError::NodeCount { .. })));
     let e = s.compute(&m.positions, &[[0.0; 3]], &[0, 1], &mut out);
     assert!(matches!(e, Err(ContactError::IdCount { .. })));
+    let e = s.compute(&m.positions, &[[0.0, f64::NAN, 0.0]], &[17], &mut out);
+    assert!(
+        matches!(e, Err(ContactError::NonFinite { index: 17, .. })),
+        "{e:?}"
+    );
+    let mut bad_nodes = m.positions.clone();
+    bad_nodes[2][0] = f64::INFINITY;
+    let e = s.compute(&bad_nodes, &[[0.0; 3]], &[0], &mut out);
+    assert!(
+        matches!(
+            e,
+            Err(ContactError::NonFinite {
+                what: "node",
+                index: 2,
+                ..
+            })
+        ),
+        "{e:?}"
+    );
 }

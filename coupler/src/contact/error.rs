@@ -36,6 +36,12 @@ pub enum ContactError {
     NodeCount { expected: usize, got: usize },
     #[error("reported particles: {particles} positions but {ids} ids (one id per particle)")]
     IdCount { particles: usize, ids: usize },
+    #[error("{what} {index} has a non-finite position {position:?}")]
+    NonFinite {
+        what: &'static str,
+        index: u64,
+        position: [f64; 3],
+    },
     #[error("cap ring: {0}")]
     CapRing(String),
 }

@@ -165,6 +165,23 @@ impl ContactSearch {
                 ids: ids.len(),
             });
         }
+        if let Some(i) = nodes.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
+            return Err(ContactError::NonFinite {
+                what: "node",
+                index: i as u64,
+                position: nodes[i],
+            });
+        }
+        if let Some(i) = particles
+            .iter()
+            .position(|p| p.iter().any(|v| !v.is_finite()))
+        {
+            return Err(ContactError::NonFinite {
+                what: "particle id",
+                index: ids[i] as u64,
+                position: particles[i],
+            });
+        }
         self.prepare(nodes);
         out.particle_ids.clear();
         out.particle_forces.clear();
