@@ -1,0 +1,250 @@
+//! `coupler resume`: a run continued from its checkpoint ends bit for bit where the
+//! uninterrupted run ends (summary.json state_hash, mass_final, energy_final; history.csv row
+//! for row), through processes and in-process, also after the coupler was killed (-9) at a
+//! random time; resuming a folder without a (valid) checkpoint is a clear error.
+
+use fsi_tests::harness::Watchdog;
+use fsi_tests::real::{
+    become_subreaper, history_lines, read_summary, signal, wait_orphan, write_test_scene,
+    CouplerProc, Rng, Scratch,
+};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+const LIMIT: Duration = Duration::from_secs(40);
+
+fn run_ok(args: &[&str], s: &Scratch, tag: &str) {
+    let (status, stdout, stderr) = CouplerProc::run(args, &s.dir, tag, LIMIT);
+    assert!(
+        status.success(),
+        "coupler {args:?}: {status}\n{stdout}\n{stderr}"
+    );
+}
+
+/// The final state of a run as the bits of its summary (what must not change on resume).
+fn final_state(dir: &Path) -> (String, u64, u64, u64, u64) {
+    let s = read_summary(dir);
+    assert_eq!(s["status"], "ok", "{s}");
+    let bits = |k: &str| {
+        s[k].as_f64()
+            .unwrap_or_else(|| panic!("{k} in {s}"))
+            .to_bits()
+    };
+    (
+        s["state_hash"].as_str().unwrap().to_string(),
+        s["steps"].as_u64().unwrap(),
+        bits("mass_final"),
+        bits("energy_final"),
+        bits("mean_pressure_final"),
+    )
+}
+
+fn assert_same_run(a: &Path, b: &Path) {
+    assert_eq!(
+        final_state(a),
+        final_state(b),
+        "final states of {} and {}",
+        a.display(),
+        b.display()
+    );
+    let (ha, hb) = (history_lines(a), history_lines(b));
+    assert_eq!(ha.len(), hb.len(), "history.csv row counts");
+    for (i, (ra, rb)) in ha.iter().zip(&hb).enumerate() {
+        assert_eq!(ra, rb, "history.csv line {}", i + 1);
+    }
+}
+
+/// Runs `coupler run <scene> --out <dir> --steps <steps> --checkpoint-every 100 --no-visual
+/// mode…` to its end.
+fn run_scene(s: &Scratch, scene: &str, dir: &str, steps: &str, mode: &[&str], tag: &str) {
+    let mut args = vec![
+        "run",
+        scene,
+        "--out",
+        dir,
+        "--steps",
+        steps,
+        "--checkpoint-every",
+        "100",
+        "--no-visual",
+    ];
+    args.extend_from_slice(mode);
+    run_ok(&args, s, tag);
+}
+
+/// A: 300 steps straight; B: 200 steps (checkpoint at 100), then resumed to 300.
+fn resumed_equals_uninterrupted(s: &Scratch, mode: &[&str]) {
+    let scene = write_test_scene(&s.dir);
+    let scene = scene.to_str().unwrap();
+    let (a, b) = (s.path("A"), s.path("B"));
+    let (a, b) = (a.to_str().unwrap(), b.to_str().unwrap());
+    let t0 = Instant::now();
+    run_scene(s, scene, a, "300", mode, "A");
+    run_scene(s, scene, b, "200", mode, "B");
+    assert!(Path::new(b).join("checkpoint.bin").is_file());
+    assert!(
+        !Path::new(b).join(".checkpoint.bin.tmp").exists(),
+        "temporary checkpoint left"
+    );
+    run_ok(&["resume", b, "--steps", "300"], s, "resume");
+    eprintln!("{mode:?}: three runs took {:?}", t0.elapsed());
+    assert_same_run(Path::new(a), Path::new(b));
+    let mode_b = read_summary(Path::new(b))["mode"].clone();
+    let expected = if mode.is_empty() {
+        "processes"
+    } else {
+        "in-process"
+    };
+    assert_eq!(mode_b, expected, "resume kept the mode of the run");
+}
+
+#[test]
+fn resumed_run_in_process_is_bit_identical() {
+    let _dog = Watchdog::new("resume-in-process", Duration::from_secs(150));
+    let s = Scratch::new("resume-in-process");
+    resumed_equals_uninterrupted(&s, &["--in-process"]);
+}
+
+/// Through processes: resumed after a clean end at step 200, and after the coupler was killed
+/// (-9) at a random time after its first checkpoint (what the folder holds must resume to
+/// exactly the uninterrupted result: nothing lost, nothing torn).
+#[test]
+fn resumed_run_through_processes_is_bit_identical_also_after_a_kill() {
+    let _dog = Watchdog::new("resume-processes", Duration::from_secs(150));
+    become_subreaper();
+    let s = Scratch::new("resume-processes");
+    resumed_equals_uninterrupted(&s, &[]);
+
+    let scene = s.path("reliability.toml");
+    let c_dir = s.path("C");
+    let (scene, c) = (scene.to_str().unwrap(), c_dir.to_str().unwrap());
+    let args = [
+        "run",
+        scene,
+        "--out",
+        c,
+        "--steps",
+        "300",
+        "--checkpoint-every",
+        "100",
+        "--no-visual",
+    ];
+    let mut proc_c = CouplerProc::spawn(&args, &s.dir, "C");
+    let cp = c_dir.join("checkpoint.bin");
+    let t0 = Instant::now();
+    while !cp.exists() {
+        assert!(!proc_c.exited(), "run C ended early: {}", proc_c.stderr());
+        assert!(t0.elapsed() < LIMIT, "no checkpoint after {LIMIT:?}");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let mut rng = Rng::from_env_or_clock("resume-after-kill");
+    std::thread::sleep(Duration::from_millis(rng.range(0, 500)));
+    let finished = proc_c.exited();
+    signal(proc_c.pid, libc::SIGKILL);
+    proc_c
+        .wait_exit(Duration::from_secs(5))
+        .expect("killed coupler reaped");
+    for (pid, _) in proc_c.seen().to_vec() {
+        wait_orphan(pid, Duration::from_secs(20))
+            .expect("participant exits after its coupler died");
+    }
+    let left = proc_c.ipc_leftovers();
+    assert!(
+        left.is_empty(),
+        "files left after the coupler's death: {left:?}"
+    );
+    let rows = history_lines(&c_dir).len() - 1;
+    eprintln!("killed run C with {rows} history rows (finished before the kill: {finished})");
+    if c_dir.join("summary.json").exists() {
+        // The kill came after the run's end (summary.json is written last, atomically): the
+        // result is already there.
+        assert_eq!(read_summary(&c_dir)["status"], "ok");
+    } else {
+        run_ok(&["resume", c, "--steps", "300"], &s, "resume-C");
+    }
+    assert_same_run(&s.path("A"), &c_dir);
+}
+
+#[test]
+fn resume_without_a_valid_checkpoint_is_a_clear_error() {
+    let _dog = Watchdog::new("resume-errors", Duration::from_secs(60));
+    let s = Scratch::new("resume-errors");
+    let resume = |dir: &Path, steps: &str, tag: &str| {
+        let d = dir.to_str().unwrap();
+        let (status, stdout, stderr) = CouplerProc::run(
+            &["resume", d, "--steps", steps],
+            &s.dir,
+            tag,
+            Duration::from_secs(20),
+        );
+        assert_eq!(
+            status.code(),
+            Some(2),
+            "{tag}: {status}\n{stdout}\n{stderr}"
+        );
+        assert!(stdout.is_empty(), "{tag}: {stdout}");
+        stderr
+    };
+    let empty = s.path("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    assert_eq!(
+        resume(&empty, "100", "empty"),
+        format!(
+            "coupler: {}/checkpoint.bin: no checkpoint to resume from (No such file or directory (os error 2)); run with --checkpoint-every K first\n",
+            empty.display()
+        )
+    );
+    let missing = s.path("no-such-folder");
+    assert_eq!(
+        resume(&missing, "100", "missing"),
+        format!(
+            "coupler: {}/checkpoint.bin: no checkpoint to resume from (No such file or directory (os error 2)); run with --checkpoint-every K first\n",
+            missing.display()
+        )
+    );
+    assert!(
+        !missing.exists(),
+        "resume created the folder it could not resume"
+    );
+
+    // A real checkpoint, then damaged copies of it.
+    let run = s.path("run");
+    run_ok(
+        &[
+            "run",
+            write_test_scene(&s.dir).to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+            "--steps",
+            "60",
+            "--checkpoint-every",
+            "50",
+            "--no-visual",
+            "--in-process",
+        ],
+        &s,
+        "run",
+    );
+    let bytes = std::fs::read(run.join("checkpoint.bin")).unwrap();
+    assert_eq!(
+        resume(&run, "50", "too-few"),
+        "coupler: the checkpoint is at step 50; --steps must be larger\n"
+    );
+    let cut = s.path("cut");
+    std::fs::create_dir_all(&cut).unwrap();
+    std::fs::write(cut.join("checkpoint.bin"), &bytes[..bytes.len() / 2]).unwrap();
+    let e = resume(&cut, "100", "cut");
+    let expected = format!(
+        "coupler: {}/checkpoint.bin: damaged checkpoint: cannot decode message",
+        cut.display()
+    );
+    assert!(
+        e.starts_with(&expected),
+        "'{e}' should start with '{expected}'"
+    );
+    let empty_file = s.path("zero");
+    std::fs::create_dir_all(&empty_file).unwrap();
+    std::fs::write(empty_file.join("checkpoint.bin"), b"").unwrap();
+    let e = resume(&empty_file, "100", "zero");
+    assert!(e.contains("damaged checkpoint"), "{e}");
+}
