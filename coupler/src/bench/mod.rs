@@ -106,6 +106,11 @@ pub fn run_bench(o: &BenchOptions) -> Result<Vec<Row>, String> {
             let mut outcome = r.result.unwrap_or_else(|m| {
                 Outcome::failed(if r.timed_out { "timeout" } else { "failed" }, m, "-")
             });
+            if r.timed_out && outcome.status != "timeout" {
+                outcome.status = "timeout".into();
+                outcome.message =
+                    format!("wall-clock budget exceeded, stopped ({})", outcome.message);
+            }
             // Scene cases without an exact answer: against the first (finest / baseline) run.
             if cfg.kind == "scene" && cfg.scene != "free-expansion" {
                 let p = outcome.get("mean_pressure_final");
@@ -410,6 +415,13 @@ fn print_skip(rows: &[Row]) {
         "variant", "loop [s]", "wall [s]", "output", "saving", "Δp/p"
     );
     for r in &sel {
+        if r.outcome.status != "ok" {
+            println!(
+                "{:<56} {}: {}",
+                r.config.label, r.outcome.status, r.outcome.message
+            );
+            continue;
+        }
         let l = r.outcome.get("loop_seconds");
         println!(
             "{:<56} {:>9.3} {:>9.3} {:>9.3} {:>8.1}% {:>11}",

@@ -346,6 +346,15 @@ fn trial(o: &StressOptions, axis: &str, value: f64, k: usize, cfg: Config) -> Tr
     let out = r.result.unwrap_or_else(|m| {
         Outcome::failed(if r.timed_out { "timeout" } else { "failed" }, m, "-")
     });
+    let mut out = out;
+    if r.timed_out {
+        out.status = "timeout".into();
+        out.message = format!(
+            "wall-clock budget of {:.0} s exceeded, stopped ({})",
+            budget.as_secs_f64(),
+            out.message
+        );
+    }
     let nan = cfg.kind == "scene" && nan_in_outputs(&dir);
     let leaked = out.get("leaked_particles");
     let mut message = out.message.clone();
