@@ -530,7 +530,11 @@ fn check_handshake_setup_and_shutdown(s: &Subject) {
         "{name}: protocol version"
     );
     assert!(!hello.solver.trim().is_empty(), "{name}: empty solver name");
-    assert_eq!(hello.pid, run.peer.pid, "{name}: Hello names another pid");
+    assert_eq!(
+        hello.pid, run.peer.pid,
+        "{name}: Hello names another process than the one started (a wrapper script must \
+         `exec` the solver, so that the coupler watches the solver itself)"
+    );
 
     let reply = run
         .setup(&setup)
