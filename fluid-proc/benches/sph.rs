@@ -3,15 +3,22 @@
 //! the paper scheme (fixed h) and the improved one (variable h, grad-h Newton, viscosity switch,
 //! conductivity); and the step time of the paper scene (216 fluid + 1512 wall particles, RK4).
 //!
-//! Run: `cargo bench -p fluid-proc --bench sph` (threads: rayon default, i.e. all cores).
+//! Run: `cargo bench -p fluid-proc --bench sph` (criterion, wall time; threads: 1 and rayon's
+//! default, i.e. all cores).
+//!
+//! On a shared machine wall time measures the other jobs too. `SPH_CPU=1 cargo bench -p
+//! fluid-proc --bench sph` instead runs each case a fixed number of times and reports the CPU
+//! time of the process (all its threads, from /proc/self/task/*/schedstat, in ns), which does
+//! not depend on the load: updates per CPU-second, and for several threads the rate the cores
+//! would give if they were all ours (updates/CPU-s × threads). `SPH_CPU=N` scales the counts.
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{Criterion, Throughput};
 use fluid::setup::Integrator;
 use fluid::solver::Solver;
 use fluid::verification::energy::energy_setup;
 use fluid::verification::{paper_tank, SchemeChoice};
 use std::hint::black_box;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 fn box_solver(choice: SchemeChoice, threads: u32) -> Solver {
     let mut setup = energy_setup(46, choice.scheme(1.2, Integrator::Leapfrog));
@@ -56,5 +63,111 @@ fn paper_scene(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, throughput, paper_scene);
-criterion_main!(benches);
+/// CPU time of this process so far (every thread, running time in ns).
+fn cpu_ns() -> u64 {
+    let mut total = 0;
+    if let Ok(dir) = std::fs::read_dir("/proc/self/task") {
+        for t in dir.flatten() {
+            if let Ok(s) = std::fs::read_to_string(t.path().join("schedstat")) {
+                total += s
+                    .split_whitespace()
+                    .next()
+                    .and_then(|v| v.parse::<u64>().ok())
+                    .unwrap_or(0);
+            }
+        }
+    }
+    total
+}
+
+/// (CPU seconds, wall seconds) of `reps` calls of `f` after one warm-up call.
+fn measure(reps: u32, mut f: impl FnMut()) -> (f64, f64) {
+    f();
+    let (c0, t0) = (cpu_ns(), Instant::now());
+    for _ in 0..reps {
+        f();
+    }
+    ((cpu_ns() - c0) as f64 * 1e-9, t0.elapsed().as_secs_f64())
+}
+
+/// FNV-1a over the bits of the state and the last rates: equal digests, equal results.
+fn digest(s: &Solver) -> u64 {
+    let c = &s.run.cur;
+    let e = &s.run.eval;
+    let mut h = 0xcbf29ce484222325u64;
+    let mut eat = |v: f64| {
+        h ^= v.to_bits();
+        h = h.wrapping_mul(0x100000001b3);
+    };
+    for i in 0..c.len() {
+        c.x[i]
+            .iter()
+            .chain(&c.v[i])
+            .chain(&e.acc[i])
+            .for_each(|&v| eat(v));
+        for v in [
+            c.e[i],
+            c.rho[i],
+            c.h[i],
+            c.alpha[i],
+            e.dedt[i],
+            e.drhodt[i],
+            e.vsig[i],
+        ] {
+            eat(v);
+        }
+    }
+    eat(e.dt_stable);
+    h
+}
+
+fn cpu_report(scale: u32) {
+    for (name, choice) in [
+        ("paper", SchemeChoice::Paper),
+        ("improved", SchemeChoice::Improved),
+    ] {
+        for threads in [1u32, 2] {
+            let mut s = box_solver(choice, threads);
+            let n = s.run.cur.len() as f64;
+            let reps = 5 * scale;
+            let (cpu, wall) = measure(reps, || black_box(s.reevaluate().unwrap()));
+            let per_cpu_s = n * reps as f64 / cpu;
+            println!(
+                "{name:8} {} particles, {threads} thread(s): {:.3e} updates/CPU-s, {:.3e} updates/s on {threads} free core(s) (CPU {:.1} ms/eval; wall {:.1} ms/eval)",
+                n,
+                per_cpu_s,
+                per_cpu_s * threads as f64,
+                cpu / reps as f64 * 1e3,
+                wall / reps as f64 * 1e3
+            );
+            // One step from the evaluated state: the digest checks that a change kept the bits.
+            s.advance(&[], &[]).unwrap();
+            println!("         digest after one step {:016x}", digest(&s));
+        }
+    }
+    let mut s = Solver::new(&paper_tank(Integrator::Rk4)).unwrap();
+    let reps = 200 * scale;
+    let (cpu, wall) = measure(reps, || black_box(s.advance(&[], &[]).unwrap()));
+    println!(
+        "paper scene (216 fluid, {} walls in use), RK4: {:.3} ms CPU per step (wall {:.3} ms)",
+        s.phys.wall_used.len(),
+        cpu / reps as f64 * 1e3,
+        wall / reps as f64 * 1e3
+    );
+    println!(
+        "         digest after {} steps {:016x}",
+        reps + 1,
+        digest(&s)
+    );
+}
+
+fn main() {
+    if let Ok(v) = std::env::var("SPH_CPU") {
+        cpu_report(v.parse().unwrap_or(1).max(1));
+        return;
+    }
+    let mut c = Criterion::default().configure_from_args();
+    throughput(&mut c);
+    paper_scene(&mut c);
+    c.final_summary();
+}

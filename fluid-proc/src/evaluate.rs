@@ -24,6 +24,13 @@ use crate::setup::ViscositySwitch;
 use crate::state::{Eval, Stage};
 use crate::walls::{self, WallValues};
 use rayon::prelude::*;
+use std::cell::RefCell;
+
+thread_local! {
+    /// Per-thread scratch of the density pass: (r², r, m) of each listed neighbour, so the
+    /// smoothing-length iteration sums contiguous values (no allocation once grown).
+    static NEAR: RefCell<Vec<[f64; 3]>> = const { RefCell::new(Vec::new()) };
+}
 
 /// Below this many fluid particles the passes run serially (waking threads costs more).
 pub const PARALLEL_MIN: usize = 2000;
@@ -98,6 +105,8 @@ pub struct Workspace {
     c: Vec<f64>,
     hb: Vec<f64>,
     xh: Vec<[f64; 4]>,
+    /// Sorted (v_x, v_y, v_z, m) of the records, beside `xh` for the density pass.
+    vm: Vec<[f64; 4]>,
     alpha_eff: Vec<f64>,
     pterm: Vec<f64>,
     /// Membrane node positions of the current coupling step (mirror boundary).
@@ -276,6 +285,9 @@ fn prepare(phys: &Physics, ws: &mut Workspace, stage: &Stage, radius: f64, cell:
     ws.xh.clear();
     ws.xh
         .extend(ws.recs.iter().map(|r| [r.x[0], r.x[1], r.x[2], r.h]));
+    ws.vm.clear();
+    ws.vm
+        .extend(ws.recs.iter().map(|r| [r.v[0], r.v[1], r.v[2], r.m]));
 }
 
 /// Density, number density, neighbour count, ∇·v, |∇×v| (and h for variable h).
@@ -291,7 +303,6 @@ fn density_pass(
     ws.dens.resize(n, DensOut::default());
     ws.lists.resize_with(n, Vec::new);
     let grid = &ws.grid_b;
-    let recs = &ws.recs;
     let xh = &ws.xh;
     let k = phys.kernel;
     let dim = phys.dim as f64;
@@ -304,140 +315,184 @@ fn density_pass(
         2 => h * h,
         _ => h * h * h,
     };
+    let vm = &ws.vm;
     for_each2(pool, &mut ws.dens, &mut ws.lists, |i, o, list| {
-        let xi = stage.x[i];
-        let vi = stage.v[i];
-        let mi = phys.mass[i];
-        let hi0 = stage.h[i];
-        // Neighbour list: every record within the list radius, in sorted order.
-        list.clear();
-        // Search radius: own support and the largest support around (iterated to a fixed point).
-        let mut rad = reach * hi0;
-        for _ in 0..if fixed_h { 0 } else { 4 } {
-            let r = reach * hi0.max(grid.max_within(xi, rad));
-            if r <= rad {
-                break;
+        NEAR.with(|cell| {
+            let near = &mut *cell.borrow_mut();
+            let xi = stage.x[i];
+            let vi = stage.v[i];
+            let mi = phys.mass[i];
+            let hi0 = stage.h[i];
+            // Neighbour list: every record within the list radius, in sorted order.
+            list.clear();
+            near.clear();
+            // Search radius: own support and the largest support around (iterated to a fixed point).
+            let mut rad = reach * hi0;
+            for _ in 0..if fixed_h { 0 } else { 4 } {
+                let r = reach * hi0.max(grid.max_within(xi, rad));
+                if r <= rad {
+                    break;
+                }
+                rad = r;
             }
-            rad = r;
-        }
-        grid.for_each_row_within(xi, rad, |range| {
-            let base = range.start;
-            for (off, p) in xh[range].iter().enumerate() {
-                let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
-                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                let hm = if p[3] > hi0 { p[3] } else { hi0 };
-                let rl = reach * hm;
-                if r2 < rl * rl {
-                    list.push((base + off) as u32);
+            if let Some(h) = phys.fixed_h {
+                // Fixed h: the list radius is the support, so the density sums are taken in the
+                // scan itself (same pairs, same order, same operations as a second pass).
+                let r2max = (SUPPORT * h) * (SUPPORT * h);
+                let a = k.at(h);
+                let (mut rho, mut nd, mut nn, mut div) = (0.0, 0.0, 0u32, 0.0);
+                let mut curl = [0.0; 3];
+                grid.for_each_row_within(xi, rad, |range| {
+                    let base = range.start;
+                    for (off, (p, q)) in xh[range.clone()].iter().zip(&vm[range]).enumerate() {
+                        let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
+                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                        let hm = if p[3] > hi0 { p[3] } else { hi0 };
+                        let rl = reach * hm;
+                        if r2 < rl * rl {
+                            list.push((base + off) as u32);
+                        }
+                        if r2 < rl * rl && r2 < r2max {
+                            let inv_r = 1.0 / r2.max(1e-300).sqrt();
+                            let (w, f, _) = k.eval_at(&a, r2 * inv_r, inv_r);
+                            let m = q[3];
+                            rho += m * w;
+                            nd += w;
+                            nn += 1;
+                            let dv = [vi[0] - q[0], vi[1] - q[1], vi[2] - q[2]];
+                            let mf = m * f;
+                            div += mf * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
+                            curl[0] += mf * (dv[1] * d[2] - dv[2] * d[1]);
+                            curl[1] += mf * (dv[2] * d[0] - dv[0] * d[2]);
+                            curl[2] += mf * (dv[0] * d[1] - dv[1] * d[0]);
+                        }
+                    }
+                });
+                o.count = list.len() as u32;
+                o.rho = if summation { rho } else { stage.rho[i] };
+                o.h = h;
+                o.omega = 1.0;
+                o.nd = nd;
+                o.nn = nn.saturating_sub(1);
+                o.div_sum = div;
+                o.curl = (curl[0] * curl[0] + curl[1] * curl[1] + curl[2] * curl[2]).sqrt();
+                o.status = 0;
+                return;
+            }
+            grid.for_each_row_within(xi, rad, |range| {
+                let base = range.start;
+                for (off, (p, q)) in xh[range.clone()].iter().zip(&vm[range]).enumerate() {
+                    let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    let hm = if p[3] > hi0 { p[3] } else { hi0 };
+                    let rl = reach * hm;
+                    if r2 < rl * rl {
+                        list.push((base + off) as u32);
+                        near.push([r2, 0.0, q[3]]);
+                    }
+                }
+            });
+            o.count = list.len() as u32;
+            let list = &list[..];
+            // r once per pair, not once per Newton iteration.
+            for e in near.iter_mut() {
+                e[1] = e[0].sqrt();
+            }
+            let near = &near[..];
+            // Sum at a given h: (ρ, Σ m ∂W/∂h).
+            let sums = |h: f64| -> (f64, f64) {
+                let r2max = (SUPPORT * h) * (SUPPORT * h);
+                let a = k.at(h);
+                let (mut rho, mut drho) = (0.0, 0.0);
+                for e in near {
+                    if e[0] < r2max {
+                        let (w, dwdh) = k.w_dh_at(&a, e[1]);
+                        rho += e[2] * w;
+                        drho += e[2] * dwdh;
+                    }
+                }
+                (rho, drho)
+            };
+            // g(h) = h^d ρ_sum(h) − m η^d is non-decreasing in h: Newton inside a bracket.
+            let target = mi * eta_d;
+            let hcap = grow * hi0;
+            let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
+            let mut h = stage.h[i].min(hcap);
+            let mut converged = false;
+            for _ in 0..100 {
+                let (rho, drho) = sums(h);
+                let hd = powd(h);
+                let g = hd * rho - target;
+                if g < 0.0 {
+                    lo = lo.max(h);
+                } else {
+                    hi = hi.min(h);
+                }
+                let dg = dim * hd / h * rho + hd * drho;
+                let mut hn = if dg > 0.0 { h - g / dg } else { f64::NAN };
+                if !(hn > lo && hn < hi) || !hn.is_finite() {
+                    hn = if hi.is_finite() {
+                        0.5 * (lo + hi)
+                    } else {
+                        2.0 * h
+                    };
+                }
+                if hn > hcap {
+                    if h >= hcap && g < 0.0 {
+                        o.status = 1;
+                        o.h = h;
+                        return;
+                    }
+                    hn = hcap;
+                }
+                let done = (hn - h).abs() <= 1e-11 * h;
+                h = hn;
+                if done {
+                    converged = true;
+                    break;
                 }
             }
-        });
-        o.count = list.len() as u32;
-        let list = &list[..];
-        // Sum at a given h: (ρ, Σ m ∂W/∂h).
-        let sums = |h: f64| -> (f64, f64) {
+            if !converged {
+                o.status = 2;
+                o.h = h;
+                return;
+            }
+            // Full pass at the final h.
             let r2max = (SUPPORT * h) * (SUPPORT * h);
             let a = k.at(h);
-            let (mut rho, mut drho) = (0.0, 0.0);
-            for &slot in list {
-                let rec = &recs[slot as usize];
-                let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
-                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            let (mut rho, mut drho, mut nd, mut nn, mut div) = (0.0, 0.0, 0.0, 0u32, 0.0);
+            let mut curl = [0.0; 3];
+            for (&slot, e) in list.iter().zip(near) {
+                let r2 = e[0];
                 if r2 < r2max {
-                    let (w, dwdh) = k.w_dh_at(&a, r2.sqrt());
-                    rho += rec.m * w;
-                    drho += rec.m * dwdh;
+                    let p = &xh[slot as usize];
+                    let q = &vm[slot as usize];
+                    let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
+                    let inv_r = 1.0 / r2.max(1e-300).sqrt();
+                    let (w, f, dwdh) = k.eval_at(&a, r2 * inv_r, inv_r);
+                    let m = q[3];
+                    rho += m * w;
+                    drho += m * dwdh;
+                    nd += w;
+                    nn += 1;
+                    let dv = [vi[0] - q[0], vi[1] - q[1], vi[2] - q[2]];
+                    let mf = m * f;
+                    div += mf * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
+                    curl[0] += mf * (dv[1] * d[2] - dv[2] * d[1]);
+                    curl[1] += mf * (dv[2] * d[0] - dv[0] * d[2]);
+                    curl[2] += mf * (dv[0] * d[1] - dv[1] * d[0]);
                 }
             }
-            (rho, drho)
-        };
-        let h = match phys.fixed_h {
-            Some(h) => h,
-            None => {
-                // g(h) = h^d ρ_sum(h) − m η^d is non-decreasing in h: Newton inside a bracket.
-                let target = mi * eta_d;
-                let hcap = grow * hi0;
-                let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
-                let mut h = stage.h[i].min(hcap);
-                let mut converged = false;
-                for _ in 0..100 {
-                    let (rho, drho) = sums(h);
-                    let hd = powd(h);
-                    let g = hd * rho - target;
-                    if g < 0.0 {
-                        lo = lo.max(h);
-                    } else {
-                        hi = hi.min(h);
-                    }
-                    let dg = dim * hd / h * rho + hd * drho;
-                    let mut hn = if dg > 0.0 { h - g / dg } else { f64::NAN };
-                    if !(hn > lo && hn < hi) || !hn.is_finite() {
-                        hn = if hi.is_finite() {
-                            0.5 * (lo + hi)
-                        } else {
-                            2.0 * h
-                        };
-                    }
-                    if hn > hcap {
-                        if h >= hcap && g < 0.0 {
-                            o.status = 1;
-                            o.h = h;
-                            return;
-                        }
-                        hn = hcap;
-                    }
-                    let done = (hn - h).abs() <= 1e-11 * h;
-                    h = hn;
-                    if done {
-                        converged = true;
-                        break;
-                    }
-                }
-                if !converged {
-                    o.status = 2;
-                    o.h = h;
-                    return;
-                }
-                h
-            }
-        };
-        // Full pass at the final h.
-        let r2max = (SUPPORT * h) * (SUPPORT * h);
-        let a = k.at(h);
-        let (mut rho, mut drho, mut nd, mut nn, mut div) = (0.0, 0.0, 0.0, 0u32, 0.0);
-        let mut curl = [0.0; 3];
-        for &slot in list {
-            let rec = &recs[slot as usize];
-            let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
-            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            if r2 < r2max {
-                let inv_r = 1.0 / r2.max(1e-300).sqrt();
-                let (w, f, dwdh) = k.eval_at(&a, r2 * inv_r, inv_r);
-                rho += rec.m * w;
-                drho += rec.m * dwdh;
-                nd += w;
-                nn += 1;
-                let dv = [vi[0] - rec.v[0], vi[1] - rec.v[1], vi[2] - rec.v[2]];
-                let mf = rec.m * f;
-                div += mf * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
-                curl[0] += mf * (dv[1] * d[2] - dv[2] * d[1]);
-                curl[1] += mf * (dv[2] * d[0] - dv[0] * d[2]);
-                curl[2] += mf * (dv[0] * d[1] - dv[1] * d[0]);
-            }
-        }
-        let rho = if summation { rho } else { stage.rho[i] };
-        o.rho = rho;
-        o.h = h;
-        o.omega = if phys.fixed_h.is_some() {
-            1.0
-        } else {
-            1.0 + h / (dim * rho) * drho
-        };
-        o.nd = nd;
-        o.nn = nn.saturating_sub(1);
-        o.div_sum = div;
-        o.curl = (curl[0] * curl[0] + curl[1] * curl[1] + curl[2] * curl[2]).sqrt();
-        o.status = 0;
+            // Variable h always sums the density.
+            o.rho = rho;
+            o.h = h;
+            o.omega = 1.0 + h / (dim * rho) * drho;
+            o.nd = nd;
+            o.nn = nn.saturating_sub(1);
+            o.div_sum = div;
+            o.curl = (curl[0] * curl[0] + curl[1] * curl[1] + curl[2] * curl[2]).sqrt();
+            o.status = 0;
+        })
     });
     for (i, o) in ws.dens.iter().enumerate() {
         if o.status != 0 {
