@@ -109,8 +109,9 @@ impl ProcessLauncher {
                     role,
                     step: 0,
                     message: format!(
-                        "'{}' is not a working {role} participant: {e}",
-                        remote.command.trim()
+                        "'{}' is not a working {role} participant: {e} (a {role} participant opens the run's {role} services and says Hello within {} s; its own error, if any, is on stderr above)",
+                        remote.command.trim(),
+                        HELLO_TIMEOUT.as_secs()
                     ),
                 })
             }

@@ -16,6 +16,10 @@ use protocol::participant::{
 use protocol::setup::{PressureLoad, StructureSetup};
 use protocol::Role;
 
+/// Most sub-steps a film takes per coupling step before it refuses (setup) or stops (unstable):
+/// beyond this a setup is almost surely a unit mistake, and a step would take minutes.
+pub const MAX_SUBSTEPS: u32 = 100_000;
+
 /// Builds the film forces of a model from its setup and options.
 type Builder<M> = fn(&StructureSetup, &ModelOptions) -> Result<M, String>;
 
@@ -180,6 +184,12 @@ impl<M: FilmForces> Participant for FilmModel<M> {
         self.solver = Some(solver);
         self.mesh = setup.mesh;
         let substeps = self.substeps(setup.dt);
+        if substeps > MAX_SUBSTEPS {
+            return Err(ParticipantError::Setup(format!(
+                "the coupling step dt = {:e} s needs {substeps} sub-steps of the film's stable step                  {stable_dt:.3e} s, more than the {MAX_SUBSTEPS} allowed: reduce run.dt or check                  the film's young, density and thickness",
+                setup.dt
+            )));
+        }
         let m = &setup.material;
         let plan = vec![
             format!(
@@ -257,6 +267,15 @@ impl<M: FilmForces> Participant for FilmModel<M> {
             return Err(bad(format!("force on node {i} is not finite")));
         }
         let substeps = self.substeps(input.dt);
+        if substeps > MAX_SUBSTEPS {
+            return Err(ParticipantError::Unstable {
+                step,
+                message: format!(
+                    "the film's stable step fell to {:.3e} s: {substeps} sub-steps per coupling                      step, more than the {MAX_SUBSTEPS} allowed",
+                    self.solver.as_ref().expect("checked").film.stable_dt()
+                ),
+            });
+        }
         let s = self.solver.as_mut().expect("checked");
         s.state.f_ext.copy_from_slice(&input.forces);
         s.advance(input.dt, substeps);
