@@ -122,11 +122,16 @@ fn digest(s: &Solver) -> u64 {
 }
 
 fn cpu_report(scale: u32) {
+    // SPH_ONLY=scene: the paper scene alone (profiling).
+    let boxes = std::env::var("SPH_ONLY").map_or(true, |v| v != "scene");
     for (name, choice) in [
         ("paper", SchemeChoice::Paper),
         ("improved", SchemeChoice::Improved),
     ] {
         for threads in [1u32, 2] {
+            if !boxes {
+                break;
+            }
             let mut s = box_solver(choice, threads);
             let n = s.run.cur.len() as f64;
             let reps = 5 * scale;
@@ -146,7 +151,11 @@ fn cpu_report(scale: u32) {
         }
     }
     let mut s = Solver::new(&paper_tank(Integrator::Rk4)).unwrap();
-    let reps = 200 * scale;
+    // SPH_REPS: the scene's step count (instruction counts under callgrind).
+    let reps = std::env::var("SPH_REPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(200 * scale);
     let (cpu, wall) = measure(reps, || black_box(s.advance(&[], &[]).unwrap()));
     println!(
         "paper scene (216 fluid, {} walls in use), RK4: {:.3} ms CPU per step (wall {:.3} ms)",

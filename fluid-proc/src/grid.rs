@@ -10,6 +10,19 @@
 /// Cells visited each way from a point's own cell.
 const REACH: i64 = 2;
 
+/// ⌊v⌋ for finite |v| < 2⁶³ without the libm call (`f64::floor` is one on baseline x86-64):
+/// truncate, then step down for a negative non-integer. Same value as `v.floor()`; NaN gives 0
+/// (every caller clamps to the grid anyway).
+#[inline(always)]
+fn floor(v: f64) -> f64 {
+    let t = v as i64 as f64;
+    if t > v {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
 /// Cell grid over a point set.
 #[derive(Debug, Default, Clone)]
 pub struct Grid {
@@ -28,6 +41,8 @@ pub struct Grid {
     cell_of: Vec<u32>,
     /// Per cell: the largest value given to [`Grid::set_cell_max`] (smoothing lengths).
     cell_max: Vec<f64>,
+    /// The largest of `cell_max`: a query that meets it can stop.
+    global_max: f64,
 }
 
 impl Grid {
@@ -107,7 +122,7 @@ impl Grid {
     fn coords(&self, p: [f64; 3]) -> [usize; 3] {
         let mut c = [0usize; 3];
         for k in 0..3 {
-            let v = ((p[k] - self.origin[k]) * self.inv_cell).floor();
+            let v = floor((p[k] - self.origin[k]) * self.inv_cell);
             c[k] = if v <= 0.0 {
                 0
             } else {
@@ -130,7 +145,7 @@ impl Grid {
         let mut lo = [0usize; 3];
         let mut hi = [0usize; 3];
         for k in 0..3 {
-            let v = ((p[k] - self.origin[k]) * self.inv_cell).floor();
+            let v = floor((p[k] - self.origin[k]) * self.inv_cell);
             let d = self.dims[k] as f64;
             if v < -(REACH as f64) || v > d - 1.0 + REACH as f64 {
                 return;
@@ -157,12 +172,17 @@ impl Grid {
     pub fn set_cell_max(&mut self, values: &[f64]) {
         self.cell_max.clear();
         self.cell_max.resize(self.start.len() - 1, 0.0);
+        let mut g: f64 = 0.0;
         for (i, &c) in self.cell_of.iter().enumerate() {
             let m = &mut self.cell_max[c as usize];
             if values[i] > *m {
                 *m = values[i];
             }
+            if values[i] > g {
+                g = values[i];
+            }
         }
+        self.global_max = g;
     }
 
     /// Cell index ranges (per axis) of the cells within `radius` of `p`; None if none.
@@ -171,8 +191,8 @@ impl Grid {
         let mut lo = [0usize; 3];
         let mut hi = [0usize; 3];
         for k in 0..3 {
-            let a = ((p[k] - radius - self.origin[k]) * self.inv_cell).floor();
-            let b = ((p[k] + radius - self.origin[k]) * self.inv_cell).floor();
+            let a = floor((p[k] - radius - self.origin[k]) * self.inv_cell);
+            let b = floor((p[k] + radius - self.origin[k]) * self.inv_cell);
             if b < 0.0 || a > (self.dims[k] - 1) as f64 {
                 return None;
             }
@@ -192,8 +212,15 @@ impl Grid {
             for y in lo[1]..=hi[1] {
                 let a = self.linear([lo[0], y, z]);
                 let b = self.linear([hi[0], y, z]);
-                for c in a..=b {
-                    m = m.max(self.cell_max[c]);
+                // Plain comparisons (the values are finite): no NaN handling per cell.
+                for &v in &self.cell_max[a..=b] {
+                    if v > m {
+                        m = v;
+                    }
+                }
+                // Nothing can exceed the global maximum (fixed h: the first occupied row).
+                if m >= self.global_max {
+                    return m;
                 }
             }
         }
@@ -232,8 +259,8 @@ impl Grid {
         let mut a = [0usize; 3];
         let mut b = [0usize; 3];
         for k in 0..3 {
-            let l = ((lo[k] - self.origin[k]) * self.inv_cell).floor();
-            let u = ((hi[k] - self.origin[k]) * self.inv_cell).floor();
+            let l = floor((lo[k] - self.origin[k]) * self.inv_cell);
+            let u = floor((hi[k] - self.origin[k]) * self.inv_cell);
             if u < 0.0 || l > (self.dims[k] - 1) as f64 {
                 return;
             }
