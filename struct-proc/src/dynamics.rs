@@ -1,23 +1,30 @@
-//! Explicit central-difference dynamics with lumped mass (velocity-Verlet form).
+//! Explicit central-difference dynamics with lumped mass (velocity-Verlet form), with the
+//! coupler's penalty forces applied as an impulse at the start of each coupling step.
 //!
-//! One sub-step of size h, with the total nodal force `f = f_int(x) + f_p(x) + f_ext`
-//! (`f_ext` the coupler's penalty forces, held constant over the coupling step) and
-//! mass-proportional damping `−α m v`:
+//! A coupling step of size Δt with the coupler forces `f_ext` (computed at t_n, held for the
+//! step) first kicks the free nodes, then integrates the film's own forces in sub-steps:
 //!
 //! ```text
+//! v ← v + Δt f_ext / m                                  (once per coupling step)
+//! then, each sub-step of size h, with f = f_int(x) + f_p(x) and damping −α m v:
 //! v^{n+½} = (1 − αh/2) v^n + (h/2) f^n / m
 //! x^{n+1} = x^n + h v^{n+½}
 //! v^{n+1} = (v^{n+½} + (h/2) f^{n+1} / m) / (1 + αh/2)
 //! ```
 //!
-//! which is the central-difference scheme with velocities also at whole steps (reported to the
-//! coupler). Fixed nodes never move. When the coupling step exceeds the stable step, it is
-//! split into equal sub-steps with the coupler's forces held constant.
+//! The sub-step is the central-difference scheme with velocities also at whole steps (reported
+//! to the coupler). Fixed nodes never move.
 //!
-//! Energy book-keeping: `external_work += Σ f_ext · Δx` (exact for constant forces),
-//! `pressure_work += Σ ½ (f_p^n + f_p^{n+1}) · Δx` (trapezoidal), and
-//! `damping_loss += h Σ α m |v^{n+½}|²`. In free undamped motion strain + kinetic energy is
-//! conserved up to the O(h²) oscillation of the symplectic scheme.
+//! Why a kick and not a constant acceleration: the penalty force is a stiff spring between a
+//! fluid particle and the film, evaluated once per coupling step. Held as a constant
+//! acceleration over the step (x gains ½ f Δt²/m) its update map has determinant
+//! 1 + ½ (ω Δt)² > 1 and pumps energy into every contact; kick-then-drift is symplectic Euler
+//! for it (determinant 1), with a bounded O(ω Δt) energy error. The impulse is still f_ext Δt.
+//!
+//! Energy book-keeping: `external_work += Σ f_ext·v Δt + |f_ext Δt|²/(2m)` (the kinetic energy
+//! the kick adds, exactly, v before the kick), `pressure_work += Σ ½ (f_p^n + f_p^{n+1})·Δx`
+//! (trapezoidal), and `damping_loss += h Σ α m |v^{n+½}|²`. In free undamped motion strain +
+//! kinetic energy is conserved up to the O(h²) oscillation of the symplectic scheme.
 
 use crate::film::{lumped_masses, ElementFields, FilmForces};
 use crate::pressure::Pressure;
@@ -160,9 +167,11 @@ impl<M: FilmForces> ExplicitSolver<M> {
         ((dt / h).ceil().max(1.0)).min(u32::MAX as f64) as u32
     }
 
-    /// Advances by `dt` in `substeps` equal sub-steps with the coupler forces `f_ext` (already
-    /// stored in the state) held constant.
+    /// Advances one coupling step `dt`: the impulse `f_ext dt` of the coupler forces (already
+    /// stored in the state, see [`ExplicitSolver::kick`]), then `substeps` equal sub-steps of
+    /// the film's own forces.
     pub fn advance(&mut self, dt: f64, substeps: u32) {
+        self.kick(dt);
         let h = dt / substeps as f64;
         for _ in 0..substeps {
             self.substep(h);
@@ -171,15 +180,31 @@ impl<M: FilmForces> ExplicitSolver<M> {
         self.state.time += dt;
     }
 
-    /// One velocity-Verlet sub-step of size h.
+    /// The impulse of the coupler forces over a coupling step `dt`: `v ← v + dt f_ext / m` on
+    /// the free nodes, `external_work += f_ext·v dt + |f_ext dt|²/(2m)` (the kinetic energy
+    /// added, exactly).
+    pub fn kick(&mut self, dt: f64) {
+        let st = &mut self.state;
+        let mut w = 0.0;
+        for &i in &self.free {
+            let i = i as usize;
+            let j = scale(st.f_ext[i], dt);
+            w += dot(j, st.v[i]) + 0.5 * self.inv_mass[i] * dot(j, j);
+            st.v[i] = add(st.v[i], scale(j, self.inv_mass[i]));
+        }
+        st.external_work += w;
+    }
+
+    /// One velocity-Verlet sub-step of size h under the film's internal and pressure forces
+    /// (the coupler forces enter only through [`ExplicitSolver::kick`]).
     pub fn substep(&mut self, h: f64) {
         let alpha = self.damping;
         let (damp_open, damp_close) = (1.0 - 0.5 * alpha * h, 1.0 / (1.0 + 0.5 * alpha * h));
         let st = &mut self.state;
-        let (mut w_ext, mut w_p, mut loss) = (0.0, 0.0, 0.0);
+        let (mut w_p, mut loss) = (0.0, 0.0);
         for &i in &self.free {
             let i = i as usize;
-            let f = add(add(self.f_int[i], self.f_p[i]), st.f_ext[i]);
+            let f = add(self.f_int[i], self.f_p[i]);
             let v = add(
                 scale(st.v[i], damp_open),
                 scale(f, 0.5 * h * self.inv_mass[i]),
@@ -188,7 +213,6 @@ impl<M: FilmForces> ExplicitSolver<M> {
             st.v[i] = v;
             self.dx[i] = d;
             st.x[i] = add(st.x[i], d);
-            w_ext += dot(st.f_ext[i], d);
             w_p += 0.5 * dot(self.f_p[i], d);
             loss += alpha * h * self.mass[i] * dot(v, v);
         }
@@ -196,14 +220,13 @@ impl<M: FilmForces> ExplicitSolver<M> {
         let st = &mut self.state;
         for &i in &self.free {
             let i = i as usize;
-            let f = add(add(self.f_int[i], self.f_p[i]), st.f_ext[i]);
+            let f = add(self.f_int[i], self.f_p[i]);
             st.v[i] = scale(
                 add(st.v[i], scale(f, 0.5 * h * self.inv_mass[i])),
                 damp_close,
             );
             w_p += 0.5 * dot(self.f_p[i], self.dx[i]);
         }
-        st.external_work += w_ext;
         st.pressure_work += w_p;
         st.damping_loss += loss;
     }

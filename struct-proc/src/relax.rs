@@ -32,6 +32,8 @@ pub fn relax<M: FilmForces>(
     let mut residual = solver.residual_max() / force_scale;
     while steps < max_steps && residual > tol {
         let h = solver.safety * solver.film.stable_dt();
+        // A coupling step of size h: the impulse of any coupler force, then the sub-step.
+        solver.kick(h);
         solver.substep(h);
         steps += 1;
         let ke = solver.kinetic_energy();

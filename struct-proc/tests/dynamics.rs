@@ -119,7 +119,8 @@ fn free_film_keeps_zero_momentum_and_fixed_nodes_stay_fixed() {
     }
     let dt = 0.9 * s.film.stable_dt();
     for _ in 0..200 {
-        s.substep(dt);
+        // One coupling step: the coupler forces' impulse, then one sub-step.
+        s.advance(dt, 1);
     }
     for &i in &t.fixed {
         assert_eq!(s.state.x[i as usize], t.positions[i as usize]);
@@ -130,7 +131,8 @@ fn free_film_keeps_zero_momentum_and_fixed_nodes_stay_fixed() {
 
 #[test]
 fn work_of_loads_balances_energy_with_damping() {
-    // Pressurised disc with damping and a coupler force: the work done by the loads equals
+    // Pressurised disc with damping and a coupler force (applied as a kick each coupling step,
+    // its work the kinetic energy it adds): the work done by the loads equals
     // strain + kinetic energy + damping loss (to the time-discretisation error).
     let m = mesh::disc(1.0, 6);
     let mut s = solver(&m, 5.0, 2.0, PressureLoad::Constant { pressure: 20.0 });
@@ -140,7 +142,8 @@ fn work_of_loads_balances_energy_with_damping() {
     let dt = 0.5 * s.film.stable_dt();
     let e_strain0 = s.film.strain_energy();
     for _ in 0..4000 {
-        s.substep(dt);
+        // Coupling steps: impulse f_ext dt (work = kinetic energy it adds), then the film.
+        s.advance(dt, 1);
     }
     let d = s.diagnostics();
     let stored = d.strain_energy - e_strain0 + d.kinetic_energy + d.damping_loss;
@@ -207,4 +210,47 @@ fn control_volume_pressure_follows_the_adiabat() {
     let expected = p0 * ((tank + v_tube) / (tank + v)).powf(kappa);
     assert!((s.last_pressure - expected).abs() <= 1e-12 * p0);
     assert!(s.last_pressure < p0);
+}
+
+#[test]
+fn coupler_forces_act_as_an_impulse_per_coupling_step() {
+    // A free sphere under a uniform coupler force: after N coupling steps (each the kick
+    // f_ext dt, then sub-steps of the film) the momentum is exactly N dt Σ f_ext (internal and
+    // pressure forces cancel), whatever the number of sub-steps; the external work is the
+    // kinetic energy the kicks added, so the energy balance closes (to 1e-6 here: a rigid
+    // translation). A constant acceleration instead would report F·Δx, which exceeds the
+    // kinetic energy gained by one step's worth (ratio (N+1)/N).
+    let m = mesh::sphere(1.0, 2);
+    for substeps in [1u32, 3] {
+        // Unstressed, so the uniform kicks translate it rigidly (no strain, no wrinkle chatter).
+        let mut s = solver(&m, 0.0, 0.0, PressureLoad::None);
+        let f = [1e-3, -2e-3, 5e-4];
+        for fe in s.state.f_ext.iter_mut() {
+            *fe = f;
+        }
+        let nodes = s.state.x.len() as f64;
+        // The wrinkle model's default safety (see `safety_for`).
+        let dt = 0.25 * s.film.stable_dt() * substeps as f64;
+        let e0 = s.film.strain_energy();
+        let steps = 200;
+        for _ in 0..steps {
+            s.advance(dt, substeps);
+        }
+        let d = s.diagnostics();
+        for k in 0..3 {
+            let expect = steps as f64 * dt * nodes * f[k];
+            assert!(
+                (d.momentum[k] - expect).abs() <= 1e-9 * expect.abs(),
+                "{substeps} sub-steps: P[{k}] = {:e}, expected {expect:e}",
+                d.momentum[k]
+            );
+        }
+        let stored = d.strain_energy - e0 + d.kinetic_energy;
+        assert!(d.external_work > 0.0);
+        assert!(
+            (stored - d.external_work).abs() <= 1e-6 * d.external_work,
+            "{substeps} sub-steps: stored {stored:e} vs work {:e}",
+            d.external_work
+        );
+    }
 }
