@@ -3,7 +3,7 @@
 //! Pipeline of one evaluation, by module: [`grid`] (cell lists) → [`walls`] (Shepard
 //! extrapolation on the fixed wall particles) → [`ghosts`] (periodic and membrane mirror
 //! images) → [`evaluate`] (density and force passes with [`kernel`]) → [`solver`] (RK4 /
-//! leapfrog, sub-cycling, stability guard). [`participant`] wraps it for the coupler;
+//! leapfrog, sub-cycling, stability guard) with [`wall_guard`] (no penetration of the walls). [`participant`] wraps it for the coupler;
 //! [`geometry`] builds lattices and tank walls; [`exact`] and [`verification`] hold the exact
 //! solutions and the SPEC §6 cases.
 
@@ -21,6 +21,7 @@ pub mod solver;
 pub mod state;
 pub mod validate;
 pub mod verification;
+pub mod wall_guard;
 pub mod walls;
 
 pub use participant::FluidParticipant;

@@ -69,6 +69,14 @@ impl Participant for FluidParticipant {
             stable,
             substeps
         ));
+        if solver.guard.faces() > 0 {
+            plan.push(format!(
+                "fluid: wall guard on {} wall faces: a particle crossing a wall surface outside \
+                 a hole is reflected elastically (normal velocity reversed); reflections are \
+                 counted",
+                solver.guard.faces()
+            ));
+        }
         let initial = diagnostics(&solver);
         let reply = SetupReply {
             points: setup.particles.len() as u64,

@@ -1,14 +1,35 @@
 //! The time integration of the gas over one coupling step: classical RK4 (the paper) or
-//! kick–drift–kick leapfrog, sub-cycled when the fluid's stable step is below the coupling step,
-//! with the penalty forces f_i held constant (added as f_i/m_i to the acceleration).
+//! kick–drift–kick leapfrog, sub-cycled when the fluid's stable step is below the coupling step.
 //!
-//! The external work is accumulated consistently with the integrator: RK4 weighs the stage
-//! powers Σ f·v_k by dt·(1, 2, 2, 1)/6, leapfrog uses Σ f·v_{n+½} dt (= Σ f·Δx exactly).
+//! The coupler's penalty forces f_i (computed from the states at t_n and held for the step) are
+//! applied as an impulse at the start of the coupling step, not as a constant acceleration:
+//!
+//! ```text
+//! v_i ← v_i + f_i Δt / m_i          (the whole coupling step Δt, once, before any sub-step)
+//! then integrate the SPH rates alone over [t_n, t_n + Δt) (RK4 or leapfrog, sub-cycled).
+//! ```
+//!
+//! Why: for the penalty oscillator (ω = √(ε/m), ε = 7000 N/m, m = 1.08·10⁻⁷ kg, ω Δt ≈ 0.25 at
+//! Δt = 1 µs) a force F(x_n) held as a constant acceleration gives the update
+//! x ← x + v Δt + ½ F Δt²/m, v ← v + F Δt/m, whose map has determinant 1 + ½ (ω Δt)² > 1:
+//! every contact step adds ≈ 3 % of the contact energy (≈ 50 % per bounce), which the paper
+//! scene measured as both participants gaining energy from the contact. Kick-then-drift is
+//! symplectic Euler for the penalty oscillator (determinant 1): the energy error stays bounded,
+//! O(ω Δt), and no energy is pumped. The impulse is still exactly f_i Δt.
+//!
+//! The external work is the kinetic energy the kick adds, exactly:
+//! `W += Σ f_i·v_i Δt + |f_i Δt|² / (2 m_i)` (v_i before the kick), so ΔE_gas = W holds to the
+//! integrator's own (conservative) error. After a kick the rates are re-evaluated at the kicked
+//! velocities (∇·v, the energy equation and viscosity depend on v) before integrating.
+//!
+//! After every sub-step the [`WallGuard`] reflects elastically any particle that crossed a
+//! wall surface (counted in `RunState::wall_reflections`); the rates are then re-evaluated.
 
 use crate::evaluate::{evaluate, Workspace};
 use crate::physics::Physics;
 use crate::setup::{FluidSetup, Integrator, ViscositySwitch};
 use crate::state::{Eval, Stage};
+use crate::wall_guard::WallGuard;
 use protocol::geometry::Aabb;
 use serde::{Deserialize, Serialize};
 
@@ -23,6 +44,8 @@ pub struct RunState {
     pub external_work: f64,
     pub external_force: [f64; 3],
     pub substeps: u32,
+    /// Elastic reflections at the wall surfaces so far ([`WallGuard`]).
+    pub wall_reflections: u64,
 }
 
 /// The SPH solver: constants, run state, scratch and the thread pool.
@@ -36,11 +59,13 @@ pub struct Solver {
     /// Entropy function A0 = p/ρ^κ of each particle at the start.
     pub entropy0: Vec<f64>,
     pub ws: Workspace,
+    /// No-penetration guard of the fixed walls.
+    pub guard: WallGuard,
     pool: Option<rayon::ThreadPool>,
     tmp: Stage,
     tmp_eval: Eval,
     sum: Stage,
-    ext_acc: Vec<[f64; 3]>,
+    x_prev: Vec<[f64; 3]>,
 }
 
 impl Solver {
@@ -88,6 +113,7 @@ impl Solver {
             external_work: 0.0,
             external_force: [0.0; 3],
             substeps: 1,
+            wall_reflections: 0,
         };
         let mut s = Solver {
             phys,
@@ -98,11 +124,12 @@ impl Solver {
             tracked: setup.tracked.first().map(|&t| t as usize),
             entropy0,
             ws,
+            guard: WallGuard::new(&setup.walls),
             pool,
             tmp: Stage::default(),
             tmp_eval: Eval::default(),
             sum: Stage::default(),
-            ext_acc: vec![[0.0; 3]; n],
+            x_prev: Vec::with_capacity(n),
         };
         s.run.substeps = s.substeps_for(&[], &[]).unwrap_or(u32::MAX);
         Ok(s)
@@ -164,28 +191,43 @@ impl Solver {
         self.run.eval.dt_stable
     }
 
-    /// Integrates one coupling step [t_n, t_n + dt) with the penalty forces held constant.
+    /// Integrates one coupling step [t_n, t_n + dt): the penalty forces' impulse f_i dt is
+    /// given at the start ([`Solver::kick`]), then the gas's own rates are integrated.
     pub fn advance(&mut self, ids: &[u32], forces: &[[f64; 3]]) -> Result<(), String> {
+        // The sub-step count is chosen at the pre-kick state with the penalty acceleration
+        // included (as if it acted over the step): a conservative bound on the step.
         let nsub = self.substeps_for(ids, forces)?;
         self.run.substeps = nsub;
-        let n = self.run.cur.len();
-        self.ext_acc.clear();
-        self.ext_acc.resize(n, [0.0; 3]);
-        let mut total = [0.0; 3];
-        for (&id, f) in ids.iter().zip(forces) {
-            let i = id as usize;
-            let m = self.phys.mass[i];
-            for c in 0..3 {
-                self.ext_acc[i][c] += f[c] / m;
-                total[c] += f[c];
-            }
+        if self.kick(ids, forces) {
+            evaluate(
+                &self.phys,
+                self.pool.as_ref(),
+                &mut self.ws,
+                &mut self.run.cur,
+                &mut self.run.eval,
+            )
+            .map_err(|m| format!("after the penalty kick: {m}"))?;
         }
-        self.run.external_force = total;
         let dt = self.dt / nsub as f64;
         for _ in 0..nsub {
+            self.x_prev.clear();
+            self.x_prev.extend_from_slice(&self.run.cur.x);
             match self.phys.integrator {
-                Integrator::Rk4 => self.rk4(dt, ids, forces)?,
-                Integrator::Leapfrog => self.leapfrog(dt, ids, forces)?,
+                Integrator::Rk4 => self.rk4(dt)?,
+                Integrator::Leapfrog => self.leapfrog(dt)?,
+            }
+            let c = &mut self.run.cur;
+            let hits = self.guard.apply(&self.x_prev, &mut c.x, &mut c.v);
+            if hits > 0 {
+                self.run.wall_reflections += hits;
+                evaluate(
+                    &self.phys,
+                    self.pool.as_ref(),
+                    &mut self.ws,
+                    &mut self.run.cur,
+                    &mut self.run.eval,
+                )
+                .map_err(|m| format!("after a wall reflection: {m}"))?;
             }
             self.wrap_periodic();
             self.check()?;
@@ -195,25 +237,43 @@ impl Solver {
         Ok(())
     }
 
-    fn power(ids: &[u32], forces: &[[f64; 3]], v: &[[f64; 3]]) -> f64 {
-        let mut p = 0.0;
+    /// The penalty impulse of one coupling step: v_i ← v_i + f_i dt / m_i for the particles in
+    /// `ids`, with the external work W += f_i·v_i dt + |f_i dt|²/(2 m_i) (the kinetic energy
+    /// added, exactly). Records the total force. Returns whether any velocity changed.
+    fn kick(&mut self, ids: &[u32], forces: &[[f64; 3]]) -> bool {
+        let dt = self.dt;
+        let mut total = [0.0; 3];
+        let mut work = 0.0;
+        let mut kicked = false;
         for (&id, f) in ids.iter().zip(forces) {
-            let vi = v[id as usize];
-            p += f[0] * vi[0] + f[1] * vi[1] + f[2] * vi[2];
+            let i = id as usize;
+            let m = self.phys.mass[i];
+            let v = &mut self.run.cur.v[i];
+            let mut imp2 = 0.0;
+            for c in 0..3 {
+                let j = f[c] * dt;
+                work += j * v[c];
+                imp2 += j * j;
+                v[c] += j / m;
+                total[c] += f[c];
+            }
+            work += imp2 / (2.0 * m);
+            kicked |= imp2 > 0.0;
         }
-        p
+        self.run.external_force = total;
+        self.run.external_work += work;
+        kicked
     }
 
     /// dst = base + c·k, k the rates of (`src`, `ev`).
-    fn combine(phys: &Physics, ext: &[[f64; 3]], dst: &mut Stage, base: &Stage, c: f64, ev: &Eval) {
+    fn combine(phys: &Physics, dst: &mut Stage, base: &Stage, c: f64, ev: &Eval) {
         let n = base.len();
         for i in 0..n {
             let vs = dst.v[i];
             let a = ev.acc[i];
-            let f = ext[i];
             for k in 0..3 {
                 dst.x[i][k] = base.x[i][k] + c * vs[k];
-                dst.v[i][k] = base.v[i][k] + c * (a[k] + f[k]);
+                dst.v[i][k] = base.v[i][k] + c * a[k];
             }
             dst.e[i] = base.e[i] + c * ev.dedt[i];
             if !phys.summation {
@@ -224,13 +284,12 @@ impl Solver {
     }
 
     /// sum += w·k.
-    fn accumulate(ext: &[[f64; 3]], sum: &mut Stage, w: f64, v: &[[f64; 3]], ev: &Eval) {
+    fn accumulate(sum: &mut Stage, w: f64, v: &[[f64; 3]], ev: &Eval) {
         for i in 0..v.len() {
             let a = ev.acc[i];
-            let f = ext[i];
             for k in 0..3 {
                 sum.x[i][k] += w * v[i][k];
-                sum.v[i][k] += w * (a[k] + f[k]);
+                sum.v[i][k] += w * a[k];
             }
             sum.e[i] += w * ev.dedt[i];
             sum.rho[i] += w * ev.drhodt[i];
@@ -238,7 +297,7 @@ impl Solver {
         }
     }
 
-    fn rk4(&mut self, dt: f64, ids: &[u32], forces: &[[f64; 3]]) -> Result<(), String> {
+    fn rk4(&mut self, dt: f64) -> Result<(), String> {
         let n = self.run.cur.len();
         let cur = &mut self.run.cur;
         let sum = &mut self.sum;
@@ -250,20 +309,10 @@ impl Solver {
             b.clear();
             b.resize(n, 0.0);
         }
-        let ext = &self.ext_acc;
-        let mut work = 0.0;
         // k1
-        Self::accumulate(ext, sum, 1.0, &cur.v, &self.run.eval);
-        work += Self::power(ids, forces, &cur.v);
+        Self::accumulate(sum, 1.0, &cur.v, &self.run.eval);
         self.tmp.copy_from(cur);
-        Self::combine(
-            &self.phys,
-            ext,
-            &mut self.tmp,
-            cur,
-            0.5 * dt,
-            &self.run.eval,
-        );
+        Self::combine(&self.phys, &mut self.tmp, cur, 0.5 * dt, &self.run.eval);
         for (stage, (w, c)) in [(2.0, 0.5), (2.0, 1.0), (1.0, 0.0)].into_iter().enumerate() {
             evaluate(
                 &self.phys,
@@ -273,11 +322,10 @@ impl Solver {
                 &mut self.tmp_eval,
             )
             .map_err(|m| format!("RK4 stage {}: {m}", stage + 2))?;
-            Self::accumulate(ext, sum, w, &self.tmp.v, &self.tmp_eval);
-            work += w * Self::power(ids, forces, &self.tmp.v);
+            Self::accumulate(sum, w, &self.tmp.v, &self.tmp_eval);
             if c > 0.0 {
                 // tmp = cur + c dt k (k from tmp itself: combine reads tmp.v before writing it).
-                Self::combine(&self.phys, ext, &mut self.tmp, cur, c * dt, &self.tmp_eval);
+                Self::combine(&self.phys, &mut self.tmp, cur, c * dt, &self.tmp_eval);
             }
         }
         let w = dt / 6.0;
@@ -292,7 +340,6 @@ impl Solver {
             }
             cur.alpha[i] += w * sum.alpha[i];
         }
-        self.run.external_work += w * work;
         evaluate(
             &self.phys,
             self.pool.as_ref(),
@@ -302,28 +349,26 @@ impl Solver {
         )
     }
 
-    fn leapfrog(&mut self, dt: f64, ids: &[u32], forces: &[[f64; 3]]) -> Result<(), String> {
+    fn leapfrog(&mut self, dt: f64) -> Result<(), String> {
         let n = self.run.cur.len();
         let cur = &mut self.run.cur;
-        let ext = &self.ext_acc;
         let half = 0.5 * dt;
         // Kick: tmp = state at n+½ (velocity, energy, density, α).
         self.tmp.copy_from(cur);
         let ev = &self.run.eval;
         for i in 0..n {
             for k in 0..3 {
-                self.tmp.v[i][k] = cur.v[i][k] + half * (ev.acc[i][k] + ext[i][k]);
+                self.tmp.v[i][k] = cur.v[i][k] + half * ev.acc[i][k];
             }
             self.tmp.e[i] = cur.e[i] + half * ev.dedt[i];
             self.tmp.rho[i] = cur.rho[i] + half * ev.drhodt[i];
             self.tmp.alpha[i] = cur.alpha[i] + half * ev.dalphadt[i];
         }
-        self.run.external_work += dt * Self::power(ids, forces, &self.tmp.v);
         // Drift, and predict the rest at n+1 for the evaluation.
         for i in 0..n {
             for k in 0..3 {
                 cur.x[i][k] += dt * self.tmp.v[i][k];
-                cur.v[i][k] = self.tmp.v[i][k] + half * (ev.acc[i][k] + ext[i][k]);
+                cur.v[i][k] = self.tmp.v[i][k] + half * ev.acc[i][k];
             }
             cur.e[i] = self.tmp.e[i] + half * ev.dedt[i];
             if !self.phys.summation {
@@ -342,7 +387,7 @@ impl Solver {
         let ev = &self.run.eval;
         for i in 0..n {
             for k in 0..3 {
-                cur.v[i][k] = self.tmp.v[i][k] + half * (ev.acc[i][k] + ext[i][k]);
+                cur.v[i][k] = self.tmp.v[i][k] + half * ev.acc[i][k];
             }
             cur.e[i] = self.tmp.e[i] + half * ev.dedt[i];
             if !self.phys.summation {
@@ -394,8 +439,9 @@ impl Solver {
             if let Some(d) = &self.domain {
                 if !d.contains(x) {
                     return Err(format!(
-                        "particle {i} left the domain {:?}–{:?} at {x:?}",
-                        d.min, d.max
+                        "particle {i} left the domain {:?}–{:?} at {x:?} (velocity {v:?}; {} wall \
+                         reflection(s) so far)",
+                        d.min, d.max, self.run.wall_reflections
                     ));
                 }
             }

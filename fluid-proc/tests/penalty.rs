@@ -1,6 +1,9 @@
-//! External (penalty) forces: a constant force F on one particle for N coupling steps gives the
-//! momentum N dt F (internal forces cancel pairwise), the reported external force is F and the
-//! accumulated external work equals F·Δx of that particle (leapfrog: exactly, Σ F·v_{n+½} dt).
+//! External (penalty) forces: the coupler's force F is applied as an impulse F dt at the start of
+//! each coupling step. A constant force F on one particle for N coupling steps gives the
+//! momentum N dt F exactly (internal forces cancel pairwise), the reported external force is F,
+//! the accumulated external work is the kinetic energy the kicks added (Σ F·v_n dt +
+//! |F dt|²/(2m)), so the gas's energy gain equals it, and it approaches F·Δx to O(1/N) (for a
+//! free particle W/F·Δx = N/(N+1)).
 
 mod common;
 use fluid::setup::Integrator;
@@ -48,17 +51,16 @@ fn constant_force_gives_the_expected_impulse_and_work() {
         }
         let x1 = r.positions[id as usize];
         let w: f64 = (0..3).map(|k| f[k] * (x1[k] - x0[k])).sum();
-        let tol = if integ == Integrator::Leapfrog {
-            1e-9
-        } else {
-            1e-4
-        };
+        assert!(w > 0.0, "the pushed particle moves along the force");
+        // Kick then drift: the displacement runs one step ahead of the work (free particle:
+        // W = F·Δx · N/(N+1)); the neighbours' pressure changes it only slightly.
+        let free_ratio = steps as f64 / (steps as f64 + 1.0);
+        let ratio = d.external_work / w;
         assert!(
-            (d.external_work - w).abs() <= tol * w.abs(),
-            "{integ:?}: work {:e} vs F·Δx {w:e}",
+            (ratio - free_ratio).abs() < 0.02,
+            "{integ:?}: work {:e} vs F·Δx {w:e}: ratio {ratio}, free particle {free_ratio}",
             d.external_work
         );
-        assert!(w > 0.0, "the pushed particle moves along the force");
         // Energy balance: ΔE = W (no walls, conservative scheme).
         let e0 = setup
             .particles
