@@ -27,7 +27,9 @@ pub fn workspace_binary(name: &str) -> PathBuf {
 
 /// A fresh, empty scratch folder for one test (under the target dir, removed first if present).
 pub fn scratch_dir(test: &str) -> PathBuf {
-    let d = profile_dir().join("test-scratch").join(format!("{test}-{}", std::process::id()));
+    let d = profile_dir()
+        .join("test-scratch")
+        .join(format!("{test}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("create scratch folder");
     d
