@@ -6,7 +6,11 @@ use protocol::sdk::{main_exit_code, run_participant, usage_error, ParticipantOpt
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "fluid-proc", version, about = "Compressible SPH gas solver (co-simulation participant; started by `coupler run`)")]
+#[command(
+    name = "fluid-proc",
+    version,
+    about = "Compressible SPH gas solver (co-simulation participant; started by `coupler run`)"
+)]
 struct Cli {
     /// Service prefix of the run (given by the coupler).
     #[arg(long)]

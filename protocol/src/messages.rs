@@ -18,8 +18,12 @@ pub struct Hello {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Down {
     /// Answer to [`Up::Hello`]: accepted (run id) or refused (reason; the participant exits).
-    Welcome { run_id: u64 },
-    Refused { reason: String },
+    Welcome {
+        run_id: u64,
+    },
+    Refused {
+        reason: String,
+    },
     /// The participant's setup, bincode bytes of its `Participant::Setup`, and the box for
     /// its first report.
     Setup {
@@ -28,7 +32,9 @@ pub enum Down {
     },
     /// Restore this checkpoint. Sent after a successful setup; the coupler discards the report of
     /// the fresh step-0 state, and the participant then reports the restored state.
-    Restore { payload: Vec<u8> },
+    Restore {
+        payload: Vec<u8>,
+    },
     /// Send an output frame of the current state.
     OutputRequest,
     /// Send a checkpoint of the current state.
@@ -44,7 +50,9 @@ pub enum Up {
     SetupDone(SetupReply),
     Restored,
     Output(OutputFrame),
-    Checkpoint { payload: Option<Vec<u8>> },
+    Checkpoint {
+        payload: Option<Vec<u8>>,
+    },
     /// The participant gives up; it exits after sending this.
     Error(ParticipantError),
     /// Acknowledges shutdown.

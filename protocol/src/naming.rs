@@ -32,9 +32,7 @@ impl RunPrefix {
     /// Parse a prefix given on a command line.
     pub fn parse(s: &str) -> Result<RunPrefix, String> {
         if s.is_empty() || s.len() > 40 {
-            return Err(format!(
-                "service prefix '{s}' must have 1 to 40 characters"
-            ));
+            return Err(format!("service prefix '{s}' must have 1 to 40 characters"));
         }
         if !s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
             return Err(format!(

@@ -6,7 +6,11 @@ use protocol::sdk::{main_exit_code, run_participant, usage_error, ParticipantOpt
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "struct-proc", version, about = "Structure solvers for the co-simulation: membrane FEM (default), rigid, mass-spring (started by `coupler run`)")]
+#[command(
+    name = "struct-proc",
+    version,
+    about = "Structure solvers for the co-simulation: membrane FEM (default), rigid, mass-spring (started by `coupler run`)"
+)]
 struct Cli {
     /// Structure model: membrane, rigid or mass-spring.
     #[arg(long, default_value = "membrane")]
