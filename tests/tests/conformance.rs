@@ -87,36 +87,9 @@ struct Subject {
     rigid: bool,
 }
 
-/// Splits a command line into words: whitespace separates, '…' or "…" group.
+/// Splits a command line into words exactly as the coupler does (`--structure CMD`).
 fn split_words(cmd: &str) -> Result<Vec<String>, String> {
-    let (mut words, mut cur, mut in_word, mut quote) = (Vec::new(), String::new(), false, None);
-    for c in cmd.chars() {
-        match quote {
-            Some(q) if c == q => quote = None,
-            Some(_) => cur.push(c),
-            None if c == '\'' || c == '"' => {
-                quote = Some(c);
-                in_word = true;
-            }
-            None if c.is_whitespace() => {
-                if in_word {
-                    words.push(std::mem::take(&mut cur));
-                    in_word = false;
-                }
-            }
-            None => {
-                cur.push(c);
-                in_word = true;
-            }
-        }
-    }
-    if quote.is_some() {
-        return Err(format!("unbalanced quote in {cmd:?}"));
-    }
-    if in_word {
-        words.push(cur);
-    }
-    Ok(words)
+    coupler::remote::split_command(cmd).map_err(|e| format!("{e} in {cmd:?}"))
 }
 
 /// The program of a user's command: a path as given (from the current directory or the
