@@ -147,6 +147,7 @@ pub fn build(scene: &Scene) -> Result<Built, String> {
         dt: scene.run.dt,
         max_substeps: s.max_substeps,
         domain: Some(domain),
+        openings: holes.clone(),
     };
     let v0 = scene.tank.volume;
     let (structure, tube_volume) = match mesh {

@@ -32,7 +32,7 @@ pub struct WallSite {
 }
 
 /// A circular opening in one face of the box (the tank's outlet).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct WallHole {
     /// Axis normal to the face (0, 1, 2).
     pub axis: usize,

@@ -70,10 +70,19 @@ impl Participant for FluidParticipant {
             substeps
         ));
         if solver.guard.faces() > 0 {
+            let holes = if setup.openings.is_empty() {
+                "outside the holes of the wall lattice".to_string()
+            } else {
+                let r: Vec<String> = setup
+                    .openings
+                    .iter()
+                    .map(|h| format!("{} m", h.radius))
+                    .collect();
+                format!("outside the circular opening(s) of radius {}", r.join(", "))
+            };
             plan.push(format!(
-                "fluid: wall guard on {} wall faces: a particle crossing a wall surface outside \
-                 a hole is reflected elastically (normal velocity reversed); reflections are \
-                 counted",
+                "fluid: wall guard on {} wall faces: a particle crossing a wall surface {holes} \
+                 is reflected elastically (normal velocity reversed); reflections are counted",
                 solver.guard.faces()
             ));
         }

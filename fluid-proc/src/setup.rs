@@ -137,4 +137,8 @@ pub struct FluidSetup {
     pub max_substeps: u32,
     /// Optional bounding box limiting where particles may be (outside → unstable); None: none.
     pub domain: Option<Aabb>,
+    /// The exact openings of the wall faces (the outlet): the wall guard lets a particle through
+    /// a face only inside one of them. Empty: a face is open where its wall sites are missing.
+    #[serde(default)]
+    pub openings: Vec<crate::geometry::WallHole>,
 }

@@ -124,7 +124,7 @@ impl Solver {
             tracked: setup.tracked.first().map(|&t| t as usize),
             entropy0,
             ws,
-            guard: WallGuard::new(&setup.walls),
+            guard: WallGuard::new(&setup.walls, &setup.openings),
             pool,
             tmp: Stage::default(),
             tmp_eval: Eval::default(),

@@ -183,5 +183,22 @@ pub fn validate(s: &FluidSetup) -> Result<(), String> {
             }
         }
     }
+    for (i, h) in s.openings.iter().enumerate() {
+        if h.axis > 2 {
+            return Err(format!(
+                "openings[{i}].axis = {} is out of range 0..=2",
+                h.axis
+            ));
+        }
+        if !(h.radius > 0.0 && h.radius.is_finite()) {
+            return Err(format!("openings[{i}].radius = {} must be > 0", h.radius));
+        }
+        if !h.center.iter().all(|c| c.is_finite()) {
+            return Err(format!(
+                "openings[{i}].center = {:?} must be finite",
+                h.center
+            ));
+        }
+    }
     Ok(())
 }

@@ -47,12 +47,22 @@ struct Face {
     cells: [usize; 2],
     /// Whether tile (i, j) is wall (index i + cells[0] j).
     covered: Vec<bool>,
+    /// Exact circular openings of this face (centre in `u` coordinates, radius); when given,
+    /// they and not the missing tiles decide where the face is open.
+    openings: Vec<([f64; 2], f64)>,
 }
 
 impl Face {
     /// Whether the in-plane point `p` (coordinates along `u`) lies on the wall: on a covered
     /// tile, and not in the half of it that faces an open (hole) neighbour tile.
     fn covers(&self, p: [f64; 2]) -> bool {
+        if !self.openings.is_empty() {
+            return self.within(p)
+                && !self.openings.iter().any(|(c, r)| {
+                    let (a, b) = (p[0] - c[0], p[1] - c[1]);
+                    a * a + b * b < r * r
+                });
+        }
         let mut idx = [0usize; 2];
         let mut frac = [0.0; 2];
         for k in 0..2 {
@@ -94,6 +104,20 @@ impl Face {
     }
 }
 
+impl Face {
+    /// Whether the in-plane point lies within the face's tiles, extended by one tile beyond
+    /// its border (as [`Face::covers`] does).
+    fn within(&self, p: [f64; 2]) -> bool {
+        (0..2).all(|k| {
+            if self.spacing[k] == 0.0 {
+                return true;
+            }
+            let i = ((p[k] - self.origin[k]) / self.spacing[k]).round();
+            (-1.0..=self.cells[k] as f64).contains(&i)
+        })
+    }
+}
+
 /// The wall faces of a setup (empty: no walls, the guard does nothing).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct WallGuard {
@@ -120,8 +144,11 @@ fn spacing_of(sorted: &[f64], scale: f64) -> f64 {
 }
 
 impl WallGuard {
-    /// Builds the faces from the wall particles (face sites of layers 1 and 2).
-    pub fn new(walls: &[WallParticle]) -> WallGuard {
+    /// Builds the faces from the wall particles (face sites of layers 1 and 2); a face with an
+    /// exact opening in `openings` is open only inside it (the outlet of radius R is open for
+    /// r < R, not on the staircase of tiles its removed sites leave, which reaches beyond R:
+    /// gas crossing there would be outside the tube glued to the outlet's rim).
+    pub fn new(walls: &[WallParticle], openings: &[crate::geometry::WallHole]) -> WallGuard {
         let scale = walls
             .iter()
             .flat_map(|w| w.position)
@@ -196,7 +223,13 @@ impl WallGuard {
                 }
                 covered[idx[0] + cells[0] * idx[1]] = true;
             }
+            let openings = openings
+                .iter()
+                .filter(|h| h.axis == axis && h.positive_side == (s < 0.0))
+                .map(|h| (h.center, h.radius))
+                .collect();
             faces.push(Face {
+                openings,
                 axis,
                 sign: s,
                 plane: c1 + s * 0.5 * dx,
@@ -262,7 +295,7 @@ mod tests {
 
     #[test]
     fn the_faces_of_a_box_are_its_surfaces() {
-        let g = WallGuard::new(&walls(&[]));
+        let g = WallGuard::new(&walls(&[]), &[]);
         assert_eq!(g.faces(), 6);
         for f in &g.faces {
             let expect = if f.sign > 0.0 { 0.0 } else { 1.0 };
@@ -273,6 +306,35 @@ mod tests {
     }
 
     #[test]
+    fn an_exact_opening_is_open_inside_its_circle_only() {
+        let hole = WallHole {
+            axis: 2,
+            positive_side: true,
+            center: [0.5, 0.5],
+            radius: 0.3,
+        };
+        let tiles = WallGuard::new(&walls(&[hole]), &[]);
+        let exact = WallGuard::new(&walls(&[hole]), &[hole]);
+        let v0 = [0.0, 0.0, 50.0];
+        // r = 0.32 from the centre: on the open staircase of tiles, but outside the circle.
+        let prev = [[0.82, 0.5, 0.98]];
+        let up = [[0.82, 0.5, 1.03]];
+        let (mut x, mut v) = (up, [v0]);
+        assert_eq!(tiles.apply(&prev, &mut x, &mut v), 0);
+        let (mut x, mut v) = (up, [v0]);
+        assert_eq!(exact.apply(&prev, &mut x, &mut v), 1);
+        assert!((x[0][2] - 0.97).abs() < 1e-12 && v[0][2] == -50.0);
+        // r = 0.28: inside the circle, passes either way.
+        let prev = [[0.78, 0.5, 0.98]];
+        let (mut x, mut v) = ([[0.78, 0.5, 1.03]], [v0]);
+        assert_eq!(exact.apply(&prev, &mut x, &mut v), 0);
+        // The opening is on the top face only: the bottom face below it stays closed.
+        let prev = [[0.5, 0.5, 0.02]];
+        let (mut x, mut v) = ([[0.5, 0.5, -0.03]], [[0.0, 0.0, -50.0]]);
+        assert_eq!(exact.apply(&prev, &mut x, &mut v), 1);
+    }
+
+    #[test]
     fn a_crossing_particle_is_reflected_elastically_except_in_the_hole() {
         let hole = WallHole {
             axis: 2,
@@ -280,7 +342,7 @@ mod tests {
             center: [0.5, 0.5],
             radius: 0.3,
         };
-        let g = WallGuard::new(&walls(&[hole]));
+        let g = WallGuard::new(&walls(&[hole]), &[]);
         // Through the bottom face: mirrored, normal velocity reversed, speed kept.
         let prev = [[0.3, 0.6, 0.05]];
         let mut x = [[0.32, 0.6, -0.04]];

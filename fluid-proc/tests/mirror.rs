@@ -51,6 +51,7 @@ fn film_setup(boundary: MembraneBoundary) -> FluidSetup {
         dt: 1e-4,
         max_substeps: 8,
         domain: None,
+        openings: Vec::new(),
     }
 }
 

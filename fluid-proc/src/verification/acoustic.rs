@@ -76,6 +76,7 @@ pub fn acoustic_with(p: &AcousticParams) -> Result<(f64, f64), String> {
         dt: period / p.steps_per_period as f64,
         max_substeps: 64,
         domain: None,
+        openings: Vec::new(),
     };
     let dt = setup.dt;
     let mut prev = (0.0, 0.0f64);

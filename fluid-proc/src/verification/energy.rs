@@ -55,6 +55,7 @@ pub fn energy_setup(n: usize, scheme: Scheme) -> FluidSetup {
         dt,
         max_substeps: 64,
         domain: None,
+        openings: Vec::new(),
     }
 }
 

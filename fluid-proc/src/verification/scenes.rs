@@ -105,5 +105,6 @@ pub fn paper_tank(integrator: Integrator) -> FluidSetup {
         dt: 1e-6,
         max_substeps: 16,
         domain: Some(protocol::geometry::Aabb { min, max }.grown(edge)),
+        openings: Vec::new(),
     }
 }

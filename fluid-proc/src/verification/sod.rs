@@ -166,6 +166,7 @@ pub fn sod_setup(p: &SodParams, dim: u8) -> FluidSetup {
         dt: T_END / p.steps as f64,
         max_substeps: 64,
         domain: None,
+        openings: Vec::new(),
     }
 }
 
