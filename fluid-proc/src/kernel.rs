@@ -115,6 +115,12 @@ impl Kernel {
         }
     }
 
+    /// W at distance r for the constants `a` (no division; the same bits as [`Kernel::w`]).
+    #[inline(always)]
+    pub fn w_at(&self, a: &AtH, r: f64) -> f64 {
+        a.s * self.shape_d(r * a.inv_h).0
+    }
+
     /// (W, ∂W/∂h) at distance r for the constants `a` (no division).
     #[inline(always)]
     pub fn w_dh_at(&self, a: &AtH, r: f64) -> (f64, f64) {

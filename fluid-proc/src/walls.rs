@@ -47,21 +47,28 @@ pub fn extrapolate(
         *a = false;
     }
     let k = &phys.kernel;
+    // Kernel constants of the last h seen (one h for all with fixed h).
+    let mut at = k.at(phys.fixed_h.unwrap_or(hmin.max(f64::MIN_POSITIVE)));
     for (u, &w) in phys.wall_used.iter().enumerate() {
         let w = w as usize;
         let wall = &phys.walls[w];
         let xr = wall.position;
         let n = wall.normal;
-        // Fluid supports reaching the wall: the largest h in the cells around it.
+        // Fluid supports reaching the wall: the largest h in the cells around it (fixed h:
+        // the one support, no search).
         let mut rad = 0.0;
-        let mut hl = fluid_grid.max_within(xr, SUPPORT * hmin.max(phys.wall_h_ref[w]));
-        for _ in 0..4 {
-            let r = SUPPORT * hl;
-            if r <= rad {
-                break;
+        if let Some(h) = phys.fixed_h {
+            rad = SUPPORT * h;
+        } else {
+            let mut hl = fluid_grid.max_within(xr, SUPPORT * hmin.max(phys.wall_h_ref[w]));
+            for _ in 0..4 {
+                let r = SUPPORT * hl;
+                if r <= rad {
+                    break;
+                }
+                rad = r;
+                hl = fluid_grid.max_within(xr, rad);
             }
-            rad = r;
-            hl = fluid_grid.max_within(xr, rad);
         }
         if rad <= 0.0 {
             continue;
@@ -77,8 +84,11 @@ pub fn extrapolate(
                 if r2 >= (SUPPORT * h) * (SUPPORT * h) {
                     continue;
                 }
+                if h != at.h {
+                    at = k.at(h);
+                }
                 let rho = stage.rho[l];
-                let wgt = phys.mass[l] / rho * k.w(r2.sqrt(), h);
+                let wgt = phys.mass[l] / rho * k.w_at(&at, r2.sqrt());
                 let vl = stage.v[l];
                 let vn = vl[0] * n[0] + vl[1] * n[1] + vl[2] * n[2];
                 for c in 0..3 {
