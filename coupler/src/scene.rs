@@ -12,6 +12,10 @@ pub const SHIPPED: &[(&str, &str)] = &[
     ("paper", include_str!("../scenes/paper.toml")),
     ("improved", include_str!("../scenes/improved.toml")),
     (
+        "paper-inviscid",
+        include_str!("../scenes/paper-inviscid.toml"),
+    ),
+    (
         "free-expansion",
         include_str!("../scenes/free-expansion.toml"),
     ),
