@@ -8,7 +8,8 @@
 //! canonical node order, so the two triangles of a shared edge see exactly opposite signs and a
 //! path through an edge or vertex is never missed by both. Limitation: the test uses the
 //! current triangle positions, so a membrane sweeping over a particle is not seen as a
-//! crossing (the penalty search still treats it).
+//! crossing (the penalty search still treats it); a particle found back on the gas side of the
+//! triangle it crossed is no longer counted behind it.
 
 use super::grid::CellGrid;
 use super::topology::{Topology, NONE};
@@ -146,6 +147,16 @@ impl Guard {
             }
         } else {
             self.behind[id] = NONE;
+        }
+        // A film that moved on past the particle (swept back over it, which the path test with
+        // the current triangles does not see) leaves it on the gas side of the triangle it had
+        // crossed: it is no longer behind it.
+        let b = self.behind[id];
+        if b != NONE {
+            let tri = topo.triangles[b as usize];
+            if dot(sub(s, nodes[tri[0] as usize]), raw_normals[b as usize]) > 0.0 {
+                self.behind[id] = NONE;
+            }
         }
         self.prev[id] = s;
         self.pen[id] = pen;
