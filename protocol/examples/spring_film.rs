@@ -43,12 +43,17 @@
 //!   tube, which this template does not compute.)
 //! - **Damping**: mass-proportional, force `−α m v` (`StructureSetup::damping` = α).
 //! - **Fixed nodes** (`TriMesh::fixed`, the ring glued to the tank outlet) never move.
-//! - **Coupler forces** `StepInput::forces` (penalty contact, one per node) are held constant
-//!   over the coupling step [t_n, t_{n+1}).
+//! - **Coupler forces** `StepInput::forces` (penalty contact, one per node, computed by the
+//!   coupler at t_n) enter as one impulse at the start of the coupling step, `v ← v + Δt f/m`,
+//!   as the bundled models do (README "Coupling"). The penalty is a stiff spring between a gas
+//!   particle and the film evaluated once per step; held as a constant acceleration over the
+//!   step its update map has determinant 1 + ½ (ωΔt)² and pumps energy into every contact,
+//!   the kick is symplectic Euler for it (determinant 1).
 //!
-//! ## Time integration: velocity Verlet with sub-steps
+//! ## Time integration: impulse, then velocity Verlet with sub-steps
 //!
-//! One sub-step of size h with the total nodal force `f = f_spring(x) + f_pressure(x) + f_ext`:
+//! After the kick, one sub-step of size h with the film's own force
+//! `f = f_spring(x) + f_pressure(x)`:
 //!
 //! ```text
 //! v^{n+½} = (1 − αh/2) v^n + (h/2) f^n / m
@@ -67,8 +72,8 @@
 //! ## Energy book-keeping (reported in `Diagnostics`)
 //!
 //! - `strain_energy` (springs), `kinetic_energy` `Σ ½ m v²`;
-//! - `external_work` `+= Σ_i f_ext,i · Δx_i` every sub-step: exact for forces held constant,
-//!   so it equals what the coupler computes from its own forces and the reported positions;
+//! - `external_work` `+= Σ_i (J_i · v_i + |J_i|²/(2 m_i))` for the impulse `J_i = Δt f_ext,i`
+//!   (v before the kick): exactly the kinetic energy the kick adds;
 //! - `pressure_work` `+= Σ_i ½ (f_p,i^n + f_p,i^{n+1}) · Δx_i` (trapezoidal rule);
 //! - `damping_loss` `+= h Σ_i α m_i |v_i^{n+½}|²`.
 //!
@@ -77,7 +82,11 @@
 //!
 //! ## Options (`[structure] options = ["key=value", …]` in the scene)
 //!
-//! - `safety` ∈ (0, 1], default 0.9: fraction of `dt_stable` a sub-step may use;
+//! - `safety` ∈ (0, 1], default 0.25: fraction of `dt_stable` a sub-step may use. Springs
+//!   switching between taut and slack act like unilateral springs and the explicit scheme pumps
+//!   energy into that chatter unless ω h is small: on the default scene the total energy drifts
+//!   2.6 % over 10 000 steps at 0.9 and 0.11 % at 0.25 (the bundled membrane model with its
+//!   wrinkle model uses 0.25 for the same reason);
 //! - `substeps` ≥ 1, default 1: smallest number of sub-steps per coupling step;
 //! - `max_substeps` ≥ 1, default 100 000: the step is refused (unstable) beyond this.
 //!
@@ -172,7 +181,7 @@ struct Options {
 impl Default for Options {
     fn default() -> Self {
         Options {
-            safety: 0.9,
+            safety: 0.25,
             min_substeps: 1,
             max_substeps: 100_000,
         }
@@ -422,7 +431,7 @@ struct SpringFilm {
     /// 1/m for free nodes, 0 for fixed nodes (they never move).
     inv_mass: Vec<f64>,
     state: Dynamic,
-    /// Coupler forces of the current step, held constant over it [N].
+    /// Coupler forces of the current step, applied as the impulse Δt f at its start [N].
     f_ext: Vec<V3>,
     /// Spring forces and pressure forces at the current positions [N].
     f_int: Vec<V3>,
@@ -511,20 +520,19 @@ impl SpringFilm {
         let alpha = self.damping;
         let open = 1.0 - 0.5 * alpha * h;
         let close = 1.0 / (1.0 + 0.5 * alpha * h);
-        let (mut w_ext, mut w_p, mut loss) = (0.0, 0.0, 0.0);
+        let (mut w_p, mut loss) = (0.0, 0.0);
         // Half kick with the forces at x^n, then drift.
         for i in 0..self.state.x.len() {
             let im = self.inv_mass[i];
             if im == 0.0 {
                 continue; // fixed node
             }
-            let f = add(add(self.f_int[i], self.f_p[i]), self.f_ext[i]);
+            let f = add(self.f_int[i], self.f_p[i]);
             let v = add(scale(self.state.v[i], open), scale(f, 0.5 * h * im));
             let d = scale(v, h);
             self.state.v[i] = v;
             self.state.x[i] = add(self.state.x[i], d);
             self.dx[i] = d;
-            w_ext += dot(self.f_ext[i], d);
             w_p += 0.5 * dot(self.f_p[i], d);
             loss += alpha * h * self.mass[i] * dot(v, v);
         }
@@ -535,11 +543,10 @@ impl SpringFilm {
             if im == 0.0 {
                 continue;
             }
-            let f = add(add(self.f_int[i], self.f_p[i]), self.f_ext[i]);
+            let f = add(self.f_int[i], self.f_p[i]);
             self.state.v[i] = scale(add(self.state.v[i], scale(f, 0.5 * h * im)), close);
             w_p += 0.5 * dot(self.f_p[i], self.dx[i]);
         }
-        self.state.external_work += w_ext;
         self.state.pressure_work += w_p;
         self.state.damping_loss += loss;
     }
@@ -739,7 +746,7 @@ impl Participant for SpringFilm {
         out.diagnostics = self.diagnostics();
     }
 
-    /// Integrates [t_n, t_{n+1}) with the coupler's forces held constant. A bad input is an
+    /// Integrates [t_n, t_{n+1}): the impulse of the coupler's forces, then the sub-steps. A bad input is an
     /// `Input` error, a blow-up an `Unstable` error: the SDK sends it to the coupler, which
     /// stops the run with our message.
     fn advance(&mut self, input: &StepInput) -> Result<(), ParticipantError> {
@@ -780,6 +787,18 @@ impl Participant for SpringFilm {
         }
         let substeps = substeps as u32;
         let h = input.dt / substeps as f64;
+        // The impulse of the coupler forces, then the film's own dynamics.
+        let mut w_ext = 0.0;
+        for i in 0..n {
+            let im = self.inv_mass[i];
+            if im == 0.0 {
+                continue; // fixed node
+            }
+            let j = scale(self.f_ext[i], input.dt);
+            w_ext += dot(j, self.state.v[i]) + 0.5 * im * dot(j, j);
+            self.state.v[i] = add(self.state.v[i], scale(j, im));
+        }
+        self.state.external_work += w_ext;
         for _ in 0..substeps {
             self.substep(h);
         }
