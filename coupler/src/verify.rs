@@ -14,7 +14,8 @@ pub fn free_expansion(quick: bool, dir: &Path) -> CaseResult {
     opts.mode = Mode::InProcess;
     opts.visual_output = false;
     if quick {
-        opts.steps = Some(scene.run.steps / 2);
+        // Settled by about 1.5 ms: the quick run still averages a settled fifth.
+        opts.steps = Some(scene.run.steps * 2 / 3);
     }
     let s = run::run(
         &scene,

@@ -180,7 +180,7 @@ fn scene_cfg(
 }
 
 fn free_expansion(quick: bool) -> Vec<Config> {
-    let t_end = if quick { 0.3e-3 } else { 20e-3 };
+    let t_end = if quick { 0.3e-3 } else { 3e-3 };
     let fe = |label: &str, ov: &[&str], dt: f64| {
         scene_cfg(
             "free-expansion",
@@ -192,19 +192,16 @@ fn free_expansion(quick: bool) -> Vec<Config> {
             "in-process",
         )
     };
-    let mut v = vec![fe("free-expansion improved", &[], 1e-6)];
+    let mut v = vec![fe("free-expansion paper+switch", &[], 1e-6)];
     if !quick {
-        v.push(fe(
-            "free-expansion improved",
-            &["tank.particles_per_edge=5"],
-            1e-6,
-        ));
-        v.push(fe(
-            "free-expansion improved",
-            &["tank.particles_per_edge=8"],
-            1e-6,
-        ));
-        v.push(fe("free-expansion improved", &[], 2e-6));
+        for n in ["6", "10"] {
+            v.push(fe(
+                "free-expansion paper+switch",
+                &[&format!("tank.particles_per_edge={n}")],
+                1e-6,
+            ));
+        }
+        v.push(fe("free-expansion paper+switch", &[], 2e-6));
         v.push(fe(
             "free-expansion leapfrog",
             &["sph.integrator=\"leapfrog\""],
@@ -216,8 +213,13 @@ fn free_expansion(quick: bool) -> Vec<Config> {
             0.5e-6,
         ));
         v.push(fe(
-            "free-expansion boundary=none",
-            &["sph.membrane_boundary=\"none\""],
+            "free-expansion improved",
+            &[
+                "sph.smoothing=\"variable\"",
+                "sph.density=\"summation\"",
+                "sph.conductivity=0.5",
+                "sph.membrane_boundary=\"mirror\"",
+            ],
             1e-6,
         ));
         v.push(fe(
@@ -397,6 +399,10 @@ fn skip(quick: bool) -> Vec<Config> {
         s(
             "fluid membrane boundary mirror",
             &["sph.membrane_boundary=\"mirror\""],
+        ),
+        s(
+            "contact search over every particle (no membrane box)",
+            &["contact.restrict_to_membrane_box=false"],
         ),
         s("history every step", &["run.history_every=1"]),
         s("visual output on (VTK every 500, plots)", &[]).with(|c| c.visual = true),
