@@ -308,6 +308,7 @@ fn run_inner(
     let mut coupler_state = CouplerState::default();
     let initial_box = match (&resume, &mesh) {
         (Some(cp), _) => cp.coupler.report_box,
+        (None, Some(_)) if !scene.contact.restrict_to_membrane_box => None,
         (None, Some(m)) => Some(ContactSearch::report_box(&m.positions, margin)),
         (None, None) => Some(Aabb::EMPTY),
     };
@@ -334,9 +335,14 @@ fn run_inner(
             dt,
             2.0 * std::f64::consts::PI * (m / scene.contact.penalty).sqrt() / dt
         ));
-        plan.push(format!(
-            "contact: only particles inside the membrane's box grown by {margin:.3e} m are sent and searched"
-        ));
+        plan.push(if scene.contact.restrict_to_membrane_box {
+            format!(
+                "contact: only particles inside the membrane's box grown by {margin:.3e} m are sent and searched"
+            )
+        } else {
+            "contact: every particle is sent and searched (restrict_to_membrane_box = false)"
+                .to_string()
+        });
     }
     if !opts.visual_output {
         plan.push("output: VTK frames and plots off".into());
@@ -419,10 +425,10 @@ fn run_inner(
                 .max_penetration
                 .max(forces.stats.max_penetration);
             coupler_state.crossed += forces.stats.crossed as u64;
-            report_box = Some(ContactSearch::report_box(
-                &reports[STRUCT].positions,
-                margin,
-            ));
+            report_box = scene
+                .contact
+                .restrict_to_membrane_box
+                .then(|| ContactSearch::report_box(&reports[STRUCT].positions, margin));
         }
         penalty_energy = forces.stats.penalty_energy;
         summary.timing.contact_seconds += tc.elapsed().as_secs_f64();

@@ -220,6 +220,9 @@ impl Default for SphSection {
 pub struct ContactSection {
     pub penalty: f64,
     pub offset: f64,
+    /// Only particles inside the membrane's box (grown by 2h) are reported by the fluid and
+    /// searched; `false` sends and searches every particle (to measure what the box saves).
+    pub restrict_to_membrane_box: bool,
 }
 
 impl Default for ContactSection {
@@ -227,6 +230,7 @@ impl Default for ContactSection {
         ContactSection {
             penalty: 7000.0,
             offset: 0.0,
+            restrict_to_membrane_box: true,
         }
     }
 }
