@@ -25,7 +25,10 @@
 //! the half of every wall tile facing an open tile is open too: the staircase of open tiles
 //! lies partly inside a circular outlet (the paper's outlet of radius 10 mm on a 4.5 mm lattice
 //! opens the square ±9 mm), and reflecting gas that flows out through the true outlet would
-//! block it; the grown hole (±11.25 mm) contains the outlet. Tiles are extended by one cell
+//! block it; the grown hole (±11.25 mm) contains the outlet. That staircase also reaches beyond
+//! the outlet's rim, where a tube glued to the rim leaves gas outside the film, so a setup that
+//! knows its openings exactly (`FluidSetup::openings`, the coupler's tank) gets those instead: a
+//! face with an exact opening is open only inside its circle. Tiles are extended by one cell
 //! beyond a face's border, so that a particle leaving through an edge or a corner is caught by
 //! one of the faces.
 
