@@ -91,7 +91,7 @@ fn setup_rejects_out_of_range_values_naming_the_field() {
             Box::new(|s| s.options = vec!["colour=red".into()]),
         ),
         ("key=value", Box::new(|s| s.options = vec!["safety".into()])),
-        ("safety", Box::new(|s| s.options = vec!["safety=2".into()])),
+        ("safety", Box::new(|s| s.options = vec!["safety=5".into()])),
         ("mesh", Box::new(|s| s.mesh.triangles[0][1] = 10_000)),
         ("mesh", Box::new(|s| s.mesh.triangles[0].swap(1, 2))),
         (

@@ -254,7 +254,7 @@ fn bounce(quick: bool) -> Vec<Config> {
         &[0.05e-6, 0.1e-6, 0.2e-6, 0.4e-6, 0.8e-6, 1e-6, 2e-6, 4e-6]
     };
     let mut v = Vec::new();
-    for integ in ["verlet", "held-force"] {
+    for integ in ["verlet", "kick", "held-force"] {
         for &dt in dts {
             v.push(
                 Config::new(

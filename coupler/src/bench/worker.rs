@@ -217,13 +217,14 @@ pub fn cylinder(c: &Config) -> Outcome {
 }
 
 /// Penalty bounce at speed `param` (default 100 m/s) with velocity Verlet (`integrator` =
-/// "verlet") or the force held over the step ("held-force"), at `dt`.
+/// "verlet"), the force held over the step ("held-force") or the coupler's impulse ("kick"),
+/// at `dt`.
 pub fn penalty_bounce(c: &Config) -> Outcome {
     let metric = "relative energy error of a rebound off a penalty patch";
-    let integ = if c.integrator == "held-force" {
-        BounceIntegrator::HeldForce
-    } else {
-        BounceIntegrator::Verlet
+    let integ = match c.integrator.as_str() {
+        "held-force" => BounceIntegrator::HeldForce,
+        "kick" => BounceIntegrator::Kick,
+        _ => BounceIntegrator::Verlet,
     };
     let vn = if c.param > 0.0 { c.param } else { 100.0 };
     let dt = if c.dt > 0.0 { c.dt } else { 0.4e-6 };

@@ -23,6 +23,10 @@ pub enum Integrator {
     /// v += a dt): what a participant sees when the coupler holds the penalty force constant
     /// over one coupling step. Not symplectic: it gains energy in every contact.
     HeldForce,
+    /// The force at the start of the step applied as an impulse, then a drift (v += a dt,
+    /// x += v dt): what the coupler and the bundled participants do. Symplectic Euler for the
+    /// penalty spring, stable for dt < 2 √(m/ε), with a bounded O(ω dt) energy error.
+    Kick,
 }
 
 /// One normal-and-tangential bounce of a particle of mass `m` off a flat patch.
@@ -85,6 +89,11 @@ pub fn bounce(dt: f64, vn: f64, vt: f64, phase: f64, integrator: Integrator) -> 
             Integrator::HeldForce => {
                 x = axpy(axpy(x, dt, v), 0.5 * dt * dt, a);
                 v = axpy(v, dt, a);
+                f = force(x, &mut out);
+            }
+            Integrator::Kick => {
+                v = axpy(v, dt, a);
+                x = axpy(x, dt, v);
                 f = force(x, &mut out);
             }
         }

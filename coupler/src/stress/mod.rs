@@ -20,7 +20,7 @@ pub const AXES: &[(&str, &str)] = &[
     ("dt-coupled", "paper scene, coupling dt (both participants sub-cycle; the penalty force is held over dt)"),
     ("dt-fluid-cfl", "rest tank alone, dt as a multiple k of the fluid's predicted CFL step (courant 0.3), no sub-cycling"),
     ("dt-membrane", "paper scene, membrane sub-step as a multiple (structure option safety=) of its predicted stable step"),
-    ("dt-penalty", "particle bounce with the penalty force held over dt, dt as a multiple of 2√(m/ε)"),
+    ("dt-penalty", "particle bounce with the penalty force applied as an impulse each step (as the coupler does), dt as a multiple of 2√(m/ε)"),
     ("penalty", "paper scene, penalty constant ε over four decades at dt = 1 µs"),
     ("jitter", "rest tank, lattice jittered by ±a·dx per axis"),
     ("clump", "rest tank, lattice pairs pulled together by a·dx"),
@@ -179,7 +179,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
         "dt-membrane" => AxisPlan {
             unit: "× predicted membrane step (safety)",
             direction: "up",
-            values: vec![0.25, 0.5, 0.75, 1.0, 1.5],
+            values: vec![0.25, 0.5, 0.75, 1.0, 1.5, 2.0],
             bisect: 0,
             make: Box::new(move |s| {
                 let mut c = paper(
@@ -204,7 +204,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                 let m = crate::contact::verification::PAPER_MASS;
                 let eps = crate::contact::verification::PAPER_PENALTY;
                 let mut c = Config::new("penalty-bounce", "stress", "dt-penalty");
-                c.integrator = "held-force".into();
+                c.integrator = "kick".into();
                 c.dt = k * penalty_critical(m, eps);
                 c.param = 100.0;
                 c
@@ -367,10 +367,7 @@ fn trial(o: &StressOptions, axis: &str, value: f64, k: usize, cfg: Config) -> Tr
         // A bounce is stable while it returns the particle with bounded energy error.
         if !matches!(out.error, Some(e) if e < 1.0) {
             stable = false;
-            message = format!(
-                "energy error {:.3e} ≥ 1 (the held force pumps energy)",
-                out.error.unwrap_or(f64::NAN)
-            );
+            message = format!("energy error {:.3e} ≥ 1", out.error.unwrap_or(f64::NAN));
         }
     }
     if stable && cfg.kind == "jitter" && !matches!(out.error, Some(e) if e < 1.0) {
@@ -522,7 +519,7 @@ fn predicted(axis: &str, trials: &[Trial]) -> (Option<f64>, String) {
             "explicit CFL: dt ≤ h/v_signal, i.e. 1/0.3 = 3.33 × the predicted step (which carries courant 0.3)".into(),
         ),
         "dt-membrane" => (Some(1.0), "membrane sub-step h_min/c_wave × safety: stable for safety ≤ 1".into()),
-        "dt-penalty" => (Some(1.0), "the penalty oscillator's critical step 2√(m/ε) (for a symplectic update; a force held over dt gains energy in every contact)".into()),
+        "dt-penalty" => (Some(1.0), "the penalty oscillator's critical step 2√(m/ε) of the impulse (symplectic Euler) update".into()),
         "penalty" => {
             let m = first("particle_mass").unwrap_or(crate::contact::verification::PAPER_MASS);
             let dt = first("dt").unwrap_or(1e-6);

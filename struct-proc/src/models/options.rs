@@ -7,7 +7,8 @@ use protocol::setup::{PressureLoad, StructureSetup};
 /// Options every bundled model understands (unknown keys are rejected).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ModelOptions {
-    /// `safety=` factor on the stable step when choosing sub-steps, in (0, 1]; default
+    /// `safety=` factor on the stable step when choosing sub-steps, in (0, 4] (above 1 the
+    /// predicted stable step is exceeded: for stress tests); default
     /// [`crate::dynamics::safety_for`] (0.9, or 0.25 with the wrinkle model).
     pub safety: Option<f64>,
     /// `substeps=` smallest number of sub-steps per coupling step, ≥ 1; default 1.
@@ -55,9 +56,11 @@ impl ModelOptions {
                     let v: f64 = value.parse().map_err(|_| {
                         setup_err(format!("option safety={value:?} is not a number"))
                     })?;
-                    if !(v > 0.0 && v <= 1.0) {
+                    // Above 1 the sub-step exceeds the predicted stable step: allowed up to 4
+                    // so that `coupler stress` can find where the film really goes unstable.
+                    if !(v > 0.0 && v <= 4.0) {
                         return Err(setup_err(format!(
-                            "option safety = {v} out of range (0, 1]"
+                            "option safety = {v} out of range (0, 4]"
                         )));
                     }
                     o.safety = Some(v);
