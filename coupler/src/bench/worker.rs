@@ -78,7 +78,12 @@ fn viscosity(name: &str) -> Result<Viscosity, String> {
 }
 
 fn sod(c: &Config) -> Result<Outcome, String> {
-    let mut p = SodParams::improved(c.resolution.max(8) as usize);
+    let n = c.resolution.max(8) as usize;
+    let mut p = if c.kind == "sod-1d" {
+        SodParams::improved_1d(n)
+    } else {
+        SodParams::improved(n)
+    };
     if c.integrator != "-" {
         p.scheme.integrator = integrator(&c.integrator)?;
     }

@@ -29,19 +29,36 @@ pub struct SodParams {
 }
 
 impl SodParams {
-    /// The default improved scheme (variable h, grad-h, Morris–Monaghan, conductivity), leapfrog.
+    /// The improved scheme for the 3-D duct (variable h with η = 1.2, grad-h, Morris–Monaghan
+    /// switch with α ∈ [0.2, 1] and decay 0.2, no conductivity), leapfrog.
+    ///
+    /// Chosen by a scan at 640 + 80 particles in 1-D (L1 density error): conductivity widens the
+    /// contact more than it removes its pressure blip (α_u = 0.3: 3.15e-3, 0.1: 2.99e-3,
+    /// 0: 2.71e-3 at η = 1.2), a floor α_min = 0.2 damps the post-shock ringing (α_min = 0:
+    /// +11 %), and the Wendland C2 kernel is 25–40 % worse than the cubic spline at every η.
     pub fn improved(n_left: usize) -> SodParams {
         let mut scheme = SchemeChoice::Improved.scheme(1.2, Integrator::Leapfrog);
         scheme.courant = 0.25;
-        // Conductivity α_u = 0.3: smooths the contact's pressure blip without widening it much
-        // (measured: L1 3.1e-3 at 640 vs 3.4e-3 with α_u = 1).
-        scheme.viscosity.conductivity = 0.3;
+        scheme.viscosity.conductivity = 0.0;
+        scheme.viscosity.switch = ViscositySwitch::MorrisMonaghan {
+            alpha_min: 0.2,
+            decay: 0.2,
+        };
         SodParams {
             n_left,
             steps: (n_left as u64 * 5 / 2).max(200),
             scheme,
             duct_cells: 4,
         }
+    }
+
+    /// The same for the 1-D tube with η = 1.0 (four neighbours in 1-D): L1 1.91e-3 at 640 + 80
+    /// with observed order 1.00 over 80…640, against 2.71e-3 and order 0.87 at η = 1.2. (In the
+    /// 3-D duct η = 1.0 leaves ≈33 neighbours and is worse: 2.39e-2 against 1.55e-2 at 80.)
+    pub fn improved_1d(n_left: usize) -> SodParams {
+        let mut p = SodParams::improved(n_left);
+        p.scheme.smoothing = SmoothingLength::Variable { eta: 1.0 };
+        p
     }
 }
 
@@ -203,7 +220,7 @@ const METRIC: &str = "L1 density error (volume-weighted, |x|<0.4)";
 
 /// The `sod-1d` case: 640 + 80 particles (the same in quick: it takes well under a second).
 pub fn sod_1d(_quick: bool) -> CaseResult {
-    let p = SodParams::improved(640);
+    let p = SodParams::improved_1d(640);
     match sod_run(&p, 1) {
         Ok((e, w, n)) => CaseResult::new("sod-1d", METRIC, e, SOD_TOLERANCE)
             .with("wall_seconds", w)
@@ -217,7 +234,7 @@ pub fn sod_1d(_quick: bool) -> CaseResult {
 pub fn sod_1d_convergence() -> (Vec<(usize, f64)>, f64) {
     let mut out = Vec::new();
     for n in [80, 160, 320, 640] {
-        let e = sod_run(&SodParams::improved(n), 1)
+        let e = sod_run(&SodParams::improved_1d(n), 1)
             .map(|r| r.0)
             .unwrap_or(f64::NAN);
         out.push((n, e));
@@ -242,9 +259,9 @@ pub fn sod_1d_convergence() -> (Vec<(usize, f64)>, f64) {
 /// is the 3-D error, tolerance 2 × the 1-D error).
 pub fn sod_3d(quick: bool) -> CaseResult {
     let n = if quick { 40 } else { 160 };
-    let p = SodParams::improved(n);
-    let one = sod_run(&p, 1);
-    let three = sod_run(&p, 3);
+    // The 1-D case as configured, at the same spacing, is the reference.
+    let one = sod_run(&SodParams::improved_1d(n), 1);
+    let three = sod_run(&SodParams::improved(n), 3);
     match (one, three) {
         (Ok((e1, _, _)), Ok((e3, w, n3))) => CaseResult::new("sod-3d", METRIC, e3, 2.0 * e1)
             .with("error_1d_same_spacing", e1)
