@@ -96,6 +96,15 @@ pub fn run_child<C: Serialize, T: DeserializeOwned>(
             return fail(format!("wait4 failed: {e}"));
         }
         let elapsed = t0.elapsed();
+        // Ctrl-C or SIGTERM to the parent (the worker has its own process group and does not
+        // see a terminal's signal): ask the worker to stop at the end of its step, as a budget
+        // overrun does.
+        if term_sent.is_none() && crate::run::INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed)
+        {
+            // SAFETY: signalling our own child.
+            unsafe { libc::kill(pid, libc::SIGTERM) };
+            term_sent = Some(Instant::now());
+        }
         match term_sent {
             None if elapsed > budget => {
                 timed_out = true;

@@ -395,8 +395,12 @@ fn trial(o: &StressOptions, axis: &str, value: f64, k: usize, cfg: Config) -> Tr
     }
 }
 
+fn interrupted() -> bool {
+    crate::run::INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 /// Runs one axis: the geometric sweep, then bisection between the last stable and the first
-/// unstable value.
+/// unstable value. Ctrl-C ends it after the running trial (which is dropped: it was cut short).
 pub fn run_axis(o: &StressOptions, axis: &str) -> AxisResult {
     let p = plan(axis, o.quick);
     let mut trials: Vec<Trial> = Vec::new();
@@ -407,6 +411,11 @@ pub fn run_axis(o: &StressOptions, axis: &str) -> AxisResult {
         print_trial(axis, &t);
         let unstable = !t.stable;
         trials.push(t);
+        if interrupted() {
+            // The last trial was cut short: it measured nothing.
+            trials.pop();
+            break;
+        }
         if unstable && axis != "penalty" {
             // Beyond the first failure the sweep only gets harder.
             break;
@@ -414,6 +423,9 @@ pub fn run_axis(o: &StressOptions, axis: &str) -> AxisResult {
     }
     // Bisection (geometric mean) inside the bracket.
     for _ in 0..p.bisect {
+        if interrupted() {
+            break;
+        }
         let last_ok = trials
             .iter()
             .filter(|t| t.stable)
@@ -435,6 +447,9 @@ pub fn run_axis(o: &StressOptions, axis: &str) -> AxisResult {
         let t = trial(o, axis, mid, k, (p.make)(mid));
         k += 1;
         print_trial(axis, &t);
+        if interrupted() {
+            break;
+        }
         trials.push(t);
     }
     let mut sorted = trials.clone();
@@ -563,6 +578,10 @@ pub fn run_stress(o: &StressOptions) -> Result<Vec<AxisResult>, String> {
     let mut results = Vec::new();
     let path = o.out_dir.join("stress.json");
     for a in &axes {
+        if interrupted() {
+            println!("interrupted: stopping the sweep; stress.json holds the axes done");
+            break;
+        }
         println!("── {a}");
         results.push(run_axis(o, a));
         // Rewritten after every axis, so a stopped sweep keeps what it found.
