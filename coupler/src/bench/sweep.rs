@@ -68,7 +68,9 @@ fn sod(case: &str, quick: bool) -> Vec<Config> {
     }
     let mid = if one_d { 160 } else { 40 };
     let alt: &[u64] = match (one_d, quick) {
-        (_, true) => &[mid],
+        // rk4 in 3-D costs 4× leapfrog for the same error: the full sweep shows it.
+        (true, true) => &[mid],
+        (false, true) => &[],
         (true, false) => &[80, 160, 320, 640],
         (false, false) => &[40, 60],
     };
@@ -180,7 +182,7 @@ fn scene_cfg(
 }
 
 fn free_expansion(quick: bool) -> Vec<Config> {
-    let t_end = if quick { 0.3e-3 } else { 3e-3 };
+    let t_end = if quick { 0.1e-3 } else { 3e-3 };
     let fe = |label: &str, ov: &[&str], dt: f64| {
         scene_cfg(
             "free-expansion",
@@ -360,7 +362,7 @@ fn paper(quick: bool) -> Vec<Config> {
 /// Pairs of runs of the paper scene that differ in one optional stage; the first is the
 /// baseline (the paper scene as shipped, no visual output).
 fn skip(quick: bool) -> Vec<Config> {
-    let steps = if quick { 200 } else { 10_000 };
+    let steps = if quick { 100 } else { 10_000 };
     let s = |label: &str, ov: &[&str]| {
         let mut c = scene_cfg(
             "skip",

@@ -43,15 +43,11 @@ fn kernel(name: &str) -> Result<KernelKind, String> {
     }
 }
 
-/// Viscosity presets: "none", "mm" (Morris–Monaghan switch, α 1, β 2, conductivity 1),
-/// "balsara" (the same with the Balsara switch), "constant" (α 1, β 2, no switch).
-fn viscosity(name: &str) -> Result<Viscosity, String> {
-    let base = Viscosity {
-        alpha: 1.0,
-        beta: 2.0,
-        switch: ViscositySwitch::None,
-        conductivity: 1.0,
-    };
+/// Viscosity presets relative to the case's own scheme `own` (the one its verification uses):
+/// "mm" is `own` itself (its Morris–Monaghan switch, α range and conductivity), "balsara" and
+/// "constant" (no switch) keep its α, β and conductivity and change the switch, "none" turns
+/// viscosity and conductivity off.
+fn viscosity(name: &str, own: Viscosity) -> Result<Viscosity, String> {
     match name {
         "none" => Ok(Viscosity {
             alpha: 0.0,
@@ -59,18 +55,15 @@ fn viscosity(name: &str) -> Result<Viscosity, String> {
             switch: ViscositySwitch::None,
             conductivity: 0.0,
         }),
-        "mm" => Ok(Viscosity {
-            switch: ViscositySwitch::MorrisMonaghan {
-                alpha_min: 0.1,
-                decay: 0.1,
-            },
-            ..base
-        }),
+        "mm" => Ok(own),
         "balsara" => Ok(Viscosity {
             switch: ViscositySwitch::Balsara,
-            ..base
+            ..own
         }),
-        "constant" => Ok(base),
+        "constant" => Ok(Viscosity {
+            switch: ViscositySwitch::None,
+            ..own
+        }),
         o => Err(format!(
             "viscosity '{o}': allowed none, mm, balsara, constant"
         )),
@@ -91,7 +84,7 @@ fn sod(c: &Config) -> Result<Outcome, String> {
         p.scheme.kernel = kernel(&c.kernel)?;
     }
     if c.viscosity != "-" {
-        p.scheme.viscosity = viscosity(&c.viscosity)?;
+        p.scheme.viscosity = viscosity(&c.viscosity, p.scheme.viscosity)?;
     }
     if c.steps > 0 {
         p.steps = c.steps;
@@ -124,7 +117,7 @@ fn acoustic(c: &Config) -> Result<Outcome, String> {
         p.scheme.kernel = kernel(&c.kernel)?;
     }
     if c.viscosity != "-" {
-        p.scheme.viscosity = viscosity(&c.viscosity)?;
+        p.scheme.viscosity = viscosity(&c.viscosity, p.scheme.viscosity)?;
     }
     if c.h_mode == "variable" {
         // η = 2 as the fixed preset's h = 2 dx; variable h needs summation density.

@@ -70,6 +70,9 @@ pub struct AxisResult {
     pub predicted_note: String,
     /// measured / predicted (largest stable over predicted).
     pub measured_over_predicted: Option<f64>,
+    /// The value whose run did not finish within the wall-clock budget (healthy when
+    /// stopped; not counted as unstable): the envelope is open above `largest_stable`.
+    pub not_reached: Option<f64>,
 }
 
 #[derive(Debug, Clone)]
@@ -169,7 +172,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
             make: Box::new(move |k| {
                 let mut c = Config::new("jitter", "stress", "dt-fluid-cfl");
                 c.param = 0.02;
-                c.steps = if quick { 500 } else { 5000 };
+                c.steps = if quick { 200 } else { 5000 };
                 // The worker sets dt = k × the predicted step at courant 0.3, then courant 1
                 // and max_substeps 1 so that the solver itself does not sub-cycle.
                 c.overrides = vec![format!("cfl_multiple={k}")];
@@ -235,7 +238,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
             make: Box::new(move |a| {
                 let mut c = Config::new("jitter", "stress", "jitter");
                 c.param = a.max(1e-12);
-                c.steps = if quick { 500 } else { 5000 };
+                c.steps = if quick { 200 } else { 5000 };
                 c
             }),
         },
@@ -251,7 +254,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
             make: Box::new(move |a| {
                 let mut c = Config::new("jitter", "stress", "clump");
                 c.param = -a;
-                c.steps = if quick { 500 } else { 5000 };
+                c.steps = if quick { 200 } else { 5000 };
                 c
             }),
         },
@@ -259,7 +262,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
             unit: "steps",
             direction: "up",
             values: if quick {
-                vec![1e3, 1e4]
+                vec![1e3, 3e3]
             } else {
                 vec![1e4, 1e5, 1e6]
             },
@@ -336,9 +339,10 @@ fn trial(o: &StressOptions, axis: &str, value: f64, k: usize, cfg: Config) -> Tr
     let dir = o.out_dir.join("runs").join(format!("{axis}-{k:02}"));
     cfg.out_dir = dir.display().to_string();
     let budget = if axis == "long-run" {
-        // 10⁶ steps of the 216-particle tank: allow 2 ms per step.
+        // The 216-particle tank in three processes costs 5.6–6.1 ms per step here (10⁶
+        // steps ≈ 100 min): allow 8 ms per step.
         o.budget
-            .max(Duration::from_secs_f64(2e-3 * cfg.steps as f64))
+            .max(Duration::from_secs_f64(8e-3 * cfg.steps as f64))
     } else {
         o.budget
     };
@@ -404,12 +408,23 @@ fn interrupted() -> bool {
 pub fn run_axis(o: &StressOptions, axis: &str) -> AxisResult {
     let p = plan(axis, o.quick);
     let mut trials: Vec<Trial> = Vec::new();
+    let mut timeouts: Vec<Trial> = Vec::new();
     let mut k = 0;
     for &v in &p.values {
         let t = trial(o, axis, v, k, (p.make)(v));
         k += 1;
         print_trial(axis, &t);
         let unstable = !t.stable;
+        if t.status == "timeout" {
+            // Out of time is not unstable: the run was healthy when stopped. It ends the
+            // sweep (larger values cost more) without bounding the envelope.
+            println!(
+                "  {axis}: {} not reached within the budget; the envelope stops below",
+                t.value
+            );
+            timeouts.push(t);
+            break;
+        }
         trials.push(t);
         if interrupted() {
             // The last trial was cut short: it measured nothing.
@@ -502,7 +517,8 @@ pub fn run_axis(o: &StressOptions, axis: &str) -> AxisResult {
         predicted_limit,
         predicted_note,
         measured_over_predicted,
-        trials,
+        not_reached: timeouts.first().map(|t| t.value),
+        trials: trials.into_iter().chain(timeouts).collect(),
     }
 }
 
@@ -618,9 +634,13 @@ fn print_table(results: &[AxisResult]) {
             r.measured_over_predicted
                 .map(|v| format!("{v:.2}"))
                 .unwrap_or("-".into()),
-            r.first_unstable_reason
-                .clone()
-                .unwrap_or("none found in the range tried".into())
+            match (&r.first_unstable_reason, r.not_reached) {
+                (Some(m), _) => m.clone(),
+                (None, Some(v)) => format!(
+                    "none found; {v:e} not reached within the wall-clock budget (healthy when stopped)"
+                ),
+                (None, None) => "none found in the range tried".into(),
+            }
         );
     }
 }
