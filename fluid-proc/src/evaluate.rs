@@ -32,8 +32,10 @@ thread_local! {
     static NEAR: RefCell<Vec<[f64; 3]>> = const { RefCell::new(Vec::new()) };
 }
 
-/// Below this many fluid particles the passes run serially (waking threads costs more).
-pub const PARALLEL_MIN: usize = 2000;
+/// Below this many fluid particles the passes run serially (waking threads costs more). The
+/// paper scene's 216 particles already gain: 1000 steps in three processes took 6.8 s wall
+/// serially and 5.5 s with the passes (and the wall sums) on two threads (same bits).
+pub const PARALLEL_MIN: usize = 128;
 
 /// A neighbour as seen from a fluid particle, in cell-sorted order.
 #[derive(Debug, Clone, Copy, Default)]
@@ -181,7 +183,7 @@ pub fn evaluate(
         // cells as its own and its neighbours' supports need.
         let hmin = stage.h.iter().cloned().fold(f64::INFINITY, f64::min);
         let cell = grow * hmin.max(0.25 * hmax);
-        prepare(phys, ws, stage, SUPPORT * hmax * grow, cell);
+        prepare(phys, pool, ws, stage, SUPPORT * hmax * grow, cell);
         let status = density_pass(phys, pool, ws, stage, grow);
         match status {
             Ok(()) => break,
@@ -204,13 +206,20 @@ pub fn evaluate(
 }
 
 /// Grid over the fluid, wall extrapolation, images, and the combined grid with its records.
-fn prepare(phys: &Physics, ws: &mut Workspace, stage: &Stage, radius: f64, cell: f64) {
+fn prepare(
+    phys: &Physics,
+    pool: Option<&rayon::ThreadPool>,
+    ws: &mut Workspace,
+    stage: &Stage,
+    radius: f64,
+    cell: f64,
+) {
     let n = stage.len();
     ws.grid_a.build_cells(&stage.x, cell);
     ws.grid_a.set_cell_max(&stage.h);
     if !phys.wall_used.is_empty() {
         let hmin = stage.h.iter().cloned().fold(f64::INFINITY, f64::min);
-        walls::extrapolate(phys, stage, &ws.grid_a, hmin, &mut ws.walls);
+        walls::extrapolate(phys, pool, stage, &ws.grid_a, hmin, &mut ws.walls);
     }
     ws.ghosts.clear();
     if phys.mirror && !ws.mesh_nodes.is_empty() {

@@ -23,6 +23,9 @@ pub struct WallValues {
     pub v: Vec<[f64; 3]>,
     pub p: Vec<f64>,
     pub rho: Vec<f64>,
+    /// Fluid part of the Shepard sums of each wall in use (Σw, Σw v_t, Σw p, Σw ρ), and
+    /// whether a fluid support reaches it.
+    sums: Vec<([f64; 6], bool)>,
 }
 
 impl WallValues {
@@ -34,9 +37,17 @@ impl WallValues {
     }
 }
 
+/// Below this many walls in use the fluid sums run on the calling thread.
+const PARALLEL_MIN: usize = 256;
+
 /// Updates `out` for the walls in use. `fluid_grid` bins the fluid positions of `stage`.
+///
+/// Two phases with the same operations in the same order as one serial loop: the fluid sums of
+/// every wall (independent, parallel over walls on `pool`), then, serially inner layers first,
+/// the inner-wall terms and the values.
 pub fn extrapolate(
     phys: &Physics,
+    pool: Option<&rayon::ThreadPool>,
     stage: &Stage,
     fluid_grid: &Grid,
     hmin: f64,
@@ -47,10 +58,11 @@ pub fn extrapolate(
         *a = false;
     }
     let k = &phys.kernel;
-    // Kernel constants of the last h seen (one h for all with fixed h).
-    let mut at = k.at(phys.fixed_h.unwrap_or(hmin.max(f64::MIN_POSITIVE)));
-    for (u, &w) in phys.wall_used.iter().enumerate() {
-        let w = w as usize;
+    let mut sums = std::mem::take(&mut out.sums);
+    sums.clear();
+    sums.resize(phys.wall_used.len(), ([0.0; 6], false));
+    let fluid_sums = |u: usize, o: &mut ([f64; 6], bool)| {
+        let w = phys.wall_used[u] as usize;
         let wall = &phys.walls[w];
         let xr = wall.position;
         let n = wall.normal;
@@ -71,8 +83,10 @@ pub fn extrapolate(
             }
         }
         if rad <= 0.0 {
-            continue;
+            return;
         }
+        // Kernel constants of the last h seen (one h for all with fixed h).
+        let mut at = k.at(phys.fixed_h.unwrap_or(hmin.max(f64::MIN_POSITIVE)));
         let (mut sw, mut sv, mut sp, mut sr) = (0.0, [0.0; 3], 0.0, 0.0);
         fluid_grid.for_each_row_within(xr, rad, |range| {
             for slot in range {
@@ -99,6 +113,31 @@ pub fn extrapolate(
                 sr += wgt * rho;
             }
         });
+        *o = ([sw, sv[0], sv[1], sv[2], sp, sr], true);
+    };
+    match pool {
+        Some(p) if sums.len() >= PARALLEL_MIN => {
+            use rayon::prelude::*;
+            p.install(|| {
+                sums.par_iter_mut()
+                    .with_min_len(64)
+                    .enumerate()
+                    .for_each(|(u, o)| fluid_sums(u, o))
+            })
+        }
+        _ => sums
+            .iter_mut()
+            .enumerate()
+            .for_each(|(u, o)| fluid_sums(u, o)),
+    }
+    for (u, &w) in phys.wall_used.iter().enumerate() {
+        let w = w as usize;
+        let (s, reached) = sums[u];
+        if !reached {
+            continue;
+        }
+        let n = phys.walls[w].normal;
+        let (mut sw, mut sv, mut sp, mut sr) = (s[0], [s[1], s[2], s[3]], s[4], s[5]);
         let (a, b) = (
             phys.wall_inner_start[u] as usize,
             phys.wall_inner_start[u + 1] as usize,
@@ -131,4 +170,5 @@ pub fn extrapolate(
         out.rho[w] = sr * inv;
         out.active[w] = true;
     }
+    out.sums = sums;
 }
