@@ -135,7 +135,8 @@ fn acoustic(quick: bool) -> Vec<Config> {
 
 fn scene_labels(c: &mut Config, sc: &str) {
     let (integ, kern, h, visc, bnd) = match sc {
-        "paper" => ("rk4", "cubic-spline", "fixed", "none", "none"),
+        // The shipped paper scene has the Morris–Monaghan switch (see its scene file).
+        "paper" => ("rk4", "cubic-spline", "fixed", "mm", "none"),
         _ => ("rk4", "cubic-spline", "variable", "mm", "mirror"),
     };
     c.integrator = integ.into();
@@ -329,11 +330,8 @@ fn paper(quick: bool) -> Vec<Config> {
             "in-process",
         ));
         v.push(p(
-            "paper viscosity mm",
-            &[
-                "sph.viscosity_alpha=1.0",
-                "sph.viscosity_switch=\"morris-monaghan\"",
-            ],
+            "paper inviscid (the paper's choice)",
+            &["sph.viscosity_alpha=0.0", "sph.viscosity_switch=\"none\""],
             1e-6,
             "in-process",
         ));
