@@ -67,6 +67,11 @@ impl RunOptions {
 /// Set by the signal handler; checked once per step.
 pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
+/// Whether Ctrl-C or SIGTERM has been received (see [`INTERRUPTED`]).
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(Ordering::Relaxed)
+}
+
 /// The coupler-side state that a checkpoint must carry besides the participants' own.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CouplerState {
@@ -488,7 +493,7 @@ fn run_inner(
         if last {
             break;
         }
-        if INTERRUPTED.load(Ordering::Relaxed) {
+        if interrupted() {
             return Err(RunError::Interrupted { step });
         }
 

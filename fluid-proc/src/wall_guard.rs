@@ -56,6 +56,18 @@ struct Face {
 }
 
 impl Face {
+    /// Whether the in-plane point lies within the face's tiles, extended by one tile beyond
+    /// its border (as [`Face::covers`] does).
+    fn within(&self, p: [f64; 2]) -> bool {
+        (0..2).all(|k| {
+            if self.spacing[k] == 0.0 {
+                return true;
+            }
+            let i = ((p[k] - self.origin[k]) / self.spacing[k]).round();
+            (-1.0..=self.cells[k] as f64).contains(&i)
+        })
+    }
+
     /// Whether the in-plane point `p` (coordinates along `u`) lies on the wall: on a covered
     /// tile, and not in the half of it that faces an open (hole) neighbour tile.
     fn covers(&self, p: [f64; 2]) -> bool {
@@ -104,20 +116,6 @@ impl Face {
             }
         }
         true
-    }
-}
-
-impl Face {
-    /// Whether the in-plane point lies within the face's tiles, extended by one tile beyond
-    /// its border (as [`Face::covers`] does).
-    fn within(&self, p: [f64; 2]) -> bool {
-        (0..2).all(|k| {
-            if self.spacing[k] == 0.0 {
-                return true;
-            }
-            let i = ((p[k] - self.origin[k]) / self.spacing[k]).round();
-            (-1.0..=self.cells[k] as f64).contains(&i)
-        })
     }
 }
 

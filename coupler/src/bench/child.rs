@@ -99,8 +99,7 @@ pub fn run_child<C: Serialize, T: DeserializeOwned>(
         // Ctrl-C or SIGTERM to the parent (the worker has its own process group and does not
         // see a terminal's signal): ask the worker to stop at the end of its step, as a budget
         // overrun does.
-        if term_sent.is_none() && crate::run::INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed)
-        {
+        if term_sent.is_none() && crate::run::interrupted() {
             // SAFETY: signalling our own child.
             unsafe { libc::kill(pid, libc::SIGTERM) };
             term_sent = Some(Instant::now());

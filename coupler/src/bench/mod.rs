@@ -91,13 +91,12 @@ pub fn run_bench(o: &BenchOptions) -> Result<Vec<Row>, String> {
     let mut csv = CsvWriter::create(&csv_path, COLUMNS)
         .map_err(|e| format!("{}: {e}", csv_path.display()))?;
     let mut rows: Vec<Row> = Vec::new();
-    let interrupted = || crate::run::INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed);
     'cases: for case in &cases {
         let configs = sweep::configs(case, o.quick);
         println!("── {case}: {} runs", configs.len());
         let mut reference: Option<f64> = None;
         for (k, mut cfg) in configs.into_iter().enumerate() {
-            if interrupted() {
+            if crate::run::interrupted() {
                 println!("interrupted: stopping the sweep; writing what was measured");
                 break 'cases;
             }

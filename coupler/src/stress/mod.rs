@@ -10,6 +10,7 @@
 
 use crate::bench::child::run_child;
 use crate::bench::config::{Config, Outcome};
+use crate::run::interrupted;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -397,10 +398,6 @@ fn trial(o: &StressOptions, axis: &str, value: f64, k: usize, cfg: Config) -> Tr
         details,
         nan_in_output: nan,
     }
-}
-
-fn interrupted() -> bool {
-    crate::run::INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed)
 }
 
 /// Runs one axis: the geometric sweep, then bisection between the last stable and the first
