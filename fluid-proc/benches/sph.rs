@@ -122,15 +122,16 @@ fn digest(s: &Solver) -> u64 {
 }
 
 fn cpu_report(scale: u32) {
-    // SPH_ONLY=scene: the paper scene alone (profiling).
-    let boxes = std::env::var("SPH_ONLY").map_or(true, |v| v != "scene");
+    // SPH_ONLY=scene: the paper scene alone; SPH_ONLY=paper or improved: that box scheme on one
+    // thread alone (profiling).
+    let only = std::env::var("SPH_ONLY").unwrap_or_default();
     for (name, choice) in [
         ("paper", SchemeChoice::Paper),
         ("improved", SchemeChoice::Improved),
     ] {
         for threads in [1u32, 2] {
-            if !boxes {
-                break;
+            if only == "scene" || (!only.is_empty() && (only != name || threads != 1)) {
+                continue;
             }
             let mut s = box_solver(choice, threads);
             let n = s.run.cur.len() as f64;
@@ -149,6 +150,9 @@ fn cpu_report(scale: u32) {
             s.advance(&[], &[]).unwrap();
             println!("         digest after one step {:016x}", digest(&s));
         }
+    }
+    if !only.is_empty() && only != "scene" {
+        return;
     }
     let mut s = Solver::new(&paper_tank(Integrator::Rk4)).unwrap();
     // SPH_REPS: the scene's step count (instruction counts under callgrind).

@@ -30,6 +30,8 @@ thread_local! {
     /// Per-thread scratch of the density pass: (r², r, m) of each listed neighbour, so the
     /// smoothing-length iteration sums contiguous values (no allocation once grown).
     static NEAR: RefCell<Vec<[f64; 3]>> = const { RefCell::new(Vec::new()) };
+    /// Per-thread scratch of the candidate scan (slots, compacted in place).
+    static CAND: RefCell<Vec<u32>> = const { RefCell::new(Vec::new()) };
 }
 
 /// Below this many fluid particles the passes run serially (waking threads costs more). The
@@ -81,6 +83,15 @@ struct ForceOut {
     vsig: f64,
 }
 
+/// A fluid particle's neighbour list and, per entry, what the density pass already knows of
+/// the pair: F_ij = ∂W/∂r / r at h_i (0 beyond i's support) and 1/r, so that the force pass
+/// needs no square root, division or kernel for them (the same values it would compute).
+#[derive(Debug, Default)]
+struct Nbrs {
+    slot: Vec<u32>,
+    geo: Vec<[f64; 2]>,
+}
+
 #[derive(Debug, Clone, Copy)]
 enum Src {
     Fluid(u32),
@@ -103,7 +114,7 @@ pub struct Workspace {
     force: Vec<ForceOut>,
     /// Neighbour lists (sorted slots within the search radius), one per fluid particle; each
     /// keeps its capacity from evaluation to evaluation.
-    lists: Vec<Vec<u32>>,
+    lists: Vec<Nbrs>,
     c: Vec<f64>,
     hb: Vec<f64>,
     xh: Vec<[f64; 4]>,
@@ -299,6 +310,58 @@ fn prepare(
         .extend(ws.recs.iter().map(|r| [r.v[0], r.v[1], r.v[2], r.m]));
 }
 
+/// Fixed h: the density-pass sums over i's list in its order (`CURL`: |∇×v| for the Balsara
+/// switch), and each entry's (F_ij, 1/r) into `geo`. `count` is the list length.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn fixed_sums<const CURL: bool>(
+    k: &crate::kernel::Kernel,
+    h: f64,
+    xi: [f64; 3],
+    vi: [f64; 3],
+    list: &[u32],
+    geo: &mut Vec<[f64; 2]>,
+    xh: &[[f64; 4]],
+    vm: &[[f64; 4]],
+    count: u32,
+) -> DensOut {
+    let a = k.at(h);
+    let (mut rho, mut nd, mut div) = (0.0, 0.0, 0.0);
+    let mut curl = [0.0; 3];
+    geo.clear();
+    for &slot in list {
+        let p = &xh[slot as usize];
+        let q = &vm[slot as usize];
+        let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let inv_r = 1.0 / r2.max(1e-300).sqrt();
+        let (w, f, _) = k.eval_at(&a, r2 * inv_r, inv_r);
+        geo.push([f, inv_r]);
+        let m = q[3];
+        rho += m * w;
+        nd += w;
+        let dv = [vi[0] - q[0], vi[1] - q[1], vi[2] - q[2]];
+        let mf = m * f;
+        div += mf * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
+        if CURL {
+            curl[0] += mf * (dv[1] * d[2] - dv[2] * d[1]);
+            curl[1] += mf * (dv[2] * d[0] - dv[0] * d[2]);
+            curl[2] += mf * (dv[0] * d[1] - dv[1] * d[0]);
+        }
+    }
+    DensOut {
+        rho,
+        h,
+        omega: 1.0,
+        nd,
+        nn: count.saturating_sub(1),
+        div_sum: div,
+        curl: (curl[0] * curl[0] + curl[1] * curl[1] + curl[2] * curl[2]).sqrt(),
+        count,
+        status: 0,
+    }
+}
+
 /// Density, number density, neighbour count, ∇·v, |∇×v| (and h for variable h).
 fn density_pass(
     phys: &Physics,
@@ -310,7 +373,7 @@ fn density_pass(
     let n = stage.len();
     ws.dens.clear();
     ws.dens.resize(n, DensOut::default());
-    ws.lists.resize_with(n, Vec::new);
+    ws.lists.resize_with(n, Nbrs::default);
     let grid = &ws.grid_b;
     let xh = &ws.xh;
     let k = phys.kernel;
@@ -325,182 +388,200 @@ fn density_pass(
         _ => h * h * h,
     };
     let vm = &ws.vm;
-    for_each2(pool, &mut ws.dens, &mut ws.lists, |i, o, list| {
+    let curl_on = matches!(phys.viscosity.switch, ViscositySwitch::Balsara);
+    let sums_fixed = if curl_on {
+        fixed_sums::<true>
+    } else {
+        fixed_sums::<false>
+    };
+    for_each2(pool, &mut ws.dens, &mut ws.lists, |i, o, nbrs| {
+        let Nbrs { slot: list, geo } = nbrs;
         NEAR.with(|cell| {
-            let near = &mut *cell.borrow_mut();
-            let xi = stage.x[i];
-            let vi = stage.v[i];
-            let mi = phys.mass[i];
-            let hi0 = stage.h[i];
-            // Neighbour list: every record within the list radius, in sorted order.
-            list.clear();
-            near.clear();
-            // Search radius: own support and the largest support around (iterated to a fixed point).
-            let mut rad = reach * hi0;
-            for _ in 0..if fixed_h { 0 } else { 4 } {
-                let r = reach * hi0.max(grid.max_within(xi, rad));
-                if r <= rad {
-                    break;
+            CAND.with(|cand| {
+                let near = &mut *cell.borrow_mut();
+                let cand = &mut *cand.borrow_mut();
+                let xi = stage.x[i];
+                let vi = stage.v[i];
+                let mi = phys.mass[i];
+                let hi0 = stage.h[i];
+                // Neighbour list: every record within the list radius, in sorted order.
+                list.clear();
+                near.clear();
+                // Search radius: own support and the largest support around (iterated to a fixed point).
+                let mut rad = reach * hi0;
+                for _ in 0..if fixed_h { 0 } else { 4 } {
+                    let r = reach * hi0.max(grid.max_within(xi, rad));
+                    if r <= rad {
+                        break;
+                    }
+                    rad = r;
                 }
-                rad = r;
-            }
-            if let Some(h) = phys.fixed_h {
-                // Fixed h: the list radius is the support, so the density sums are taken in the
-                // scan itself (same pairs, same order, same operations as a second pass).
-                let r2max = (SUPPORT * h) * (SUPPORT * h);
-                let a = k.at(h);
-                let (mut rho, mut nd, mut nn, mut div) = (0.0, 0.0, 0u32, 0.0);
-                let mut curl = [0.0; 3];
+                // The scan keeps every candidate within the list radius without a branch: each slot
+                // is written at the cursor, which advances only if the candidate is near (a
+                // neighbour is ≈ a quarter of the candidates, too random a branch to predict).
+                let mut n = 0usize;
+                if let Some(h) = phys.fixed_h {
+                    // Fixed h: one list radius (the support) for every pair.
+                    let rl2 = (reach * h) * (reach * h);
+                    grid.for_each_row_within(xi, rad, |range| {
+                        let base = range.start;
+                        let need = n + range.len();
+                        if cand.len() < need {
+                            cand.resize(need, 0);
+                        }
+                        let buf = &mut cand[n..need];
+                        let mut k = 0usize;
+                        for (off, p) in xh[range].iter().enumerate() {
+                            let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
+                            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                            buf[k] = (base + off) as u32;
+                            k += (r2 < rl2) as usize;
+                        }
+                        n += k;
+                    });
+                    list.clear();
+                    list.extend_from_slice(&cand[..n]);
+                    o.count = n as u32;
+                    *o = sums_fixed(&k, h, xi, vi, list, geo, xh, vm, o.count);
+                    if !summation {
+                        o.rho = stage.rho[i];
+                    }
+                    return;
+                }
                 grid.for_each_row_within(xi, rad, |range| {
                     let base = range.start;
-                    for (off, (p, q)) in xh[range.clone()].iter().zip(&vm[range]).enumerate() {
+                    let need = n + range.len();
+                    if cand.len() < need {
+                        cand.resize(need, 0);
+                    }
+                    let buf = &mut cand[n..need];
+                    let mut k = 0usize;
+                    for (off, p) in xh[range].iter().enumerate() {
                         let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
                         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
                         let hm = if p[3] > hi0 { p[3] } else { hi0 };
                         let rl = reach * hm;
-                        if r2 < rl * rl {
-                            list.push((base + off) as u32);
+                        buf[k] = (base + off) as u32;
+                        k += (r2 < rl * rl) as usize;
+                    }
+                    n += k;
+                });
+                list.clear();
+                list.extend_from_slice(&cand[..n]);
+                o.count = n as u32;
+                for &slot in list.iter() {
+                    let p = &xh[slot as usize];
+                    let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    near.push([r2, 0.0, vm[slot as usize][3]]);
+                }
+                let list = &list[..];
+                // r once per pair, not once per Newton iteration.
+                for e in near.iter_mut() {
+                    e[1] = e[0].sqrt();
+                }
+                let near = &near[..];
+                // Sum at a given h: (ρ, Σ m ∂W/∂h).
+                let sums = |h: f64| -> (f64, f64) {
+                    let r2max = (SUPPORT * h) * (SUPPORT * h);
+                    let a = k.at(h);
+                    let (mut rho, mut drho) = (0.0, 0.0);
+                    for e in near {
+                        if e[0] < r2max {
+                            let (w, dwdh) = k.w_dh_at(&a, e[1]);
+                            rho += e[2] * w;
+                            drho += e[2] * dwdh;
                         }
-                        if r2 < rl * rl && r2 < r2max {
-                            let inv_r = 1.0 / r2.max(1e-300).sqrt();
-                            let (w, f, _) = k.eval_at(&a, r2 * inv_r, inv_r);
-                            let m = q[3];
-                            rho += m * w;
-                            nd += w;
-                            nn += 1;
-                            let dv = [vi[0] - q[0], vi[1] - q[1], vi[2] - q[2]];
-                            let mf = m * f;
-                            div += mf * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
+                    }
+                    (rho, drho)
+                };
+                // g(h) = h^d ρ_sum(h) − m η^d is non-decreasing in h: Newton inside a bracket.
+                let target = mi * eta_d;
+                let hcap = grow * hi0;
+                let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
+                let mut h = stage.h[i].min(hcap);
+                let mut converged = false;
+                for _ in 0..100 {
+                    let (rho, drho) = sums(h);
+                    let hd = powd(h);
+                    let g = hd * rho - target;
+                    if g < 0.0 {
+                        lo = lo.max(h);
+                    } else {
+                        hi = hi.min(h);
+                    }
+                    let dg = dim * hd / h * rho + hd * drho;
+                    let mut hn = if dg > 0.0 { h - g / dg } else { f64::NAN };
+                    if !(hn > lo && hn < hi) || !hn.is_finite() {
+                        hn = if hi.is_finite() {
+                            0.5 * (lo + hi)
+                        } else {
+                            2.0 * h
+                        };
+                    }
+                    if hn > hcap {
+                        if h >= hcap && g < 0.0 {
+                            o.status = 1;
+                            o.h = h;
+                            return;
+                        }
+                        hn = hcap;
+                    }
+                    let done = (hn - h).abs() <= 1e-11 * h;
+                    h = hn;
+                    if done {
+                        converged = true;
+                        break;
+                    }
+                }
+                if !converged {
+                    o.status = 2;
+                    o.h = h;
+                    return;
+                }
+                // Full pass at the final h.
+                let r2max = (SUPPORT * h) * (SUPPORT * h);
+                let a = k.at(h);
+                let (mut rho, mut drho, mut nd, mut nn, mut div) = (0.0, 0.0, 0.0, 0u32, 0.0);
+                let mut curl = [0.0; 3];
+                geo.clear();
+                for (&slot, e) in list.iter().zip(near) {
+                    let r2 = e[0];
+                    let inv_r = 1.0 / r2.max(1e-300).sqrt();
+                    if r2 < r2max {
+                        let p = &xh[slot as usize];
+                        let q = &vm[slot as usize];
+                        let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
+                        let (w, f, dwdh) = k.eval_at(&a, r2 * inv_r, inv_r);
+                        geo.push([f, inv_r]);
+                        let m = q[3];
+                        rho += m * w;
+                        drho += m * dwdh;
+                        nd += w;
+                        nn += 1;
+                        let dv = [vi[0] - q[0], vi[1] - q[1], vi[2] - q[2]];
+                        let mf = m * f;
+                        div += mf * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
+                        if curl_on {
                             curl[0] += mf * (dv[1] * d[2] - dv[2] * d[1]);
                             curl[1] += mf * (dv[2] * d[0] - dv[0] * d[2]);
                             curl[2] += mf * (dv[0] * d[1] - dv[1] * d[0]);
                         }
+                    } else {
+                        // Beyond i's support (inside j's): the kernel gradient there is +0.
+                        geo.push([0.0, inv_r]);
                     }
-                });
-                o.count = list.len() as u32;
-                o.rho = if summation { rho } else { stage.rho[i] };
+                }
+                // Variable h always sums the density.
+                o.rho = rho;
                 o.h = h;
-                o.omega = 1.0;
+                o.omega = 1.0 + h / (dim * rho) * drho;
                 o.nd = nd;
                 o.nn = nn.saturating_sub(1);
                 o.div_sum = div;
                 o.curl = (curl[0] * curl[0] + curl[1] * curl[1] + curl[2] * curl[2]).sqrt();
                 o.status = 0;
-                return;
-            }
-            grid.for_each_row_within(xi, rad, |range| {
-                let base = range.start;
-                for (off, (p, q)) in xh[range.clone()].iter().zip(&vm[range]).enumerate() {
-                    let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
-                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                    let hm = if p[3] > hi0 { p[3] } else { hi0 };
-                    let rl = reach * hm;
-                    if r2 < rl * rl {
-                        list.push((base + off) as u32);
-                        near.push([r2, 0.0, q[3]]);
-                    }
-                }
-            });
-            o.count = list.len() as u32;
-            let list = &list[..];
-            // r once per pair, not once per Newton iteration.
-            for e in near.iter_mut() {
-                e[1] = e[0].sqrt();
-            }
-            let near = &near[..];
-            // Sum at a given h: (ρ, Σ m ∂W/∂h).
-            let sums = |h: f64| -> (f64, f64) {
-                let r2max = (SUPPORT * h) * (SUPPORT * h);
-                let a = k.at(h);
-                let (mut rho, mut drho) = (0.0, 0.0);
-                for e in near {
-                    if e[0] < r2max {
-                        let (w, dwdh) = k.w_dh_at(&a, e[1]);
-                        rho += e[2] * w;
-                        drho += e[2] * dwdh;
-                    }
-                }
-                (rho, drho)
-            };
-            // g(h) = h^d ρ_sum(h) − m η^d is non-decreasing in h: Newton inside a bracket.
-            let target = mi * eta_d;
-            let hcap = grow * hi0;
-            let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
-            let mut h = stage.h[i].min(hcap);
-            let mut converged = false;
-            for _ in 0..100 {
-                let (rho, drho) = sums(h);
-                let hd = powd(h);
-                let g = hd * rho - target;
-                if g < 0.0 {
-                    lo = lo.max(h);
-                } else {
-                    hi = hi.min(h);
-                }
-                let dg = dim * hd / h * rho + hd * drho;
-                let mut hn = if dg > 0.0 { h - g / dg } else { f64::NAN };
-                if !(hn > lo && hn < hi) || !hn.is_finite() {
-                    hn = if hi.is_finite() {
-                        0.5 * (lo + hi)
-                    } else {
-                        2.0 * h
-                    };
-                }
-                if hn > hcap {
-                    if h >= hcap && g < 0.0 {
-                        o.status = 1;
-                        o.h = h;
-                        return;
-                    }
-                    hn = hcap;
-                }
-                let done = (hn - h).abs() <= 1e-11 * h;
-                h = hn;
-                if done {
-                    converged = true;
-                    break;
-                }
-            }
-            if !converged {
-                o.status = 2;
-                o.h = h;
-                return;
-            }
-            // Full pass at the final h.
-            let r2max = (SUPPORT * h) * (SUPPORT * h);
-            let a = k.at(h);
-            let (mut rho, mut drho, mut nd, mut nn, mut div) = (0.0, 0.0, 0.0, 0u32, 0.0);
-            let mut curl = [0.0; 3];
-            for (&slot, e) in list.iter().zip(near) {
-                let r2 = e[0];
-                if r2 < r2max {
-                    let p = &xh[slot as usize];
-                    let q = &vm[slot as usize];
-                    let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
-                    let inv_r = 1.0 / r2.max(1e-300).sqrt();
-                    let (w, f, dwdh) = k.eval_at(&a, r2 * inv_r, inv_r);
-                    let m = q[3];
-                    rho += m * w;
-                    drho += m * dwdh;
-                    nd += w;
-                    nn += 1;
-                    let dv = [vi[0] - q[0], vi[1] - q[1], vi[2] - q[2]];
-                    let mf = m * f;
-                    div += mf * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
-                    curl[0] += mf * (dv[1] * d[2] - dv[2] * d[1]);
-                    curl[1] += mf * (dv[2] * d[0] - dv[0] * d[2]);
-                    curl[2] += mf * (dv[0] * d[1] - dv[1] * d[0]);
-                }
-            }
-            // Variable h always sums the density.
-            o.rho = rho;
-            o.h = h;
-            o.omega = 1.0 + h / (dim * rho) * drho;
-            o.nd = nd;
-            o.nn = nn.saturating_sub(1);
-            o.div_sum = div;
-            o.curl = (curl[0] * curl[0] + curl[1] * curl[1] + curl[2] * curl[2]).sqrt();
-            o.status = 0;
+            })
         })
     });
     for (i, o) in ws.dens.iter().enumerate() {
@@ -597,6 +678,108 @@ fn finish_density(
     Ok(())
 }
 
+/// The scheme's constants for the pair sums.
+struct PairCtx {
+    k: crate::kernel::Kernel,
+    beta_ratio: f64,
+    beta_sig: f64,
+    cond: f64,
+}
+
+/// Particle i's own values in the pair sums.
+struct Own {
+    x: [f64; 3],
+    v: [f64; 3],
+    h: f64,
+    pterm: f64,
+    c: f64,
+    rho: f64,
+    alpha: f64,
+    e: f64,
+    p: f64,
+}
+
+/// Σ_j over i's list: acceleration, energy rate, signal velocity. `FIXED`: one h for all;
+/// `VISC`: artificial viscosity on (α > 0); `COND`: artificial conductivity on.
+#[inline(always)]
+fn pair_sums<const FIXED: bool, const VISC: bool, const COND: bool>(
+    ctx: &PairCtx,
+    own: &Own,
+    nbrs: &Nbrs,
+    recs: &[Rec],
+) -> ForceOut {
+    let k = ctx.k;
+    let (xi, vi, hi, pi, ci) = (own.x, own.v, own.h, own.pterm, own.c);
+    let mut acc = [0.0; 3];
+    let mut dedt = 0.0;
+    let mut vsig = 2.0 * ci;
+    for (&slot, &[fi, inv_r]) in nbrs.slot.iter().zip(&nbrs.geo) {
+        let rec = &recs[slot as usize];
+        let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let hj = if FIXED || rec.h > 0.0 { rec.h } else { hi };
+        let hm = if FIXED || hj <= hi { hi } else { hj };
+        if r2 >= (SUPPORT * hm) * (SUPPORT * hm) || r2 == 0.0 {
+            continue;
+        }
+        let r = r2 * inv_r;
+        let fj = if FIXED || hj == hi {
+            fi
+        } else {
+            k.grad_at(&k.at(hj), r, inv_r)
+        };
+        let fb = 0.5 * (fi + fj);
+        let dv = [vi[0] - rec.v[0], vi[1] - rec.v[1], vi[2] - rec.v[2]];
+        let vr = dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2];
+        let mut pi_visc = 0.0;
+        if VISC && vr < 0.0 {
+            let hb = 0.5 * (hi + hj);
+            let mu = hb * vr / (r2 + 0.01 * hb * hb);
+            let cb = 0.5 * (ci + rec.c);
+            let rhob = 0.5 * (own.rho + rec.rho);
+            let ai = own.alpha;
+            let aij = if rec.alpha < 0.0 {
+                ai
+            } else {
+                0.5 * (ai + rec.alpha)
+            };
+            pi_visc = (-aij * cb * mu + ctx.beta_ratio * aij * mu * mu) / rhob;
+        }
+        let m = rec.m;
+        let coef_i = m * pi * fi;
+        let coef_j = m * rec.pterm * fj;
+        let coef_v = m * pi_visc * fb;
+        let s = coef_i + coef_j + coef_v;
+        acc[0] -= s * d[0];
+        acc[1] -= s * d[1];
+        acc[2] -= s * d[2];
+        if rec.conducts == 0.0 {
+            // A fixed wall particle never moves, so it does no work on the gas: the heat
+            // of the pair must balance the work of its force on i exactly,
+            // m_i de_i = −m_i a_i·v_i, i.e. de_i += s (v_i·r_ij) with the wall's true
+            // velocity 0 (its extrapolated slip velocity enters only the continuity
+            // equation and the viscosity switch). The symmetric ½ (v_i − v_j) form
+            // would let the walls heat or cool the gas.
+            dedt += s * (vi[0] * d[0] + vi[1] * d[1] + vi[2] * d[2]);
+        } else if FIXED {
+            dedt += 0.5 * s * vr;
+        } else {
+            dedt += (coef_i + 0.5 * coef_v) * vr;
+        }
+        if COND {
+            let rhob = 0.5 * (own.rho + rec.rho);
+            let vu = ((own.p - rec.p).abs() / rhob).sqrt();
+            dedt += rec.conducts * m * ctx.cond * vu * (own.e - rec.e) / rhob * fb * r;
+        }
+        let w = vr * inv_r;
+        let vs = ci + rec.c - ctx.beta_sig * w.min(0.0);
+        if vs > vsig {
+            vsig = vs;
+        }
+    }
+    ForceOut { acc, dedt, vsig }
+}
+
 /// Accelerations, energy rates and signal velocities.
 fn force_pass(
     phys: &Physics,
@@ -624,91 +807,41 @@ fn force_pass(
     let (c, alpha_eff, pterm) = (&ws.c, &ws.alpha_eff, &ws.pterm);
     let p_all = &out.p;
     let lists = &ws.lists;
+    let ctx = PairCtx {
+        k,
+        beta_ratio,
+        beta_sig,
+        cond,
+    };
+    // One loop per combination of the scheme's switches: the per-pair work holds no test of a
+    // switch and keeps to the fields it needs (same operations, same order: same bits).
+    let sums: fn(&PairCtx, &Own, &Nbrs, &[Rec]) -> ForceOut = match (fixed, visc_on, cond > 0.0) {
+        (true, false, false) => pair_sums::<true, false, false>,
+        (true, true, false) => pair_sums::<true, true, false>,
+        (true, false, true) => pair_sums::<true, false, true>,
+        (true, true, true) => pair_sums::<true, true, true>,
+        (false, false, false) => pair_sums::<false, false, false>,
+        (false, true, false) => pair_sums::<false, true, false>,
+        (false, false, true) => pair_sums::<false, false, true>,
+        (false, true, true) => pair_sums::<false, true, true>,
+    };
     for_each(pool, &mut ws.force, |i, o| {
-        let list = &lists[i][..];
-        let xi = stage.x[i];
-        let vi = stage.v[i];
         let hi = stage.h[i];
-        let at_i = k.at(hi);
-        let pi = pterm[i];
-        let ci = c[i];
-        let rhoi = stage.rho[i];
-        let ai = alpha_eff[i];
-        let ei = stage.e[i];
-        let p_i = p_all[i];
-        let mut acc = [0.0; 3];
-        let mut dedt = 0.0;
-        let mut vsig = 2.0 * ci;
-        {
-            for &slot in list {
-                let rec = &recs[slot as usize];
-                let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
-                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                let hj = if rec.h > 0.0 { rec.h } else { hi };
-                let hm = if hj > hi { hj } else { hi };
-                if r2 >= (SUPPORT * hm) * (SUPPORT * hm) || r2 == 0.0 {
-                    continue;
-                }
-                let inv_r = 1.0 / r2.sqrt();
-                let r = r2 * inv_r;
-                let fi = k.grad_at(&at_i, r, inv_r);
-                let fj = if fixed || hj == hi {
-                    fi
-                } else {
-                    k.grad_at(&k.at(hj), r, inv_r)
-                };
-                let fb = 0.5 * (fi + fj);
-                let dv = [vi[0] - rec.v[0], vi[1] - rec.v[1], vi[2] - rec.v[2]];
-                let vr = dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2];
-                let mut pi_visc = 0.0;
-                if visc_on && vr < 0.0 {
-                    let hb = 0.5 * (hi + hj);
-                    let mu = hb * vr / (r2 + 0.01 * hb * hb);
-                    let cb = 0.5 * (ci + rec.c);
-                    let rhob = 0.5 * (rhoi + rec.rho);
-                    let aij = if rec.alpha < 0.0 {
-                        ai
-                    } else {
-                        0.5 * (ai + rec.alpha)
-                    };
-                    pi_visc = (-aij * cb * mu + beta_ratio * aij * mu * mu) / rhob;
-                }
-                let m = rec.m;
-                let coef_i = m * pi * fi;
-                let coef_j = m * rec.pterm * fj;
-                let coef_v = m * pi_visc * fb;
-                let s = coef_i + coef_j + coef_v;
-                acc[0] -= s * d[0];
-                acc[1] -= s * d[1];
-                acc[2] -= s * d[2];
-                if rec.conducts == 0.0 {
-                    // A fixed wall particle never moves, so it does no work on the gas: the heat
-                    // of the pair must balance the work of its force on i exactly,
-                    // m_i de_i = −m_i a_i·v_i, i.e. de_i += s (v_i·r_ij) with the wall's true
-                    // velocity 0 (its extrapolated slip velocity enters only the continuity
-                    // equation and the viscosity switch). The symmetric ½ (v_i − v_j) form
-                    // would let the walls heat or cool the gas.
-                    dedt += s * (vi[0] * d[0] + vi[1] * d[1] + vi[2] * d[2]);
-                } else if fixed {
-                    dedt += 0.5 * s * vr;
-                } else {
-                    dedt += (coef_i + 0.5 * coef_v) * vr;
-                }
-                if cond > 0.0 {
-                    let rhob = 0.5 * (rhoi + rec.rho);
-                    let vu = ((p_i - rec.p).abs() / rhob).sqrt();
-                    dedt += rec.conducts * m * cond * vu * (ei - rec.e) / rhob * fb * r;
-                }
-                let w = vr * inv_r;
-                let vs = ci + rec.c - beta_sig * w.min(0.0);
-                if vs > vsig {
-                    vsig = vs;
-                }
-            }
+        let own = Own {
+            x: stage.x[i],
+            v: stage.v[i],
+            h: hi,
+            pterm: pterm[i],
+            c: c[i],
+            rho: stage.rho[i],
+            alpha: alpha_eff[i],
+            e: stage.e[i],
+            p: p_all[i],
+        };
+        *o = sums(&ctx, &own, &lists[i], recs);
+        if !energy {
+            o.dedt = 0.0;
         }
-        o.acc = acc;
-        o.dedt = if energy { dedt } else { 0.0 };
-        o.vsig = vsig;
     });
     let mut dt = f64::INFINITY;
     for i in 0..n {
