@@ -186,8 +186,11 @@ pub fn evaluate(
     out.resize(n);
     let hmax = stage.h.iter().cloned().fold(0.0, f64::max);
     // Variable h: each h_i may grow by `grow` over its guess within one evaluation; the lists
-    // hold every pair closer than 2·grow·max(h_i, h_j), which covers the final supports.
-    let mut grow: f64 = if phys.fixed_h.is_some() { 1.0 } else { 1.3 };
+    // hold every pair closer than 2·grow·max(h_i, h_j), which covers the final supports. The
+    // guess is the last evaluation's h, a few per cent off at most: 1.1 keeps the lists at
+    // 1.1³ ≈ 1.33 supports (1.3 gave 2.2, and the improved box 28 % more CPU time); a particle
+    // that needs more retries the pass with grow × 1.5.
+    let mut grow: f64 = if phys.fixed_h.is_some() { 1.0 } else { 1.1 };
     let mut attempt = 0;
     loop {
         // Cells of grow·h (at least a quarter of the largest h): a particle searches as many
