@@ -218,8 +218,16 @@ impl Default for SphSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ContactSection {
+    /// Penalty constant ε [N/m]. With `penetration_budget` set it is the smallest ε used, and
+    /// after [`Scene::parse`] this field holds the ε in force (see [`ContactSection::budget_penalty`]).
     pub penalty: f64,
     pub offset: f64,
+    /// Penetration budget δ [m] (optional): raise ε to m (v_max/δ)² so that a particle arriving
+    /// at the escape speed v_max = 2c₀/(κ−1) of the gas penetrates at most δ, whatever its mass
+    /// (the particle mass grows with the tank pressure, c₀ does not). The penalty oscillator then
+    /// has √(m/ε) = δ/v_max, so the coupling step needs δ ≥ v_max·dt (ω dt ≤ 1, see
+    /// `contact::penalty_step`); allowed v_max·dt ≤ δ ≤ tube.radius. Unset: ε = `penalty`.
+    pub penetration_budget: Option<f64>,
     /// Only particles inside the membrane's box (grown by 2h) are reported by the fluid and
     /// searched; `false` sends and searches every particle (to measure what the box saves).
     pub restrict_to_membrane_box: bool,
@@ -230,8 +238,18 @@ impl Default for ContactSection {
         ContactSection {
             penalty: 7000.0,
             offset: 0.0,
+            penetration_budget: None,
             restrict_to_membrane_box: true,
         }
+    }
+}
+
+impl ContactSection {
+    /// ε = m (v_max/δ)² of the penetration budget for particles of mass `mass` and escape
+    /// speed `v_max` (None without a budget).
+    pub fn budget_penalty(&self, mass: f64, v_max: f64) -> Option<f64> {
+        self.penetration_budget
+            .map(|d| crate::contact::penalty_step::penalty_for_budget(mass, v_max, d))
     }
 }
 
@@ -312,7 +330,14 @@ impl Scene {
                 message,
             }
         })?;
+        let mut scene = scene;
         scene.validate(source, file)?;
+        // The penalty in force: raised to the penetration budget's ε where that is stiffer.
+        let d = scene.derived();
+        let v_max = crate::contact::penalty_step::escape_speed(d.sound_speed, scene.gas.kappa);
+        if let Some(eps) = scene.contact.budget_penalty(d.particle_mass, v_max) {
+            scene.contact.penalty = scene.contact.penalty.max(eps);
+        }
         Ok(scene)
     }
 
@@ -540,6 +565,24 @@ impl Scene {
         let c = &self.contact;
         open_low("contact", "penalty", c.penalty, 0.0, 1e15, " N/m")?;
         range("contact", "offset", c.offset, 0.0, edge, " m")?;
+        if let Some(delta) = c.penetration_budget {
+            // ω dt = v_max dt/δ ≤ 1 for the budget's ε; more than the tube radius is no bound.
+            let d = self.derived();
+            let v_max = crate::contact::penalty_step::escape_speed(d.sound_speed, g.kappa);
+            let lo = v_max * r.dt;
+            let hi = if tb.enabled { tb.radius } else { edge };
+            if !(delta.is_finite() && delta >= lo && delta <= hi) {
+                return Err(err(
+                    "contact",
+                    "penetration_budget",
+                    format!(
+                        "value {delta} is out of range; allowed {lo:.4e} to {hi} m (at least the escape speed 2c₀/(κ−1) = {v_max:.1} m/s × run.dt = {} s, for a stable penalty oscillator; at most {})",
+                        r.dt,
+                        if tb.enabled { "tube.radius" } else { "the tank edge" }
+                    ),
+                ));
+            }
+        }
         let st = &self.structure;
         if let Some(m) = &st.model {
             choice(
@@ -759,6 +802,42 @@ mod tests {
         let e = Scene::parse(src, "s.toml").unwrap_err();
         assert_eq!(e.line, Some(3));
         assert!(e.to_string().contains("presure"), "{e}");
+    }
+
+    #[test]
+    fn penetration_budget_follows_the_particle_mass() {
+        // Unset: the paper's ε, exactly.
+        assert_eq!(Scene::default_scene().contact.penalty, 7000.0);
+        let scene = |p: f64, delta: f64| {
+            let src = format!(
+                "name = \"x\"\n[gas]\npressure = {p:e}\n[contact]\npenetration_budget = {delta:e}\n"
+            );
+            Scene::parse(&src, "s.toml").unwrap_or_else(|e| panic!("{e}"))
+        };
+        let (lo, hi) = (scene(1e5, 5e-3), scene(1e7, 5e-3));
+        let d = hi.derived();
+        let v = crate::contact::penalty_step::escape_speed(d.sound_speed, 1.4);
+        // At 100× the pressure: ε = m (v/δ)², the penetration at v is δ, the step limit is the
+        // same as at 1× (√(m/ε) = δ/v).
+        let eps = hi.contact.penalty;
+        assert!((v * (d.particle_mass / eps).sqrt() - 5e-3).abs() < 1e-12);
+        let dl = lo.derived();
+        let r = (d.particle_mass / eps).sqrt() / (dl.particle_mass / lo.contact.penalty).sqrt();
+        assert!((r - 1.0).abs() < 1e-9, "{r}");
+        // The written penalty is a floor: a budget wider than its penetration keeps it.
+        assert_eq!(scene(1e5, 9e-3).contact.penalty, 7000.0);
+    }
+
+    #[test]
+    fn penetration_budget_out_of_range_names_key_and_range() {
+        let src = "name = \"x\"\n[contact]\npenalty = 7000.0\npenetration_budget = 1.0e-4\n";
+        let e = Scene::parse(src, "s.toml").unwrap_err();
+        assert_eq!(e.line, Some(4));
+        let m = e.to_string();
+        assert!(m.starts_with("s.toml:4: key 'contact.penetration_budget': value 0.0001 is out of range; allowed 1.7"), "{m}");
+        assert!(m.contains("to 0.01 m"), "{m}");
+        let src = "name = \"x\"\n[contact]\npenetration_budget = 0.02\n";
+        assert!(Scene::parse(src, "s.toml").is_err());
     }
 
     #[test]

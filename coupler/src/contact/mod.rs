@@ -29,6 +29,7 @@ mod error;
 pub mod grid;
 pub mod guard;
 pub mod penalty;
+pub mod penalty_step;
 pub mod rng;
 pub mod search;
 pub mod testmesh;

@@ -4,12 +4,15 @@
 //! Every run is a child process under a wall-clock budget ([`crate::bench::child`]), so a run
 //! that hangs is stopped and reported, never waited for. A run counts as stable when it
 //! finished with status "ok", its final state is finite, no particle leaked out of the gas
-//! domain, and its output files hold no NaN/inf. An unstable run is reported with the reason its
+//! domain, its output files hold no NaN/inf, and (scene runs) its energy drifted by less than
+//! [`MAX_ENERGY_DRIFT`]; a penalty bounce must gain less than [`MAX_MEAN_IMPACT_GAIN`] per
+//! impact averaged over the entry phase. An unstable run is reported with the reason its
 //! stability guard gave (status "unstable" and message), or "failed"/"timeout" when no guard
 //! caught it — which is itself a finding.
 
 use crate::bench::child::run_child;
 use crate::bench::config::{Config, Outcome};
+use crate::contact::penalty_step::{stable_dt, stable_penalty, HARD_OMEGA_DT, OMEGA_DT};
 use crate::run::interrupted;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -17,11 +20,11 @@ use std::time::Duration;
 
 /// The axes, in the order they run: (name, what is varied).
 pub const AXES: &[(&str, &str)] = &[
-    ("pressure-ratio", "paper scene, tank pressure 100 kPa × r into the evacuated tube"),
+    ("pressure-ratio", "paper scene, tank pressure 100 kPa × r into the evacuated tube, with the penalty raised to a penetration budget of 5 mm (contact.penetration_budget) as the particle mass grows"),
     ("dt-coupled", "paper scene, coupling dt (both participants sub-cycle; the penalty force is held over dt)"),
     ("dt-fluid-cfl", "rest tank alone, dt as a multiple k of the fluid's predicted CFL step (courant 0.3), no sub-cycling"),
     ("dt-membrane", "paper scene, membrane sub-step as a multiple (structure option safety=) of its predicted stable step"),
-    ("dt-penalty", "particle bounce with the penalty force applied as an impulse each step (as the coupler does), dt as a multiple of 2√(m/ε)"),
+    ("dt-penalty", "particle bounce off a fixed patch with the penalty force applied as an impulse each step (as the coupler does), dt as a multiple of 2√(m/ε)"),
     ("penalty", "paper scene, penalty constant ε over four decades at dt = 1 µs"),
     ("jitter", "rest tank, lattice jittered by ±a·dx per axis"),
     ("clump", "rest tank, lattice pairs pulled together by a·dx"),
@@ -101,9 +104,37 @@ pub fn select_axes(names: &[String]) -> Result<Vec<String>, String> {
     Ok(names.to_vec())
 }
 
-/// Paper mass and penalty: the penalty oscillator's critical step 2√(m/ε).
+/// Paper mass and penalty: the two-sided linear oscillator's critical step 2√(m/ε) (the unit
+/// of the dt-penalty axis; the one-sided contact's limit is √(μ/ε), see
+/// [`crate::contact::penalty_step`]).
 fn penalty_critical(m: f64, eps: f64) -> f64 {
     2.0 * (m / eps).sqrt()
+}
+
+/// Penetration budget of the pressure-ratio axis [m]: half the paper's tube radius.
+pub const PRESSURE_AXIS_BUDGET: f64 = 5e-3;
+
+/// The penalty oscillator of a paper-scene run with `overrides`: (particle mass, lightest free
+/// film node, reduced mass μ, ε in force, ω Δt = Δt √(ε/μ)), the worst case of a contact at a
+/// node (a contact inside a face sees a heavier target, [`crate::contact::penalty_step::target_mass`]).
+pub fn penalty_oscillator(overrides: &[String], dt: Option<f64>) -> Option<[f64; 5]> {
+    use crate::contact::penalty_step::{lumped_node_masses, reduced_mass};
+    let (scene, _) = crate::bench::worker::scene_with("paper", overrides).ok()?;
+    let built = crate::build::build(&scene).ok()?;
+    let st = built.structure.as_ref()?;
+    let masses = lumped_node_masses(
+        &st.mesh.positions,
+        &st.mesh.triangles,
+        &st.mesh.fixed,
+        st.material.thickness,
+        st.material.density,
+    );
+    let m_node = masses.iter().copied().fold(f64::INFINITY, f64::min);
+    let m_p = built.derived.particle_mass;
+    let mu = reduced_mass(m_p, m_node);
+    let eps = scene.contact.penalty;
+    let dt = dt.unwrap_or(scene.run.dt);
+    Some([m_p, m_node, mu, eps, dt * (eps / mu).sqrt()])
 }
 
 struct AxisPlan {
@@ -137,10 +168,15 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
             },
             bisect: if quick { 0 } else { 2 },
             make: Box::new(move |r| {
+                // A user raising the pressure keeps the penetration bounded: ε follows the
+                // particle mass (ε = m (v_max/δ)², never below the paper's 7000 N/m).
                 paper(
                     "pressure-ratio",
                     steps,
-                    vec![format!("gas.pressure={:e}", 1e5 * r)],
+                    vec![
+                        format!("gas.pressure={:e}", 1e5 * r),
+                        format!("contact.penetration_budget={PRESSURE_AXIS_BUDGET:e}"),
+                    ],
                 )
             }),
         },
@@ -335,6 +371,36 @@ fn nan_in_outputs(dir: &Path) -> bool {
     false
 }
 
+/// Largest |energy drift| of a scene run counted as stable (the paper scene drifts −1.7·10⁻⁴
+/// in 3000 steps; +6 to +9 % where the penalty contact pumps energy at 1 < ω Δt < √2).
+pub const MAX_ENERGY_DRIFT: f64 = 0.05;
+
+/// Largest phase-averaged energy gain per impact a stable bounce may have (dt-penalty axis):
+/// 20 impacts at 5 % would multiply a particle's energy by e.
+pub const MAX_MEAN_IMPACT_GAIN: f64 = 0.05;
+
+/// Normal-energy gain (v_out/v_in)² − 1 of the coupler's kick bounce off a fixed patch,
+/// averaged over 16 entry phases, and the largest: (mean, max).
+fn mean_impact_gain(dt: f64, vn: f64) -> (f64, f64) {
+    use crate::contact::verification::{bounce, Integrator};
+    let n = 16;
+    let mut sum = 0.0;
+    let mut max = f64::NEG_INFINITY;
+    for k in 0..n {
+        let b = bounce(
+            dt,
+            vn,
+            0.3 * vn,
+            (k as f64 + 0.5) / n as f64,
+            Integrator::Kick,
+        );
+        let g = b.restitution * b.restitution - 1.0;
+        sum += g;
+        max = max.max(g);
+    }
+    (sum / n as f64, max)
+}
+
 fn trial(o: &StressOptions, axis: &str, value: f64, k: usize, cfg: Config) -> Trial {
     let mut cfg = cfg;
     let dir = o.out_dir.join("runs").join(format!("{axis}-{k:02}"));
@@ -368,11 +434,33 @@ fn trial(o: &StressOptions, axis: &str, value: f64, k: usize, cfg: Config) -> Tr
         stable = false;
         message = format!("{} particles leaked out of the gas domain", leaked);
     }
+    let drift = out.get("energy_drift");
+    if stable && cfg.kind == "scene" && drift.is_finite() && drift.abs() > MAX_ENERGY_DRIFT {
+        // Not a blow-up, but a conservative system that gained (or lost) this much energy in
+        // a few ms is being pumped: the step is beyond what its scheme resolves.
+        stable = false;
+        message = format!(
+            "energy drift {drift:+.3e} beyond ±{MAX_ENERGY_DRIFT} of the initial energy (completed, not stopped by a guard)"
+        );
+    }
+    let mut impact_gain = None;
     if stable && cfg.kind == "penalty-bounce" {
         // A bounce is stable while it returns the particle with bounded energy error.
         if !matches!(out.error, Some(e) if e < 1.0) {
             stable = false;
             message = format!("energy error {:.3e} ≥ 1", out.error.unwrap_or(f64::NAN));
+        } else if cfg.integrator == "kick" {
+            // One rebound at one entry phase says little: a gas particle rebounds many times
+            // at every phase, so what accumulates is the phase-averaged gain per impact.
+            let (mean, max) =
+                mean_impact_gain(cfg.dt, if cfg.param > 0.0 { cfg.param } else { 100.0 });
+            impact_gain = Some((mean, max));
+            if !(mean.is_finite() && mean < MAX_MEAN_IMPACT_GAIN) {
+                stable = false;
+                message = format!(
+                    "phase-averaged energy gain per impact {mean:.3e} ≥ {MAX_MEAN_IMPACT_GAIN} (largest {max:.3e})"
+                );
+            }
         }
     }
     if stable && cfg.kind == "jitter" && !matches!(out.error, Some(e) if e < 1.0) {
@@ -383,6 +471,18 @@ fn trial(o: &StressOptions, axis: &str, value: f64, k: usize, cfg: Config) -> Tr
         );
     }
     let mut details = out.extra.clone();
+    if cfg.kind == "scene" && cfg.scene == "paper" {
+        let dt = (cfg.dt > 0.0).then_some(cfg.dt);
+        if let Some([_, m_node, mu, _, w]) = penalty_oscillator(&cfg.overrides, dt) {
+            details.insert("lightest_node_mass".into(), m_node);
+            details.insert("reduced_mass".into(), mu);
+            details.insert("omega_dt_penalty".into(), w);
+        }
+    }
+    if let Some((mean, max)) = impact_gain {
+        details.insert("mean_impact_energy_gain".into(), mean);
+        details.insert("max_impact_energy_gain".into(), max);
+    }
     if let Some(e) = out.error {
         details.insert("error".into(), e);
     }
@@ -529,16 +629,31 @@ fn predicted(axis: &str, trials: &[Trial]) -> (Option<f64>, String) {
     };
     match axis {
         "dt-coupled" => {
-            let pen = first("stable_dt_penalty");
+            // One-sided penalty contact under the kick–drift update, reduced mass μ of the
+            // particle and the lightest film node: Δt ≤ √(μ/ε) (ω Δt ≤ 1), hard wall at √2.
+            let mu = first("reduced_mass");
+            let eps = first("penalty");
             let fl = first("stable_dt_fluid");
             let st = first("stable_dt_structure");
+            let m = first("particle_mass");
+            let pred = match (mu, eps) {
+                (Some(mu), Some(e)) => Some(stable_dt(mu, e)),
+                _ => None,
+            };
+            let f = |v: Option<f64>| v.map(|v| format!("{v:.3e} s")).unwrap_or("?".into());
             (
-                pen,
+                pred,
                 format!(
-                    "penalty oscillator 2√(m/ε) = {}; the fluid ({} s) and the membrane ({} s) sub-cycle inside dt (fluid up to sph.max_substeps = 16)",
-                    pen.map(|v| format!("{v:.3e} s")).unwrap_or("?".into()),
-                    fl.map(|v| format!("{v:.3e}")).unwrap_or("?".into()),
-                    st.map(|v| format!("{v:.3e}")).unwrap_or("?".into())
+                    "one-sided penalty contact, kick–drift: Δt ≤ √(μ/ε) = {} (ω Δt ≤ 1, μ = {} kg the reduced mass of the particle and the lightest film node; the energy gain per impact is ≤ 1.5 % below, up to 6.6 % for 1 < ω Δt < √2, unbounded beyond √2 = {}); the linear two-sided 2√(m/ε) = {} does not apply. The fluid ({}) and the membrane ({}) sub-cycle inside dt (fluid up to sph.max_substeps = 16)",
+                    f(pred),
+                    mu.map(|v| format!("{v:.4e}")).unwrap_or("?".into()),
+                    f(pred.map(|p| p * HARD_OMEGA_DT)),
+                    f(match (m, eps) {
+                        (Some(m), Some(e)) => Some(penalty_critical(m, e)),
+                        _ => None,
+                    }),
+                    f(fl),
+                    f(st)
                 ),
             )
         }
@@ -547,23 +662,54 @@ fn predicted(axis: &str, trials: &[Trial]) -> (Option<f64>, String) {
             "explicit CFL: dt ≤ h/v_signal, i.e. 1/0.3 = 3.33 × the predicted step (which carries courant 0.3)".into(),
         ),
         "dt-membrane" => (Some(1.0), "membrane sub-step h_min/c_wave × safety: stable for safety ≤ 1".into()),
-        "dt-penalty" => (Some(1.0), "the penalty oscillator's critical step 2√(m/ε) of the impulse (symplectic Euler) update".into()),
+        "dt-penalty" => (
+            Some(OMEGA_DT / 2.0),
+            "one-sided penalty contact off a fixed patch (μ = m), kick–drift: Δt ≤ √(m/ε) = 0.5 × 2√(m/ε) (ω Δt ≤ 1; energy gain per impact unbounded beyond ω Δt = √2, i.e. 0.707 × 2√(m/ε)); stable = the energy gain per impact averaged over 16 entry phases < 5 % (it has a hump up to 6.6 % at ω Δt ≈ 1.2, between the elastic points ω Δt = 1 and √2)".into(),
+        ),
         "penalty" => {
             let m = first("particle_mass").unwrap_or(crate::contact::verification::PAPER_MASS);
+            let mu = first("reduced_mass").unwrap_or(m);
             let dt = first("dt").unwrap_or(1e-6);
             (
-                Some(4.0 * m / (dt * dt)),
-                format!("dt < 2√(m/ε) ⇔ ε < 4m/dt² with m = {m:.4e} kg, dt = {dt:.1e} s"),
+                Some(stable_penalty(mu, dt)),
+                format!(
+                    "one-sided penalty contact, kick–drift: ε ≤ μ/Δt² (ω Δt ≤ 1) with μ = {mu:.4e} kg (particle {m:.4e} kg against the lightest film node), dt = {dt:.1e} s; hard wall ω Δt = √2 at ε = 2μ/Δt² = {:.3e} N/m (the linear 4m/Δt² = {:.3e} does not apply); between the two the energy drift grows (details: energy_drift, omega_dt_penalty)",
+                    2.0 * mu / (dt * dt),
+                    4.0 * m / (dt * dt)
+                ),
             )
         }
         "jitter" => (Some(0.5), "a jitter of ±0.5 dx lets two particles coincide".into()),
         "clump" => (Some(1.0), "pulled together by 1 dx two particles coincide".into()),
         "pressure-ratio" => (
             None,
-            "no closed-form limit: c0 does not depend on p, the particle mass (∝ p) lengthens the penalty period; penetration at the escape speed ∝ √p (details: max_penetration)".into(),
+            format!(
+                "no closed-form limit: c0 does not depend on p and the particle mass (∝ p) is matched by the penalty of the penetration budget δ = {PRESSURE_AXIS_BUDGET} m (ε = m (v_max/δ)², v_max = 2c0/(κ−1)), so ω Δt and the penetration (details: omega_dt_penalty, max_penetration, penalty) stay what they are at 1×"
+            ),
         ),
         "long-run" => (None, "a conservative scheme has none; measured drift in details (energy_drift, mass_error)".into()),
-        "film-thickness" | "film-young" => (
+        "film-thickness" => {
+            // The node mass ∝ thickness: the penalty oscillator reaches ω Δt = 1 when
+            // μ = ε Δt², i.e. at m_node = μ m_p/(m_p − μ).
+            let note = match (
+                first("particle_mass"),
+                first("lightest_node_mass"),
+                first("penalty"),
+                first("dt"),
+            ) {
+                (Some(m), Some(mn), Some(e), Some(dt)) => {
+                    let mu = e * dt * dt / (OMEGA_DT * OMEGA_DT);
+                    let f = if mu < m { mu * m / (m - mu) / mn } else { f64::INFINITY };
+                    format!(
+                        "the membrane sub-cycles to its stable step (stable_dt_structure, independent of the thickness); the penalty oscillator with the lighter nodes (reduced mass, details: omega_dt_penalty) reaches ω Δt = 1 only at f = {f:.3e} (thickness {:.3e} m), so a failure above that is not the penalty step",
+                        f * 50e-6
+                    )
+                }
+                _ => "the membrane sub-cycles to its stable step (stable_dt_structure in details)".into(),
+            };
+            (None, note)
+        }
+        "film-young" => (
             None,
             "the membrane sub-cycles to its stable step (stable_dt_structure in details) so no limit is predicted on the coupling step".into(),
         ),
