@@ -93,6 +93,14 @@ impl Guard {
         }
     }
 
+    /// Overrides the penetration recorded for `id` at this step (a particle held after it
+    /// crossed, see `ContactSearch::set_hold_crossed`), which bounds its search reach next step.
+    pub fn set_penetration(&mut self, id: u32, pen: f64) {
+        if let Some(p) = self.pen.get_mut(id as usize) {
+            *p = pen;
+        }
+    }
+
     /// Tracks particle `id` now at `s` with penetration `pen` (0 if free); returns the triangle it is behind (crossed into and not
     /// crossed back), or `None`.
     #[allow(clippy::too_many_arguments)]

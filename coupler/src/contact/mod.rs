@@ -130,6 +130,9 @@ pub struct ContactStats {
     pub crossed: usize,
     /// Largest depth behind the crossed triangle's plane among those [m].
     pub crossed_max_depth: f64,
+    /// Particles held by the plane of the triangle they crossed (counted in `contacts`; only
+    /// with `ContactSearch::set_hold_crossed`).
+    pub held_crossed: usize,
 }
 
 /// Result of one contact evaluation, reused across steps (no allocation after warm-up).

@@ -59,6 +59,9 @@ pub struct ContactSearch {
     guard: Guard,
     crossed_ids: Vec<u32>,
     results: Vec<Option<Contact>>,
+    /// Hold the particles the guard saw go through the membrane (see
+    /// [`ContactSearch::set_hold_crossed`]); off by default.
+    hold_crossed: bool,
 }
 
 /// Below this many reported particles the search runs on the calling thread (waking a thread
@@ -118,7 +121,26 @@ impl ContactSearch {
             guard: Guard::default(),
             crossed_ids: Vec::new(),
             results: Vec::new(),
+            hold_crossed: false,
         })
+    }
+
+    /// Hold crossed particles: a particle whose path since its previous report went through
+    /// triangle t from the gas side (the [`Guard`]) and that the closest-feature search does not
+    /// hold gets the penalty of t's plane, ε (−g) ζ_t with g = (S − X_t1)·ζ_t − offset (< 0
+    /// behind it), the reaction at the closest point of t, until it is back on the gas side.
+    ///
+    /// Why: the closest-feature sign (pseudo-normal) is exact for a closed mesh, but at a crease
+    /// folded nearly flat (a pleat of the slack film, the two faces' normals ≈ 170–178° apart)
+    /// the edge pseudo-normal ζ_1 + ζ_2 nearly vanishes and its sign is decided by rounding-size
+    /// residues of the geometry: a particle that crossed one face of the pleat is then judged on
+    /// the gas side, is never pushed back, and leaves through the film (found in the paper scene
+    /// at 3× pressure with a stiff penalty and with 15 µm films). The crossing of the path is
+    /// unambiguous. Penalty energy ½ ε g² (conservative for fixed t); the reaction at the
+    /// closest point (not the projection) keeps the forces bounded when S is beside t, at the
+    /// cost of a small couple.
+    pub fn set_hold_crossed(&mut self, on: bool) {
+        self.hold_crossed = on;
     }
 
     pub fn params(&self) -> &ContactParams {
@@ -236,10 +258,36 @@ impl ContactSearch {
             );
             if let (Some(t), None) = (behind, contact) {
                 let tri = self.topo.triangles[t as usize];
-                let depth = -dot(sub(s, nodes[tri[0] as usize]), self.normals[t as usize]);
-                stats.crossed += 1;
-                stats.crossed_max_depth = stats.crossed_max_depth.max(depth);
-                self.crossed_ids.push(ids[i]);
+                let x = tri.map(|k| nodes[k as usize]);
+                let z = self.normals[t as usize];
+                let depth = -dot(sub(s, x[0]), z);
+                let g = -depth - self.params.offset;
+                if self.hold_crossed && g < 0.0 && z != [0.0; 3] {
+                    let eps = self.params.penalty;
+                    let cl = closest_point_on_triangle(s, x[0], x[1], x[2]);
+                    let c = Contact {
+                        force: penalty_force(eps, g, z),
+                        gap: g,
+                        energy: penalty_energy(eps, g),
+                        fallback: false,
+                        reaction: Reaction::Point {
+                            tri: t,
+                            bary: cl.bary,
+                        },
+                    };
+                    stats.contacts += 1;
+                    stats.held_crossed += 1;
+                    stats.max_penetration = stats.max_penetration.max(-g);
+                    stats.penalty_energy += c.energy;
+                    out.particle_ids.push(ids[i]);
+                    out.particle_forces.push(c.force);
+                    self.apply_reaction(nodes, s, &c, &mut out.node_forces);
+                    self.guard.set_penetration(ids[i], -g);
+                } else {
+                    stats.crossed += 1;
+                    stats.crossed_max_depth = stats.crossed_max_depth.max(depth);
+                    self.crossed_ids.push(ids[i]);
+                }
             }
         }
         self.results = results;
@@ -504,5 +552,66 @@ impl ContactSearch {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod hold_crossed_tests {
+    use super::*;
+    use crate::contact::testmesh::flat_patch;
+
+    /// A particle that jumps through a flat patch deeper than the search reach in one step: the
+    /// closest-feature search does not see it, the guard does; held, it is pushed back.
+    fn jump(hold: bool) -> (ContactForces, Vec<u32>) {
+        let patch = flat_patch(8, 20e-3, 0.0);
+        let params = ContactParams {
+            penalty: 7000.0,
+            offset: 0.0,
+            max_depth: 1e-4,
+            fallback: FallbackRule::ClosestFeature,
+        };
+        let mut search = ContactSearch::new(&patch.triangles, patch.positions.len(), params)
+            .expect("valid patch");
+        search.set_hold_crossed(hold);
+        let mut out = ContactForces::default();
+        let x0 = [-1.3e-3, 0.7e-3, 2e-4];
+        search
+            .compute(&patch.positions, &[x0], &[0], &mut out)
+            .expect("valid input");
+        assert!(out.particle_ids.is_empty());
+        let x1 = [-1.3e-3, 0.7e-3, -5e-4];
+        search
+            .compute(&patch.positions, &[x1], &[0], &mut out)
+            .expect("valid input");
+        let crossed = search.crossed_ids().to_vec();
+        (out, crossed)
+    }
+
+    #[test]
+    fn a_crossed_particle_is_held_only_when_asked() {
+        let (out, crossed) = jump(false);
+        assert!(out.particle_ids.is_empty());
+        assert_eq!(out.stats.crossed, 1);
+        assert_eq!(crossed, vec![0]);
+
+        let (out, crossed) = jump(true);
+        assert!(crossed.is_empty());
+        assert_eq!(out.stats.crossed, 0);
+        assert_eq!(out.stats.held_crossed, 1);
+        assert_eq!(out.particle_ids, vec![0]);
+        let f = out.particle_forces[0];
+        assert!(
+            (f[2] - 7000.0 * 5e-4).abs() < 1e-9 && f[0] == 0.0 && f[1] == 0.0,
+            "{f:?}"
+        );
+        // Newton's third law: the nodal reactions sum to −f.
+        let r = out
+            .node_forces
+            .iter()
+            .fold([0.0; 3], |a, n| [a[0] + n[0], a[1] + n[1], a[2] + n[2]]);
+        for k in 0..3 {
+            assert!((r[k] + f[k]).abs() < 1e-12, "{r:?}");
+        }
+        assert!((out.stats.penalty_energy - 0.5 * 7000.0 * 25e-8).abs() < 1e-15);
     }
 }
