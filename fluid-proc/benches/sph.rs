@@ -130,7 +130,11 @@ fn cpu_report(scale: u32) {
         ("improved", SchemeChoice::Improved),
     ] {
         for threads in [1u32, 2] {
-            if only == "scene" || (!only.is_empty() && (only != name || threads != 1)) {
+            let want = format!("{name}{threads}");
+            if only == "scene"
+                || (!only.is_empty() && only != name && only != want)
+                || (only == name && threads != 1)
+            {
                 continue;
             }
             let mut s = box_solver(choice, threads);

@@ -26,6 +26,8 @@ use crate::walls::{self, WallValues};
 use rayon::prelude::*;
 use std::cell::RefCell;
 
+mod pairs;
+
 thread_local! {
     /// Per-thread scratch of the density pass: (r², r, m) of each listed neighbour, so the
     /// smoothing-length iteration sums contiguous values (no allocation once grown).
@@ -124,6 +126,16 @@ pub struct Workspace {
     pterm: Vec<f64>,
     /// Membrane node positions of the current coupling step (mirror boundary).
     pub mesh_nodes: Vec<[f64; 3]>,
+    /// Fixed h: the buffers of the pair passes (each fluid pair once).
+    pairs: pairs::PairWork,
+    /// Fixed h evaluated by gathering every neighbour, as for variable h, instead of the pair
+    /// passes: the reference the pair passes are tested against (same sums, other order).
+    pub gather: bool,
+}
+
+/// Fixed h and not told to gather: the pair passes.
+fn pairs_on(phys: &Physics, ws: &Workspace) -> bool {
+    phys.fixed_h.is_some() && !ws.gather
 }
 
 impl Workspace {
@@ -190,6 +202,14 @@ pub fn evaluate(
     // guess is the last evaluation's h, a few per cent off at most: 1.1 keeps the lists at
     // 1.1³ ≈ 1.33 supports (1.3 gave 2.2, and the improved box 28 % more CPU time); a particle
     // that needs more retries the pass with grow × 1.5.
+    if let (Some(h), false) = (phys.fixed_h, ws.gather) {
+        // Fixed h: cells of h, each fluid pair evaluated once.
+        prepare(phys, pool, ws, stage, SUPPORT * h, h);
+        pairs::density(phys, pool, ws, stage);
+        finish_density(phys, ws, stage, out)?;
+        force_pass(phys, pool, ws, stage, out);
+        return Ok(());
+    }
     let mut grow: f64 = if phys.fixed_h.is_some() { 1.0 } else { 1.1 };
     let mut attempt = 0;
     loop {
@@ -248,6 +268,10 @@ fn prepare(
     }
     if phys.periodic.iter().any(|p| p.is_some()) {
         ghosts::periodic_images(phys, stage, radius, &mut ws.ghosts);
+    }
+    if pairs_on(phys, ws) {
+        pairs::prepare(phys, ws, stage, cell);
+        return;
     }
     ws.pts_b.clear();
     ws.src_b.clear();
@@ -650,6 +674,10 @@ fn finish_density(
         ws.alpha_eff[i] = a;
         out.dalphadt[i] = dadt;
     }
+    if pairs_on(phys, ws) {
+        pairs::fill_records(phys, ws, stage, out);
+        return Ok(());
+    }
     let kappa = phys.kappa;
     for slot in 0..ws.recs.len() {
         let k = ws.grid_b.order[slot] as usize;
@@ -816,6 +844,11 @@ fn force_pass(
         beta_sig,
         cond,
     };
+    if pairs_on(phys, ws) {
+        pairs::force(phys, pool, ws, &ctx, energy);
+        finish_force(phys, ws, stage, out);
+        return;
+    }
     // One loop per combination of the scheme's switches: the per-pair work holds no test of a
     // switch and keeps to the fields it needs (same operations, same order: same bits).
     let sums: fn(&PairCtx, &Own, &Nbrs, &[Rec]) -> ForceOut = match (fixed, visc_on, cond > 0.0) {
@@ -846,6 +879,12 @@ fn force_pass(
             o.dedt = 0.0;
         }
     });
+    finish_force(phys, ws, stage, out);
+}
+
+/// Rates and the stable step from the per-particle force sums.
+fn finish_force(phys: &Physics, ws: &Workspace, stage: &Stage, out: &mut Eval) {
+    let n = stage.len();
     let mut dt = f64::INFINITY;
     for i in 0..n {
         let f = ws.force[i];

@@ -249,6 +249,52 @@ impl Grid {
         }
     }
 
+    /// Like [`Grid::for_each_row_within`] for the point in sorted slot `own`, but only the
+    /// slots after it: the rows after its own (in z, then y) whole, and in its own row the
+    /// slots after `own`. Visiting from every point, each pair is then met once, from the
+    /// earlier slot.
+    #[inline(always)]
+    pub fn for_each_row_after(
+        &self,
+        p: [f64; 3],
+        radius: f64,
+        own: usize,
+        mut f: impl FnMut(std::ops::Range<usize>),
+    ) {
+        let Some((lo, hi)) = self.span(p, radius) else {
+            return;
+        };
+        let c = self.coords(p);
+        for z in lo[2].max(c[2])..=hi[2] {
+            let y0 = if z == c[2] { lo[1].max(c[1]) } else { lo[1] };
+            for y in y0..=hi[1] {
+                let mut a = self.start[self.linear([lo[0], y, z])] as usize;
+                let b = self.start[self.linear([hi[0], y, z]) + 1] as usize;
+                if z == c[2] && y == c[1] {
+                    a = a.max(own + 1);
+                }
+                if a < b {
+                    f(a..b);
+                }
+            }
+        }
+    }
+
+    /// An upper bound of how far (in sorted slots) a query of `radius` from a point reaches
+    /// past the point's own slot.
+    pub fn forward_window(&self, radius: f64) -> usize {
+        let total = self.start.len() - 1;
+        if total == 0 {
+            return 0;
+        }
+        let reach = (radius * self.inv_cell).ceil() as usize + 1;
+        let off = reach * (1 + self.dims[0] + self.dims[0] * self.dims[1]) + 1;
+        (0..total)
+            .map(|c| (self.start[(c + off).min(total)] - self.start[c]) as usize)
+            .max()
+            .unwrap_or(0)
+    }
+
     /// Calls `f(slot_range)` for every cell row meeting the box [lo, hi] (clamped to the grid).
     pub fn for_each_row_in_box(
         &self,
@@ -289,6 +335,51 @@ impl Grid {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rows_after_meet_every_close_pair_once_from_the_earlier_slot() {
+        let mut pts = Vec::new();
+        let mut s = 99u64;
+        for _ in 0..400 {
+            let mut p = [0.0; 3];
+            for k in 0..3 {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                p[k] = (s >> 11) as f64 / (1u64 << 53) as f64;
+            }
+            pts.push(p);
+        }
+        let mut g = Grid::default();
+        let r = 0.17;
+        g.build(&pts, r);
+        let window = g.forward_window(r);
+        let mut seen = vec![0u32; pts.len() * pts.len()];
+        for (i, p) in pts.iter().enumerate() {
+            let own = g.slot[i] as usize;
+            g.for_each_row_after(*p, r, own, |range| {
+                for t in range {
+                    assert!(t > own && t - own <= window);
+                    let j = g.order[t] as usize;
+                    seen[i * pts.len() + j] += 1;
+                }
+            });
+        }
+        for i in 0..pts.len() {
+            for j in 0..pts.len() {
+                if i == j {
+                    continue;
+                }
+                let d2: f64 = (0..3).map(|k| (pts[i][k] - pts[j][k]).powi(2)).sum();
+                if d2 < r * r {
+                    let (a, b) = (seen[i * pts.len() + j], seen[j * pts.len() + i]);
+                    assert_eq!(a + b, 1, "pair {i} {j} met {a} + {b} times");
+                    let earlier = if g.slot[i] < g.slot[j] { a } else { b };
+                    assert_eq!(earlier, 1);
+                }
+            }
+        }
+    }
 
     #[test]
     fn rows_cover_every_point_within_one_cell() {

@@ -1,0 +1,588 @@
+//! Fixed h: every fluid pair is evaluated once and both particles get their half (Newton's
+//! third law in the sums), instead of each particle gathering all of its neighbours: half the
+//! candidates to test and half the kernels and pair terms to compute. Walls and ghosts act on
+//! fluid particles only, so a fluid particle still gathers those itself.
+//!
+//! The pair terms are those of the gather passes (SPEC §1, see the module above), with
+//! F = ∂W/∂r / r at the one h and x_ij = x_i − x_j:
+//!   ρ_i += m_j W,  ρ_j += m_i W,  (∇·v) and (∇×v) sums likewise (both keep their sign);
+//!   B = P_i F + P_j F + Π_ij F:  a_i −= m_j B x_ij,  a_j += m_i B x_ij,
+//!   de_i += ½ m_j B v_ij·x_ij,  de_j += ½ m_i B v_ij·x_ij  (+ conductivity, antisymmetric).
+//!
+//! Determinism: fluid particles are taken in their cell-sorted order (slots of the fluid grid)
+//! in fixed blocks of `block` slots — a function of the particle layout only, never of the
+//! number of threads. A block adds its contributions into its own partial sums, covering its
+//! slots and the `window` slots after them (a pair reaches no farther forward); a particle's
+//! total is the sum of the blocks' partials in block order. The same positions give the same
+//! bits on any number of threads.
+
+use super::*;
+
+/// Density-pass sums of one particle.
+#[derive(Debug, Clone, Copy, Default)]
+struct DAcc {
+    rho: f64,
+    nd: f64,
+    div: f64,
+    curl: [f64; 3],
+    nn: u32,
+}
+
+/// Force-pass sums of one particle.
+#[derive(Debug, Clone, Copy, Default)]
+struct FAcc {
+    acc: [f64; 3],
+    dedt: f64,
+    vsig: f64,
+}
+
+/// Buffers of the pair passes, kept from evaluation to evaluation.
+#[derive(Debug, Default)]
+pub(super) struct PairWork {
+    /// Walls in use and ghosts, binned with the fluid's cell size.
+    grid_w: Grid,
+    pts_w: Vec<[f64; 3]>,
+    src_w: Vec<Src>,
+    /// Records of the fluid in fluid-grid slot order, and of walls and ghosts in `grid_w` order.
+    recs_f: Vec<Rec>,
+    recs_w: Vec<Rec>,
+    /// (x, y, z, m) and v of the same, for the density pass.
+    xm_f: Vec<[f64; 4]>,
+    v_f: Vec<[f64; 3]>,
+    xm_w: Vec<[f64; 4]>,
+    v_w: Vec<[f64; 3]>,
+    /// Per fluid slot: the later fluid slots within the support, and the walls and ghosts
+    /// within it, each with (F, 1/r).
+    half: Vec<Nbrs>,
+    side: Vec<Nbrs>,
+    block: usize,
+    window: usize,
+    dpart: Vec<Vec<DAcc>>,
+    fpart: Vec<Vec<FAcc>>,
+    dsum: Vec<DAcc>,
+    fsum: Vec<FAcc>,
+}
+
+/// Block size and forward window for `n` fluid slots of `grid`, query radius `radius`.
+fn blocks(grid: &Grid, n: usize, radius: f64) -> (usize, usize) {
+    let window = grid.forward_window(radius).min(n);
+    (window.max(64), window)
+}
+
+/// Runs `f(b, start, items…)` for every block, in parallel on `pool` for large sets.
+fn for_blocks<A: Send, B: Send, C: Send>(
+    pool: Option<&rayon::ThreadPool>,
+    n: usize,
+    block: usize,
+    a: &mut [A],
+    b: &mut [B],
+    c: &mut [C],
+    f: impl Fn(usize, &mut [A], &mut [B], &mut C) + Sync + Send,
+) {
+    match pool {
+        Some(p) if n >= PARALLEL_MIN && c.len() > 1 => p.install(|| {
+            a.par_chunks_mut(block)
+                .zip(b.par_chunks_mut(block))
+                .zip(c.par_iter_mut())
+                .enumerate()
+                .for_each(|(k, ((a, b), c))| f(k * block, a, b, c))
+        }),
+        _ => a
+            .chunks_mut(block)
+            .zip(b.chunks_mut(block))
+            .zip(c.iter_mut())
+            .enumerate()
+            .for_each(|(k, ((a, b), c))| f(k * block, a, b, c)),
+    }
+}
+
+/// The blocks whose partial sums cover slot `s`, in order.
+#[inline]
+fn covering(s: usize, block: usize, window: usize, blocks: usize) -> std::ops::Range<usize> {
+    let first = if s < window + block {
+        0
+    } else {
+        (s - window) / block
+    };
+    first..(s / block + 1).min(blocks)
+}
+
+/// Records, grid and buffers for the pair passes (after the fluid grid, the walls and the
+/// ghosts of [`super::prepare`]).
+pub(super) fn prepare(phys: &Physics, ws: &mut Workspace, stage: &Stage, cell: f64) {
+    let n = stage.len();
+    let pw = &mut ws.pairs;
+    pw.pts_w.clear();
+    pw.src_w.clear();
+    for &w in &phys.wall_used {
+        if ws.walls.active[w as usize] {
+            pw.pts_w.push(phys.walls[w as usize].position);
+            pw.src_w.push(Src::Wall(w));
+        }
+    }
+    for (g, gh) in ws.ghosts.iter().enumerate() {
+        pw.pts_w.push(gh.x);
+        pw.src_w.push(Src::Ghost(g as u32));
+    }
+    pw.grid_w.build_cells(&pw.pts_w, cell);
+    let h = phys.fixed_h.unwrap_or(0.0);
+    pw.recs_f.clear();
+    pw.recs_f.resize(n, Rec::default());
+    for (slot, r) in pw.recs_f.iter_mut().enumerate() {
+        let i = ws.grid_a.order[slot] as usize;
+        r.x = stage.x[i];
+        r.v = stage.v[i];
+        r.m = phys.mass[i];
+        r.h = h;
+        r.conducts = 1.0;
+    }
+    let nw = pw.pts_w.len();
+    pw.recs_w.clear();
+    pw.recs_w.resize(nw, Rec::default());
+    for (slot, r) in pw.recs_w.iter_mut().enumerate() {
+        let k = pw.grid_w.order[slot] as usize;
+        r.x = pw.pts_w[k];
+        r.h = h;
+        match pw.src_w[k] {
+            Src::Wall(w) => {
+                let w = w as usize;
+                r.v = ws.walls.v[w];
+                r.m = ws.walls.rho[w] * phys.wall_volume[w];
+                r.conducts = 0.0;
+            }
+            Src::Ghost(g) => {
+                let gh = ws.ghosts[g as usize];
+                r.v = gh.v;
+                r.m = phys.mass[gh.src as usize];
+                r.conducts = 1.0;
+            }
+            Src::Fluid(_) => unreachable!("no fluid among the walls and ghosts"),
+        }
+    }
+    pw.xm_f.clear();
+    pw.xm_f
+        .extend(pw.recs_f.iter().map(|r| [r.x[0], r.x[1], r.x[2], r.m]));
+    pw.v_f.clear();
+    pw.v_f.extend(pw.recs_f.iter().map(|r| r.v));
+    pw.xm_w.clear();
+    pw.xm_w
+        .extend(pw.recs_w.iter().map(|r| [r.x[0], r.x[1], r.x[2], r.m]));
+    pw.v_w.clear();
+    pw.v_w.extend(pw.recs_w.iter().map(|r| r.v));
+    let (block, window) = blocks(&ws.grid_a, n, SUPPORT * h);
+    pw.block = block;
+    pw.window = window;
+    let nb = n.div_ceil(block).max(1);
+    pw.half.resize_with(n, Nbrs::default);
+    pw.side.resize_with(n, Nbrs::default);
+    pw.dpart.resize_with(nb, Vec::new);
+    pw.fpart.resize_with(nb, Vec::new);
+    pw.dpart.truncate(nb);
+    pw.fpart.truncate(nb);
+}
+
+/// Compacts into `cand[n..]` the slots of `range` within √rl2 of `xi` (branch-free: every slot
+/// is written at the cursor, which advances only for a neighbour); returns the new count.
+#[inline(always)]
+fn scan(
+    xi: [f64; 3],
+    rl2: f64,
+    range: std::ops::Range<usize>,
+    xm: &[[f64; 4]],
+    cand: &mut Vec<u32>,
+    n: usize,
+) -> usize {
+    let base = range.start;
+    let need = n + range.len();
+    if cand.len() < need {
+        cand.resize(need, 0);
+    }
+    let buf = &mut cand[n..need];
+    let mut k = 0usize;
+    for (off, p) in xm[range].iter().enumerate() {
+        let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        buf[k] = (base + off) as u32;
+        k += (r2 < rl2) as usize;
+    }
+    n + k
+}
+
+/// Density pass: `ws.dens` per particle, and the pair lists for the force pass.
+pub(super) fn density(
+    phys: &Physics,
+    pool: Option<&rayon::ThreadPool>,
+    ws: &mut Workspace,
+    stage: &Stage,
+) {
+    if matches!(phys.viscosity.switch, ViscositySwitch::Balsara) {
+        density_with::<true>(phys, pool, ws, stage)
+    } else {
+        density_with::<false>(phys, pool, ws, stage)
+    }
+}
+
+fn density_with<const CURL: bool>(
+    phys: &Physics,
+    pool: Option<&rayon::ThreadPool>,
+    ws: &mut Workspace,
+    stage: &Stage,
+) {
+    let n = stage.len();
+    let h = phys.fixed_h.expect("pair passes need a fixed h");
+    let k = phys.kernel;
+    let a = k.at(h);
+    let w0 = k.w_at(&a, 0.0);
+    let rad = SUPPORT * h;
+    let rl2 = rad * rad;
+    let grid_a = &ws.grid_a;
+    let pw = &mut ws.pairs;
+    let (block, window) = (pw.block, pw.window);
+    let (xm_f, v_f, xm_w, v_w) = (&pw.xm_f, &pw.v_f, &pw.xm_w, &pw.v_w);
+    let grid_w = &pw.grid_w;
+    for_blocks(
+        pool,
+        n,
+        block,
+        &mut pw.half,
+        &mut pw.side,
+        &mut pw.dpart,
+        |start, half, side, part| {
+            let len = (start + block + window).min(n) - start;
+            part.clear();
+            part.resize(len, DAcc::default());
+            CAND.with(|cand| {
+                let cand = &mut *cand.borrow_mut();
+                for (o, (hl, sl)) in half.iter_mut().zip(side.iter_mut()).enumerate() {
+                    let s = start + o;
+                    let p = xm_f[s];
+                    let (xi, mi, vi) = ([p[0], p[1], p[2]], p[3], v_f[s]);
+                    let mut c = 0;
+                    grid_a.for_each_row_after(xi, rad, s, |r| c = scan(xi, rl2, r, xm_f, cand, c));
+                    hl.slot.clear();
+                    hl.slot.extend_from_slice(&cand[..c]);
+                    let mut c = 0;
+                    grid_w.for_each_row_within(xi, rad, |r| c = scan(xi, rl2, r, xm_w, cand, c));
+                    sl.slot.clear();
+                    sl.slot.extend_from_slice(&cand[..c]);
+                    let mut own = DAcc {
+                        rho: mi * w0,
+                        nd: w0,
+                        nn: 1,
+                        ..DAcc::default()
+                    };
+                    hl.geo.clear();
+                    for &t in &hl.slot {
+                        let t = t as usize;
+                        let q = xm_f[t];
+                        let d = [xi[0] - q[0], xi[1] - q[1], xi[2] - q[2]];
+                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                        let inv_r = 1.0 / r2.max(1e-300).sqrt();
+                        let (w, f, _) = k.eval_at(&a, r2 * inv_r, inv_r);
+                        hl.geo.push([f, inv_r]);
+                        let vj = v_f[t];
+                        let dv = [vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]];
+                        let vd = f * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
+                        let cr = if CURL {
+                            [
+                                f * (dv[1] * d[2] - dv[2] * d[1]),
+                                f * (dv[2] * d[0] - dv[0] * d[2]),
+                                f * (dv[0] * d[1] - dv[1] * d[0]),
+                            ]
+                        } else {
+                            [0.0; 3]
+                        };
+                        let mj = q[3];
+                        own.rho += mj * w;
+                        own.nd += w;
+                        own.nn += 1;
+                        own.div += mj * vd;
+                        let other = &mut part[t - start];
+                        other.rho += mi * w;
+                        other.nd += w;
+                        other.nn += 1;
+                        other.div += mi * vd;
+                        if CURL {
+                            for c in 0..3 {
+                                own.curl[c] += mj * cr[c];
+                                other.curl[c] += mi * cr[c];
+                            }
+                        }
+                    }
+                    sl.geo.clear();
+                    for &t in &sl.slot {
+                        let t = t as usize;
+                        let q = xm_w[t];
+                        let d = [xi[0] - q[0], xi[1] - q[1], xi[2] - q[2]];
+                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                        let inv_r = 1.0 / r2.max(1e-300).sqrt();
+                        let (w, f, _) = k.eval_at(&a, r2 * inv_r, inv_r);
+                        sl.geo.push([f, inv_r]);
+                        let vj = v_w[t];
+                        let dv = [vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]];
+                        let mf = q[3] * f;
+                        own.rho += q[3] * w;
+                        own.nd += w;
+                        own.nn += 1;
+                        own.div += mf * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
+                        if CURL {
+                            own.curl[0] += mf * (dv[1] * d[2] - dv[2] * d[1]);
+                            own.curl[1] += mf * (dv[2] * d[0] - dv[0] * d[2]);
+                            own.curl[2] += mf * (dv[0] * d[1] - dv[1] * d[0]);
+                        }
+                    }
+                    let me = &mut part[o];
+                    me.rho += own.rho;
+                    me.nd += own.nd;
+                    me.nn += own.nn;
+                    me.div += own.div;
+                    for c in 0..3 {
+                        me.curl[c] += own.curl[c];
+                    }
+                }
+            })
+        },
+    );
+    // Totals per slot: the covering blocks' partials in block order.
+    let nb = pw.dpart.len();
+    pw.dsum.clear();
+    pw.dsum.resize(n, DAcc::default());
+    for (s, tot) in pw.dsum.iter_mut().enumerate() {
+        for b in covering(s, block, window, nb) {
+            let off = s - b * block;
+            if let Some(p) = pw.dpart[b].get(off) {
+                tot.rho += p.rho;
+                tot.nd += p.nd;
+                tot.nn += p.nn;
+                tot.div += p.div;
+                for c in 0..3 {
+                    tot.curl[c] += p.curl[c];
+                }
+            }
+        }
+    }
+    ws.dens.clear();
+    ws.dens.resize(n, DensOut::default());
+    for (s, t) in pw.dsum.iter().enumerate() {
+        let i = grid_a.order[s] as usize;
+        let count = (pw.half[s].slot.len() + pw.side[s].slot.len()) as u32;
+        ws.dens[i] = DensOut {
+            rho: if phys.summation { t.rho } else { stage.rho[i] },
+            h,
+            omega: 1.0,
+            nd: t.nd,
+            nn: t.nn.saturating_sub(1),
+            div_sum: t.div,
+            curl: (t.curl[0] * t.curl[0] + t.curl[1] * t.curl[1] + t.curl[2] * t.curl[2]).sqrt(),
+            count,
+            status: 0,
+        };
+    }
+}
+
+/// The density-dependent fields of the records (after [`super::finish_density`]'s per-particle
+/// values).
+pub(super) fn fill_records(phys: &Physics, ws: &mut Workspace, stage: &Stage, out: &Eval) {
+    let kappa = phys.kappa;
+    let pw = &mut ws.pairs;
+    let particle = |r: &mut Rec, i: usize| {
+        r.rho = stage.rho[i];
+        r.p = out.p[i];
+        r.pterm = ws.pterm[i];
+        r.c = ws.c[i];
+        r.alpha = ws.alpha_eff[i];
+        r.e = stage.e[i];
+    };
+    for (slot, r) in pw.recs_f.iter_mut().enumerate() {
+        particle(r, ws.grid_a.order[slot] as usize);
+    }
+    for (slot, r) in pw.recs_w.iter_mut().enumerate() {
+        match pw.src_w[pw.grid_w.order[slot] as usize] {
+            Src::Wall(w) => {
+                let w = w as usize;
+                let (rho, p) = (ws.walls.rho[w], ws.walls.p[w]);
+                r.rho = rho;
+                r.p = p;
+                r.pterm = p / (rho * rho);
+                r.c = (kappa * p.max(0.0) / rho).sqrt();
+                r.alpha = -1.0;
+                r.e = 0.0;
+            }
+            Src::Ghost(g) => particle(r, ws.ghosts[g as usize].src as usize),
+            Src::Fluid(_) => unreachable!("no fluid among the walls and ghosts"),
+        }
+    }
+}
+
+/// Force pass: `ws.force` per particle.
+pub(super) fn force(
+    phys: &Physics,
+    pool: Option<&rayon::ThreadPool>,
+    ws: &mut Workspace,
+    ctx: &PairCtx,
+    energy: bool,
+) {
+    let visc_on = phys.viscosity.alpha > 0.0;
+    let cond = phys.viscosity.conductivity > 0.0;
+    let f = match (visc_on, cond) {
+        (false, false) => force_with::<false, false>,
+        (true, false) => force_with::<true, false>,
+        (false, true) => force_with::<false, true>,
+        (true, true) => force_with::<true, true>,
+    };
+    f(pool, ws, ctx, energy)
+}
+
+fn force_with<const VISC: bool, const COND: bool>(
+    pool: Option<&rayon::ThreadPool>,
+    ws: &mut Workspace,
+    ctx: &PairCtx,
+    energy: bool,
+) {
+    let pw = &mut ws.pairs;
+    let n = pw.recs_f.len();
+    let (block, window) = (pw.block, pw.window);
+    let (recs_f, recs_w) = (&pw.recs_f, &pw.recs_w);
+    for_blocks(
+        pool,
+        n,
+        block,
+        &mut pw.half,
+        &mut pw.side,
+        &mut pw.fpart,
+        |start, half, side, part| {
+            let len = (start + block + window).min(n) - start;
+            part.clear();
+            part.resize(len, FAcc::default());
+            for (o, (hl, sl)) in half.iter().zip(side.iter()).enumerate() {
+                let s = start + o;
+                let me = &recs_f[s];
+                let (xi, vi, hi, pi, ci, mi) = (me.x, me.v, me.h, me.pterm, me.c, me.m);
+                let mut acc = [0.0; 3];
+                let mut dedt = 0.0;
+                let mut vsig = 2.0 * ci;
+                for (&t, &[f, inv_r]) in hl.slot.iter().zip(&hl.geo) {
+                    let t = t as usize;
+                    let rec = &recs_f[t];
+                    let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    if r2 == 0.0 {
+                        continue;
+                    }
+                    let dv = [vi[0] - rec.v[0], vi[1] - rec.v[1], vi[2] - rec.v[2]];
+                    let vr = dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2];
+                    let mut pi_visc = 0.0;
+                    if VISC && vr < 0.0 {
+                        let mu = hi * vr / (r2 + 0.01 * hi * hi);
+                        let cb = 0.5 * (ci + rec.c);
+                        let rhob = 0.5 * (me.rho + rec.rho);
+                        let aij = 0.5 * (me.alpha + rec.alpha);
+                        pi_visc = (-aij * cb * mu + ctx.beta_ratio * aij * mu * mu) / rhob;
+                    }
+                    let b = (pi + rec.pterm + pi_visc) * f;
+                    let (bi, bj) = (rec.m * b, mi * b);
+                    let other = &mut part[t - start];
+                    for c in 0..3 {
+                        acc[c] -= bi * d[c];
+                        other.acc[c] += bj * d[c];
+                    }
+                    dedt += 0.5 * bi * vr;
+                    other.dedt += 0.5 * bj * vr;
+                    if COND {
+                        let rhob = 0.5 * (me.rho + rec.rho);
+                        let vu = ((me.p - rec.p).abs() / rhob).sqrt();
+                        let q = ctx.cond * vu * (me.e - rec.e) / rhob * f * (r2 * inv_r);
+                        dedt += rec.m * q;
+                        other.dedt -= mi * q;
+                    }
+                    let w = vr * inv_r;
+                    let vs = ci + rec.c - ctx.beta_sig * w.min(0.0);
+                    if vs > vsig {
+                        vsig = vs;
+                    }
+                    if vs > other.vsig {
+                        other.vsig = vs;
+                    }
+                }
+                for (&t, &[f, inv_r]) in sl.slot.iter().zip(&sl.geo) {
+                    let rec = &recs_w[t as usize];
+                    let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    if r2 == 0.0 {
+                        continue;
+                    }
+                    let dv = [vi[0] - rec.v[0], vi[1] - rec.v[1], vi[2] - rec.v[2]];
+                    let vr = dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2];
+                    let mut pi_visc = 0.0;
+                    if VISC && vr < 0.0 {
+                        let mu = hi * vr / (r2 + 0.01 * hi * hi);
+                        let cb = 0.5 * (ci + rec.c);
+                        let rhob = 0.5 * (me.rho + rec.rho);
+                        let aij = if rec.alpha < 0.0 {
+                            me.alpha
+                        } else {
+                            0.5 * (me.alpha + rec.alpha)
+                        };
+                        pi_visc = (-aij * cb * mu + ctx.beta_ratio * aij * mu * mu) / rhob;
+                    }
+                    let s = rec.m * (pi + rec.pterm + pi_visc) * f;
+                    for c in 0..3 {
+                        acc[c] -= s * d[c];
+                    }
+                    if rec.conducts == 0.0 {
+                        // A fixed wall does no work on the gas (see the gather pass).
+                        dedt += s * (vi[0] * d[0] + vi[1] * d[1] + vi[2] * d[2]);
+                    } else {
+                        dedt += 0.5 * s * vr;
+                    }
+                    if COND {
+                        let rhob = 0.5 * (me.rho + rec.rho);
+                        let vu = ((me.p - rec.p).abs() / rhob).sqrt();
+                        dedt += rec.conducts * rec.m * ctx.cond * vu * (me.e - rec.e) / rhob
+                            * f
+                            * (r2 * inv_r);
+                    }
+                    let w = vr * inv_r;
+                    let vs = ci + rec.c - ctx.beta_sig * w.min(0.0);
+                    if vs > vsig {
+                        vsig = vs;
+                    }
+                }
+                let me = &mut part[o];
+                for c in 0..3 {
+                    me.acc[c] += acc[c];
+                }
+                me.dedt += dedt;
+                if vsig > me.vsig {
+                    me.vsig = vsig;
+                }
+            }
+        },
+    );
+    let nb = pw.fpart.len();
+    pw.fsum.clear();
+    pw.fsum.resize(n, FAcc::default());
+    for (s, tot) in pw.fsum.iter_mut().enumerate() {
+        for b in covering(s, block, window, nb) {
+            if let Some(p) = pw.fpart[b].get(s - b * block) {
+                for c in 0..3 {
+                    tot.acc[c] += p.acc[c];
+                }
+                tot.dedt += p.dedt;
+                if p.vsig > tot.vsig {
+                    tot.vsig = p.vsig;
+                }
+            }
+        }
+    }
+    ws.force.clear();
+    ws.force.resize(n, ForceOut::default());
+    for (s, t) in pw.fsum.iter().enumerate() {
+        let i = ws.grid_a.order[s] as usize;
+        ws.force[i] = ForceOut {
+            acc: t.acc,
+            dedt: if energy { t.dedt } else { 0.0 },
+            vsig: t.vsig,
+        };
+    }
+}

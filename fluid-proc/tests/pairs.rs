@@ -1,0 +1,121 @@
+//! Fixed h: the pair passes (each fluid pair evaluated once, both particles given their half)
+//! against the gather passes (every particle sums all of its neighbours) — the same sums in
+//! another order, so equal to round-off — and their bits on one and two threads.
+
+mod common;
+use fluid::setup::*;
+use fluid::solver::Solver;
+use fluid::verification::{paper_tank, SchemeChoice};
+
+/// Largest difference of `a` and `b` relative to the largest magnitude of `b`.
+fn rel(a: &[f64], b: &[f64]) -> f64 {
+    let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+    a.iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+        / scale
+}
+
+fn flat(v: &[[f64; 3]]) -> Vec<f64> {
+    v.iter().flatten().copied().collect()
+}
+
+/// The rates of `setup`'s initial state by both passes agree to round-off.
+fn pairs_match_gather(setup: &FluidSetup) {
+    // Both evaluated twice: with summation density the walls extrapolate the first
+    // evaluation's densities.
+    let mut pairs = Solver::new(setup).unwrap();
+    pairs.reevaluate().unwrap();
+    let mut gather = Solver::new(setup).unwrap();
+    gather.ws.gather = true;
+    gather.reevaluate().unwrap();
+    let (a, b) = (&pairs.run.eval, &gather.run.eval);
+    for (name, e) in [
+        ("acceleration", rel(&flat(&a.acc), &flat(&b.acc))),
+        ("de/dt", rel(&a.dedt, &b.dedt)),
+        ("dρ/dt", rel(&a.drhodt, &b.drhodt)),
+        ("signal velocity", rel(&a.vsig, &b.vsig)),
+        ("number density", rel(&a.number_density, &b.number_density)),
+        ("pressure", rel(&a.p, &b.p)),
+        ("density", rel(&pairs.run.cur.rho, &gather.run.cur.rho)),
+    ] {
+        assert!(e < 1e-12, "{}: {name} differs by {e:e}", setup.scene);
+    }
+    assert_eq!(
+        a.neighbours, b.neighbours,
+        "{}: neighbour counts",
+        setup.scene
+    );
+    assert!((a.dt_stable - b.dt_stable).abs() <= 1e-12 * b.dt_stable);
+}
+
+/// A walled tank whose gas moves (a swirl and a compression), so that every pair term works.
+fn moving_tank(scheme: impl Fn(&mut Scheme)) -> FluidSetup {
+    let mut s = paper_tank(Integrator::Rk4);
+    for p in &mut s.particles {
+        let [x, y, z] = p.position;
+        p.velocity = [
+            -40.0 * y / 0.01 - 30.0 * x / 0.01,
+            40.0 * x / 0.01,
+            -25.0 * (z + 0.013) / 0.01,
+        ];
+        p.internal_energy *= 1.0 + 0.2 * (x / 0.01).sin();
+    }
+    scheme(&mut s.scheme);
+    s
+}
+
+#[test]
+fn the_pair_passes_equal_the_gather_passes() {
+    // The paper's scheme: walls, continuity density, no viscosity.
+    pairs_match_gather(&moving_tank(|_| {}));
+    // Viscosity with the Balsara switch (|∇×v|), conductivity, summation density.
+    pairs_match_gather(&moving_tank(|s| {
+        s.viscosity = Viscosity {
+            alpha: 1.0,
+            beta: 2.0,
+            switch: ViscositySwitch::Balsara,
+            conductivity: 0.5,
+        };
+        s.density = DensityMode::Summation;
+    }));
+    // Periodic images instead of walls, on two threads.
+    let mut b = common::periodic_box(13, SchemeChoice::Paper, Integrator::Rk4);
+    for p in &mut b.particles {
+        // A compression along x (the box's own field is divergence-free).
+        p.velocity[0] += 0.05 * (2.0 * std::f64::consts::PI * p.position[0]).sin();
+    }
+    b.scheme.threads = 2;
+    b.scheme.viscosity.alpha = 1.0;
+    b.scheme.viscosity.beta = 2.0;
+    pairs_match_gather(&b);
+}
+
+#[test]
+fn the_pair_passes_give_the_same_bits_on_one_and_two_threads() {
+    for setup in [
+        common::periodic_box(13, SchemeChoice::Paper, Integrator::Rk4),
+        moving_tank(|_| {}),
+    ] {
+        let mut out = Vec::new();
+        for threads in [1, 2] {
+            let mut s = setup.clone();
+            s.scheme.threads = threads;
+            let mut solver = Solver::new(&s).unwrap();
+            for _ in 0..3 {
+                solver.advance(&[], &[]).unwrap();
+            }
+            let c = &solver.run.cur;
+            out.push((
+                common::bits(&c.x),
+                common::bits(&c.v),
+                common::bits(&solver.run.eval.acc),
+            ));
+        }
+        assert!(
+            out[0] == out[1],
+            "{}: threads = 1 and 2 differ",
+            setup.scene
+        );
+    }
+}
