@@ -227,6 +227,8 @@ pub struct ContactSection {
     /// (the particle mass grows with the tank pressure, c₀ does not). The penalty oscillator then
     /// has √(m/ε) = δ/v_max, so the coupling step needs δ ≥ v_max·dt (ω dt ≤ 1, see
     /// `contact::penalty_step`); allowed v_max·dt ≤ δ ≤ tube.radius. Unset: ε = `penalty`.
+    /// Measured on the paper scene it does not extend the pressure range (the light film, not the
+    /// penetration, limits it there; `coupler stress pressure-ratio` note).
     pub penetration_budget: Option<f64>,
     /// Only particles inside the membrane's box (grown by 2h) are reported by the fluid and
     /// searched; `false` sends and searches every particle (to measure what the box saves).

@@ -20,7 +20,7 @@ use std::time::Duration;
 
 /// The axes, in the order they run: (name, what is varied).
 pub const AXES: &[(&str, &str)] = &[
-    ("pressure-ratio", "paper scene, tank pressure 100 kPa × r into the evacuated tube, with the penalty raised to a penetration budget of 5 mm (contact.penetration_budget) as the particle mass grows"),
+    ("pressure-ratio", "paper scene, tank pressure 100 kPa × r into the evacuated tube (penalty fixed at 7000 N/m: a penetration budget that stiffens it with the particle mass was measured to fail earlier, see the prediction note)"),
     ("dt-coupled", "paper scene, coupling dt (both participants sub-cycle; the penalty force is held over dt)"),
     ("dt-fluid-cfl", "rest tank alone, dt as a multiple k of the fluid's predicted CFL step (courant 0.3), no sub-cycling"),
     ("dt-membrane", "paper scene, membrane sub-step as a multiple (structure option safety=) of its predicted stable step"),
@@ -111,7 +111,8 @@ fn penalty_critical(m: f64, eps: f64) -> f64 {
     2.0 * (m / eps).sqrt()
 }
 
-/// Penetration budget of the pressure-ratio axis [m]: half the paper's tube radius.
+/// Penetration budget [m] tried on the pressure-ratio axis (half the paper's tube radius); the
+/// axis does not use it (measured: stable only to r = 2.28 with it, 17.3 without).
 pub const PRESSURE_AXIS_BUDGET: f64 = 5e-3;
 
 /// The penalty oscillator of a paper-scene run with `overrides`: (particle mass, lightest free
@@ -168,15 +169,12 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
             },
             bisect: if quick { 0 } else { 2 },
             make: Box::new(move |r| {
-                // A user raising the pressure keeps the penetration bounded: ε follows the
-                // particle mass (ε = m (v_max/δ)², never below the paper's 7000 N/m).
+                // The paper's fixed ε: raising it with the particle mass (contact.
+                // penetration_budget) makes the film fail earlier (prediction note).
                 paper(
                     "pressure-ratio",
                     steps,
-                    vec![
-                        format!("gas.pressure={:e}", 1e5 * r),
-                        format!("contact.penetration_budget={PRESSURE_AXIS_BUDGET:e}"),
-                    ],
+                    vec![format!("gas.pressure={:e}", 1e5 * r)],
                 )
             }),
         },
@@ -684,7 +682,7 @@ fn predicted(axis: &str, trials: &[Trial]) -> (Option<f64>, String) {
         "pressure-ratio" => (
             None,
             format!(
-                "no closed-form limit: c0 does not depend on p and the particle mass (∝ p) is matched by the penalty of the penetration budget δ = {PRESSURE_AXIS_BUDGET} m (ε = m (v_max/δ)², v_max = 2c0/(κ−1)), so ω Δt and the penetration (details: omega_dt_penalty, max_penetration, penalty) stay what they are at 1×"
+                "no closed-form limit. c0 does not depend on p; the particle mass (∝ p) lengthens the penalty period and deepens the penetration (details: max_penetration, ≈ tube radius at the limit). Bounding the penetration by stiffening ε with the mass (contact.penetration_budget = {PRESSURE_AXIS_BUDGET} m) was measured to make it worse (stable only to r = 2.28): particles as heavy as the film's nodes, stopped hard, fold the slack end cap into pleats and pass the folded film; the limit is the film (node mass against particle mass), not the penalty step (details: omega_dt_penalty, reduced_mass)"
             ),
         ),
         "long-run" => (None, "a conservative scheme has none; measured drift in details (energy_drift, mass_error)".into()),
