@@ -251,7 +251,8 @@ fn prepare(
     let n = stage.len();
     ws.grid_a.build_cells(&stage.x, cell);
     ws.grid_a.set_cell_max(&stage.h);
-    if !phys.wall_used.is_empty() {
+    // The pair passes extrapolate the walls from the fluid's own wall lists (pairs::prepare).
+    if !phys.wall_used.is_empty() && !pairs_on(phys, ws) {
         let hmin = stage.h.iter().cloned().fold(f64::INFINITY, f64::min);
         walls::extrapolate(phys, pool, stage, &ws.grid_a, hmin, &mut ws.walls);
     }
@@ -270,7 +271,7 @@ fn prepare(
         ghosts::periodic_images(phys, stage, radius, &mut ws.ghosts);
     }
     if pairs_on(phys, ws) {
-        pairs::prepare(phys, ws, stage, cell);
+        pairs::prepare(phys, pool, ws, stage, cell);
         return;
     }
     ws.pts_b.clear();

@@ -65,7 +65,6 @@ pub fn extrapolate(
         let w = phys.wall_used[u] as usize;
         let wall = &phys.walls[w];
         let xr = wall.position;
-        let n = wall.normal;
         // Fluid supports reaching the wall: the largest h in the cells around it (fixed h:
         // the one support, no search).
         let mut rad = 0.0;
@@ -87,7 +86,7 @@ pub fn extrapolate(
         }
         // Kernel constants of the last h seen (one h for all with fixed h).
         let mut at = k.at(phys.fixed_h.unwrap_or(hmin.max(f64::MIN_POSITIVE)));
-        let (mut sw, mut sv, mut sp, mut sr) = (0.0, [0.0; 3], 0.0, 0.0);
+        let mut acc = [0.0; 6];
         fluid_grid.for_each_row_within(xr, rad, |range| {
             for slot in range {
                 let l = fluid_grid.order[slot] as usize;
@@ -101,19 +100,10 @@ pub fn extrapolate(
                 if h != at.h {
                     at = k.at(h);
                 }
-                let rho = stage.rho[l];
-                let wgt = phys.mass[l] / rho * k.w_at(&at, r2.sqrt());
-                let vl = stage.v[l];
-                let vn = vl[0] * n[0] + vl[1] * n[1] + vl[2] * n[2];
-                for c in 0..3 {
-                    sv[c] += wgt * (vl[c] - vn * n[c]);
-                }
-                sw += wgt;
-                sp += wgt * phys.pressure(rho, stage.e[l]);
-                sr += wgt * rho;
+                add_fluid(phys, stage, w, l, k.w_at(&at, r2.sqrt()), &mut acc);
             }
         });
-        *o = ([sw, sv[0], sv[1], sv[2], sp, sr], true);
+        *o = (acc, true);
     };
     match pool {
         Some(p) if sums.len() >= PARALLEL_MIN => {
@@ -129,6 +119,42 @@ pub fn extrapolate(
             .iter_mut()
             .enumerate()
             .for_each(|(u, o)| fluid_sums(u, o)),
+    }
+    finish(phys, &sums, out);
+    out.sums = sums;
+}
+
+/// The fluid part of one wall's Shepard sums, given its fluid neighbour l: the weight
+/// V_l W(r, h_l) and the terms it carries (Σw, Σw v_t, Σw p, Σw ρ, in that order).
+#[inline(always)]
+pub fn add_fluid(
+    phys: &Physics,
+    stage: &Stage,
+    wall: usize,
+    l: usize,
+    w_of_r: f64,
+    sums: &mut [f64; 6],
+) {
+    let n = phys.walls[wall].normal;
+    let rho = stage.rho[l];
+    let wgt = phys.mass[l] / rho * w_of_r;
+    let vl = stage.v[l];
+    let vn = vl[0] * n[0] + vl[1] * n[1] + vl[2] * n[2];
+    for c in 0..3 {
+        sums[1 + c] += wgt * (vl[c] - vn * n[c]);
+    }
+    sums[0] += wgt;
+    sums[4] += wgt * phys.pressure(rho, stage.e[l]);
+    sums[5] += wgt * rho;
+}
+
+/// Completes the walls in use from the fluid parts of their sums (one per entry of
+/// `phys.wall_used`, with whether a fluid support reaches the wall): serially, inner layers
+/// first, the inner-wall terms, then the values; sets `out.active`.
+pub fn finish(phys: &Physics, sums: &[([f64; 6], bool)], out: &mut WallValues) {
+    out.resize(phys.walls.len());
+    for a in out.active.iter_mut() {
+        *a = false;
     }
     for (u, &w) in phys.wall_used.iter().enumerate() {
         let w = w as usize;
@@ -170,5 +196,4 @@ pub fn extrapolate(
         out.rho[w] = sr * inv;
         out.active[w] = true;
     }
-    out.sums = sums;
 }

@@ -55,6 +55,13 @@ pub(super) struct PairWork {
     /// within it, each with (F, 1/r).
     half: Vec<Nbrs>,
     side: Vec<Nbrs>,
+    /// Per point of `pts_w`: its index in `phys.wall_used` (u32::MAX for a ghost).
+    wall_u: Vec<u32>,
+    /// The walls' Shepard sums (fluid part), one per wall in use.
+    wall_sums: Vec<([f64; 6], bool)>,
+    /// Per fluid-grid cell: a wall or ghost may lie within the support of a particle there
+    /// (the others skip the walls' and ghosts' grid).
+    near_w: Vec<bool>,
     block: usize,
     window: usize,
     dpart: Vec<Vec<DAcc>>,
@@ -109,23 +116,119 @@ fn covering(s: usize, block: usize, window: usize, blocks: usize) -> std::ops::R
 
 /// Records, grid and buffers for the pair passes (after the fluid grid, the walls and the
 /// ghosts of [`super::prepare`]).
-pub(super) fn prepare(phys: &Physics, ws: &mut Workspace, stage: &Stage, cell: f64) {
+pub(super) fn prepare(
+    phys: &Physics,
+    pool: Option<&rayon::ThreadPool>,
+    ws: &mut Workspace,
+    stage: &Stage,
+    cell: f64,
+) {
     let n = stage.len();
+    let h = phys.fixed_h.expect("pair passes need a fixed h");
+    let rad = SUPPORT * h;
     let pw = &mut ws.pairs;
     pw.pts_w.clear();
     pw.src_w.clear();
-    for &w in &phys.wall_used {
-        if ws.walls.active[w as usize] {
-            pw.pts_w.push(phys.walls[w as usize].position);
-            pw.src_w.push(Src::Wall(w));
-        }
+    pw.wall_u.clear();
+    for (u, &w) in phys.wall_used.iter().enumerate() {
+        pw.pts_w.push(phys.walls[w as usize].position);
+        pw.src_w.push(Src::Wall(w));
+        pw.wall_u.push(u as u32);
     }
     for (g, gh) in ws.ghosts.iter().enumerate() {
         pw.pts_w.push(gh.x);
         pw.src_w.push(Src::Ghost(g as u32));
+        pw.wall_u.push(u32::MAX);
     }
     pw.grid_w.build_cells(&pw.pts_w, cell);
-    let h = phys.fixed_h.unwrap_or(0.0);
+    // Mark the fluid cells a wall or ghost can reach (3 cells each way: the support is two
+    // cells, one more for the rounding of the binning) — unless there are more walls and
+    // ghosts than twice the fluid particles (a small tank is all boundary: marking, ≈300
+    // instructions a point, would cost more than the searches it saves, ≈1000 a particle).
+    let cells = ws.grid_a.cells();
+    pw.near_w.clear();
+    if pw.pts_w.len() < 2 * n {
+        pw.near_w.resize(cells, false);
+        for &p in &pw.pts_w {
+            ws.grid_a.mark_around(p, 3, &mut pw.near_w);
+        }
+    } else {
+        pw.near_w.resize(cells, true);
+    }
+    // Each fluid particle's walls and ghosts within its support (positions only).
+    pw.side.resize_with(n, Nbrs::default);
+    let rl2 = rad * rad;
+    let (grid_a, grid_w, near_w) = (&ws.grid_a, &pw.grid_w, &pw.near_w);
+    let xw: &[[f64; 3]] = &pw.pts_w;
+    let order_w = &grid_w.order;
+    let side_of = |s: usize, sl: &mut Nbrs| {
+        sl.slot.clear();
+        let i = grid_a.order[s] as usize;
+        if !near_w[grid_a.cell_of(i)] {
+            return;
+        }
+        let xi = stage.x[i];
+        grid_w.for_each_row_within(xi, rad, |range| {
+            for t in range {
+                let p = xw[order_w[t] as usize];
+                let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
+                if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < rl2 {
+                    sl.slot.push(t as u32);
+                }
+            }
+        });
+    };
+    match pool {
+        Some(p) if n >= PARALLEL_MIN => p.install(|| {
+            pw.side
+                .par_iter_mut()
+                .with_min_len(64)
+                .enumerate()
+                .for_each(|(s, sl)| side_of(s, sl))
+        }),
+        _ => pw
+            .side
+            .iter_mut()
+            .enumerate()
+            .for_each(|(s, sl)| side_of(s, sl)),
+    }
+    // The walls' Shepard sums from the same pairs, transposed: fluid slots in order, which is
+    // the order a wall's own search would meet them in (same sums, same bits).
+    if !phys.wall_used.is_empty() {
+        let k = phys.kernel;
+        let a = k.at(h);
+        let sums = &mut pw.wall_sums;
+        sums.clear();
+        sums.resize(phys.wall_used.len(), ([0.0; 6], false));
+        for (s, sl) in pw.side.iter().enumerate() {
+            let l = grid_a.order[s] as usize;
+            let xl = stage.x[l];
+            for &t in &sl.slot {
+                let k_w = order_w[t as usize] as usize;
+                let u = pw.wall_u[k_w];
+                if u == u32::MAX {
+                    continue;
+                }
+                let w = phys.wall_used[u as usize] as usize;
+                let xr = xw[k_w];
+                let d = [xr[0] - xl[0], xr[1] - xl[1], xr[2] - xl[2]];
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                let e = &mut sums[u as usize];
+                walls::add_fluid(phys, stage, w, l, k.w_at(&a, r2.sqrt()), &mut e.0);
+                e.1 = true;
+            }
+        }
+        walls::finish(phys, sums, &mut ws.walls);
+        // A wall left inactive (no weight) takes no part in the sums.
+        let (src_w, active) = (&pw.src_w, &ws.walls.active);
+        for sl in pw.side.iter_mut() {
+            sl.slot
+                .retain(|&t| match src_w[order_w[t as usize] as usize] {
+                    Src::Wall(w) => active[w as usize],
+                    _ => true,
+                });
+        }
+    }
     pw.recs_f.clear();
     pw.recs_f.resize(n, Rec::default());
     for (slot, r) in pw.recs_f.iter_mut().enumerate() {
@@ -239,7 +342,6 @@ fn density_with<const CURL: bool>(
     let pw = &mut ws.pairs;
     let (block, window) = (pw.block, pw.window);
     let (xm_f, v_f, xm_w, v_w) = (&pw.xm_f, &pw.v_f, &pw.xm_w, &pw.v_w);
-    let grid_w = &pw.grid_w;
     for_blocks(
         pool,
         n,
@@ -261,10 +363,6 @@ fn density_with<const CURL: bool>(
                     grid_a.for_each_row_after(xi, rad, s, |r| c = scan(xi, rl2, r, xm_f, cand, c));
                     hl.slot.clear();
                     hl.slot.extend_from_slice(&cand[..c]);
-                    let mut c = 0;
-                    grid_w.for_each_row_within(xi, rad, |r| c = scan(xi, rl2, r, xm_w, cand, c));
-                    sl.slot.clear();
-                    sl.slot.extend_from_slice(&cand[..c]);
                     let mut own = DAcc {
                         rho: mi * w0,
                         nd: w0,
