@@ -92,7 +92,11 @@ fn stress_writes_envelope_for_one_axis() {
     }
     let tried = a["values_tried"].as_array().unwrap();
     assert!(!tried.is_empty());
-    assert_eq!(a["predicted_limit"].as_f64(), Some(1.0));
+    // The one-sided contact's kick–drift limit √(m/ε) in units of 2√(m/ε).
+    assert_eq!(
+        a["predicted_limit"].as_f64(),
+        Some(coupler::contact::penalty_step::OMEGA_DT / 2.0)
+    );
     // A tenth of the critical step is well inside the envelope.
     assert!(a["trials"][0]["stable"].as_bool().unwrap(), "{a}");
     let ls = a["largest_stable"].as_f64().unwrap();

@@ -21,7 +21,7 @@ use std::time::Duration;
 /// The axes, in the order they run: (name, what is varied).
 pub const AXES: &[(&str, &str)] = &[
     ("pressure-ratio", "paper scene, tank pressure 100 kPa × r into the evacuated tube (penalty fixed at 7000 N/m: a penetration budget that stiffens it with the particle mass was measured to fail earlier, see the prediction note)"),
-    ("dt-coupled", "paper scene, coupling dt (both participants sub-cycle; the penalty force is held over dt)"),
+    ("dt-coupled", "paper scene, coupling dt (both participants sub-cycle; the penalty impulse F(t_n)·dt is given at the start of the step)"),
     ("dt-fluid-cfl", "rest tank alone, dt as a multiple k of the fluid's predicted CFL step (courant 0.3), no sub-cycling"),
     ("dt-membrane", "paper scene, membrane sub-step as a multiple (structure option safety=) of its predicted stable step"),
     ("dt-penalty", "particle bounce off a fixed patch with the penalty force applied as an impulse each step (as the coupler does), dt as a multiple of 2√(m/ε)"),
