@@ -374,12 +374,17 @@ fn check_scene(sc: &Scene) -> ExitCode {
                 b.p_isothermal * 1e-3
             );
             let cfl = sc.sph.courant * d.h / d.sound_speed;
+            let mu = match &b.structure {
+                Some(st) => coupler::contact::penalty_step::film_reduced_mass(st, d.particle_mass),
+                None => d.particle_mass,
+            };
             println!(
-                "time steps: dt {:.3e} s; fluid CFL ({} × h/c) {:.3e} s; penalty critical 2√(m/ε) {:.3e} s",
+                "time steps: dt {:.3e} s; fluid CFL ({} × h/c) {:.3e} s; penalty √(μ/ε) {:.3e} s (reduced mass μ {:.3e} kg against the lightest film node)",
                 sc.run.dt,
                 sc.sph.courant,
                 cfl,
-                2.0 * (d.particle_mass / sc.contact.penalty).sqrt()
+                coupler::contact::penalty_step::stable_dt(mu, sc.contact.penalty),
+                mu
             );
             ExitCode::SUCCESS
         }

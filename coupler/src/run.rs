@@ -12,6 +12,7 @@
 
 use crate::build::{self, Built};
 use crate::contact::domain::GasDomain;
+use crate::contact::penalty_step;
 use crate::contact::{ContactForces, ContactParams, ContactSearch, FallbackRule};
 use crate::driver::{Endpoint, RunError};
 use crate::history::History;
@@ -331,15 +332,23 @@ fn run_inner(
         summary.stable_dt_structure = r.stable_dt;
         plan.extend(r.plan.iter().map(|l| format!("structure: {l}")));
         let m = built.derived.particle_mass;
-        summary.stable_dt_penalty = 2.0 * (m / scene.contact.penalty).sqrt();
+        let eps = scene.contact.penalty;
+        let mu = match &built.structure {
+            Some(st) => penalty_step::film_reduced_mass(st, m),
+            None => m,
+        };
+        summary.stable_dt_penalty = penalty_step::stable_dt(mu, eps);
         plan.push(format!(
-            "contact: penalty ε = {} N/m, oscillation period {:.3e} s, critical dt {:.3e} s vs dt {:.3e} s ({:.1} steps per period)",
-            scene.contact.penalty,
-            2.0 * std::f64::consts::PI * (m / scene.contact.penalty).sqrt(),
+            "contact: penalty ε = {eps} N/m against reduced mass μ = {mu:.3e} kg (particle {m:.3e} kg, lightest film node): stable coupling dt √(μ/ε) = {:.3e} s vs dt {dt:.3e} s (ω dt = {:.2}; one-sided contact: ≤ 1 keeps an impact within 1.5 % of elastic, beyond √2 it gains without bound)",
             summary.stable_dt_penalty,
-            dt,
-            2.0 * std::f64::consts::PI * (m / scene.contact.penalty).sqrt() / dt
+            dt * (eps / mu).sqrt()
         ));
+        if dt * (eps / mu).sqrt() > penalty_step::OMEGA_DT {
+            plan.push(format!(
+                "contact: WARNING dt {dt:.3e} s exceeds the penalty's stable step {:.3e} s: rebounds will gain energy (lower run.dt or contact.penalty)",
+                summary.stable_dt_penalty
+            ));
+        }
         plan.push(if scene.contact.restrict_to_membrane_box {
             format!(
                 "contact: only particles inside the membrane's box grown by {margin:.3e} m are sent and searched"

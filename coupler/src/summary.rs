@@ -55,7 +55,9 @@ pub struct Summary {
     pub p_isothermal: f64,
     pub tube_volume: f64,
     pub tank_volume: f64,
-    /// Stable steps predicted by each participant and the penalty oscillator, vs dt.
+    /// Stable steps predicted by each participant and the penalty oscillator, vs dt (the
+    /// penalty's √(μ/ε), μ the reduced mass against the lightest film node:
+    /// `contact::penalty_step`).
     pub stable_dt_fluid: f64,
     pub stable_dt_structure: f64,
     pub stable_dt_penalty: f64,

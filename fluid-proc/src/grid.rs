@@ -280,40 +280,6 @@ impl Grid {
         }
     }
 
-    /// Sets `marks[c]` for every cell c of this grid within `reach` cells (per axis) of the
-    /// cell where `p` falls (p may lie outside the grid). Two points closer than `reach` × the
-    /// cell edge then lie in cells at most `reach` apart on each axis.
-    pub fn mark_around(&self, p: [f64; 3], reach: i64, marks: &mut [bool]) {
-        let mut lo = [0usize; 3];
-        let mut hi = [0usize; 3];
-        for k in 0..3 {
-            let c = floor((p[k] - self.origin[k]) * self.inv_cell);
-            let (a, b) = (c - reach as f64, c + reach as f64);
-            if b < 0.0 || a > (self.dims[k] - 1) as f64 {
-                return;
-            }
-            lo[k] = if a <= 0.0 { 0 } else { a as usize };
-            hi[k] = (b as usize).min(self.dims[k] - 1);
-        }
-        for z in lo[2]..=hi[2] {
-            for y in lo[1]..=hi[1] {
-                let a = self.linear([lo[0], y, z]);
-                let b = self.linear([hi[0], y, z]);
-                marks[a..=b].fill(true);
-            }
-        }
-    }
-
-    /// Number of cells.
-    pub fn cells(&self) -> usize {
-        self.start.len().saturating_sub(1)
-    }
-
-    /// The cell of point `i` (its index in the binned set).
-    pub fn cell_of(&self, i: usize) -> usize {
-        self.cell_of[i] as usize
-    }
-
     /// An upper bound of how far (in sorted slots) a query of `radius` from a point reaches
     /// past the point's own slot.
     pub fn forward_window(&self, radius: f64) -> usize {

@@ -1,5 +1,6 @@
-//! Same input, same bits: one thread and two threads give identical states (the parallel path
-//! only starts above 2000 particles, so the box has 13³ = 2197).
+//! Same input, same bits: one thread and two threads give identical states (variable h, the
+//! gather passes; the fixed-h pair passes are checked in `pairs.rs`). The box has 13³ = 2197
+//! particles, well above the 128 where the passes go parallel.
 
 mod common;
 use fluid::setup::Integrator;

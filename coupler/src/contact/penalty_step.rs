@@ -102,6 +102,20 @@ pub fn lumped_node_masses(
     m
 }
 
+/// Reduced mass of a gas particle of mass `m_p` against the lightest free node of the film
+/// `st`: the worst case, a contact at a node (inside a face the target is heavier,
+/// [`target_mass`]).
+pub fn film_reduced_mass(st: &protocol::setup::StructureSetup, m_p: f64) -> f64 {
+    let masses = lumped_node_masses(
+        &st.mesh.positions,
+        &st.mesh.triangles,
+        &st.mesh.fixed,
+        st.material.thickness,
+        st.material.density,
+    );
+    reduced_mass(m_p, masses.iter().copied().fold(f64::INFINITY, f64::min))
+}
+
 /// Largest coupling step of the penalty contact: √(μ/ε) (ω Δt ≤ 1, see the module doc).
 pub fn stable_dt(reduced_mass: f64, penalty: f64) -> f64 {
     OMEGA_DT * (reduced_mass / penalty).sqrt()

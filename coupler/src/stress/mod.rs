@@ -119,20 +119,21 @@ pub const PRESSURE_AXIS_BUDGET: f64 = 5e-3;
 /// film node, reduced mass μ, ε in force, ω Δt = Δt √(ε/μ)), the worst case of a contact at a
 /// node (a contact inside a face sees a heavier target, [`crate::contact::penalty_step::target_mass`]).
 pub fn penalty_oscillator(overrides: &[String], dt: Option<f64>) -> Option<[f64; 5]> {
-    use crate::contact::penalty_step::{lumped_node_masses, reduced_mass};
+    use crate::contact::penalty_step::{film_reduced_mass, lumped_node_masses};
     let (scene, _) = crate::bench::worker::scene_with("paper", overrides).ok()?;
     let built = crate::build::build(&scene).ok()?;
     let st = built.structure.as_ref()?;
-    let masses = lumped_node_masses(
+    let m_node = lumped_node_masses(
         &st.mesh.positions,
         &st.mesh.triangles,
         &st.mesh.fixed,
         st.material.thickness,
         st.material.density,
-    );
-    let m_node = masses.iter().copied().fold(f64::INFINITY, f64::min);
+    )
+    .into_iter()
+    .fold(f64::INFINITY, f64::min);
     let m_p = built.derived.particle_mass;
-    let mu = reduced_mass(m_p, m_node);
+    let mu = film_reduced_mass(st, m_p);
     let eps = scene.contact.penalty;
     let dt = dt.unwrap_or(scene.run.dt);
     Some([m_p, m_node, mu, eps, dt * (eps / mu).sqrt()])

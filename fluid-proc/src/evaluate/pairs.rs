@@ -59,9 +59,6 @@ pub(super) struct PairWork {
     wall_u: Vec<u32>,
     /// The walls' Shepard sums (fluid part), one per wall in use.
     wall_sums: Vec<([f64; 6], bool)>,
-    /// Per fluid-grid cell: a wall or ghost may lie within the support of a particle there
-    /// (the others skip the walls' and ghosts' grid).
-    near_w: Vec<bool>,
     block: usize,
     window: usize,
     dpart: Vec<Vec<DAcc>>,
@@ -141,33 +138,15 @@ pub(super) fn prepare(
         pw.wall_u.push(u32::MAX);
     }
     pw.grid_w.build_cells(&pw.pts_w, cell);
-    // Mark the fluid cells a wall or ghost can reach (3 cells each way: the support is two
-    // cells, one more for the rounding of the binning) — unless there are more walls and
-    // ghosts than twice the fluid particles (a small tank is all boundary: marking, ≈300
-    // instructions a point, would cost more than the searches it saves, ≈1000 a particle).
-    let cells = ws.grid_a.cells();
-    pw.near_w.clear();
-    if pw.pts_w.len() < 2 * n {
-        pw.near_w.resize(cells, false);
-        for &p in &pw.pts_w {
-            ws.grid_a.mark_around(p, 3, &mut pw.near_w);
-        }
-    } else {
-        pw.near_w.resize(cells, true);
-    }
     // Each fluid particle's walls and ghosts within its support (positions only).
     pw.side.resize_with(n, Nbrs::default);
     let rl2 = rad * rad;
-    let (grid_a, grid_w, near_w) = (&ws.grid_a, &pw.grid_w, &pw.near_w);
+    let (grid_a, grid_w) = (&ws.grid_a, &pw.grid_w);
     let xw: &[[f64; 3]] = &pw.pts_w;
     let order_w = &grid_w.order;
     let side_of = |s: usize, sl: &mut Nbrs| {
         sl.slot.clear();
-        let i = grid_a.order[s] as usize;
-        if !near_w[grid_a.cell_of(i)] {
-            return;
-        }
-        let xi = stage.x[i];
+        let xi = stage.x[grid_a.order[s] as usize];
         grid_w.for_each_row_within(xi, rad, |range| {
             for t in range {
                 let p = xw[order_w[t] as usize];
