@@ -206,7 +206,7 @@ pub fn evaluate(
         // Fixed h: cells of h, each fluid pair evaluated once.
         prepare(phys, pool, ws, stage, SUPPORT * h, h);
         pairs::density(phys, pool, ws, stage);
-        finish_density(phys, ws, stage, out)?;
+        finish_density(phys, pool, ws, stage, out)?;
         force_pass(phys, pool, ws, stage, out);
         return Ok(());
     }
@@ -234,7 +234,7 @@ pub fn evaluate(
             }
         }
     }
-    finish_density(phys, ws, stage, out)?;
+    finish_density(phys, pool, ws, stage, out)?;
     force_pass(phys, pool, ws, stage, out);
     Ok(())
 }
@@ -623,6 +623,7 @@ fn density_pass(
 /// Pressures, switches, the per-particle terms the force pass needs; records updated.
 fn finish_density(
     phys: &Physics,
+    pool: Option<&rayon::ThreadPool>,
     ws: &mut Workspace,
     stage: &mut Stage,
     out: &mut Eval,
@@ -676,7 +677,7 @@ fn finish_density(
         out.dalphadt[i] = dadt;
     }
     if pairs_on(phys, ws) {
-        pairs::fill_records(phys, ws, stage, out);
+        pairs::fill_records(phys, pool, ws, stage, out);
         return Ok(());
     }
     let kappa = phys.kappa;
@@ -847,7 +848,7 @@ fn force_pass(
     };
     if pairs_on(phys, ws) {
         pairs::force(phys, pool, ws, &ctx, energy);
-        finish_force(phys, ws, stage, out);
+        finish_force(phys, pool, ws, stage, out);
         return;
     }
     // One loop per combination of the scheme's switches: the per-pair work holds no test of a
@@ -880,18 +881,24 @@ fn force_pass(
             o.dedt = 0.0;
         }
     });
-    finish_force(phys, ws, stage, out);
+    finish_force(phys, pool, ws, stage, out);
 }
 
 /// Rates and the stable step from the per-particle force sums.
-fn finish_force(phys: &Physics, ws: &Workspace, stage: &Stage, out: &mut Eval) {
-    let n = stage.len();
-    let mut dt = f64::INFINITY;
-    for i in 0..n {
+fn finish_force(
+    phys: &Physics,
+    pool: Option<&rayon::ThreadPool>,
+    ws: &Workspace,
+    stage: &Stage,
+    out: &mut Eval,
+) {
+    // Per particle: the rates and its stable step (CFL with the signal velocity, force
+    // criterion); the smallest over all (a minimum: the same for any grouping).
+    let step = |i: usize, acc: &mut [f64; 3], dedt: &mut f64, vsig: &mut f64| -> f64 {
         let f = ws.force[i];
-        out.acc[i] = f.acc;
-        out.dedt[i] = f.dedt;
-        out.vsig[i] = f.vsig;
+        *acc = f.acc;
+        *dedt = f.dedt;
+        *vsig = f.vsig;
         let h = stage.h[i];
         let a = (f.acc[0] * f.acc[0] + f.acc[1] * f.acc[1] + f.acc[2] * f.acc[2]).sqrt();
         let dt_cfl = if f.vsig > 0.0 {
@@ -904,7 +911,25 @@ fn finish_force(phys: &Physics, ws: &Workspace, stage: &Stage, out: &mut Eval) {
         } else {
             f64::INFINITY
         };
-        dt = dt.min(dt_cfl).min(dt_force);
-    }
-    out.dt_stable = dt;
+        dt_cfl.min(dt_force)
+    };
+    let (acc, dedt, vsig) = (&mut out.acc, &mut out.dedt, &mut out.vsig);
+    out.dt_stable = match pool {
+        Some(p) if acc.len() >= PARALLEL_MIN => p.install(|| {
+            acc.par_iter_mut()
+                .zip(dedt.par_iter_mut())
+                .zip(vsig.par_iter_mut())
+                .with_min_len(64)
+                .enumerate()
+                .map(|(i, ((a, d), v))| step(i, a, d, v))
+                .reduce(|| f64::INFINITY, f64::min)
+        }),
+        _ => acc
+            .iter_mut()
+            .zip(dedt.iter_mut())
+            .zip(vsig.iter_mut())
+            .enumerate()
+            .map(|(i, ((a, d), v))| step(i, a, d, v))
+            .fold(f64::INFINITY, f64::min),
+    };
 }

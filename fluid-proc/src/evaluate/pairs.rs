@@ -63,8 +63,6 @@ pub(super) struct PairWork {
     window: usize,
     dpart: Vec<Vec<DAcc>>,
     fpart: Vec<Vec<FAcc>>,
-    dsum: Vec<DAcc>,
-    fsum: Vec<FAcc>,
 }
 
 /// Block size and forward window for `n` fluid slots of `grid`, query radius `radius`.
@@ -210,14 +208,15 @@ pub(super) fn prepare(
     }
     pw.recs_f.clear();
     pw.recs_f.resize(n, Rec::default());
-    for (slot, r) in pw.recs_f.iter_mut().enumerate() {
-        let i = ws.grid_a.order[slot] as usize;
+    let order = &ws.grid_a.order;
+    for_each(pool, &mut pw.recs_f, |slot, r| {
+        let i = order[slot] as usize;
         r.x = stage.x[i];
         r.v = stage.v[i];
         r.m = phys.mass[i];
         r.h = h;
         r.conducts = 1.0;
-    }
+    });
     let nw = pw.pts_w.len();
     pw.recs_w.clear();
     pw.recs_w.resize(nw, Rec::default());
@@ -241,11 +240,14 @@ pub(super) fn prepare(
             Src::Fluid(_) => unreachable!("no fluid among the walls and ghosts"),
         }
     }
-    pw.xm_f.clear();
-    pw.xm_f
-        .extend(pw.recs_f.iter().map(|r| [r.x[0], r.x[1], r.x[2], r.m]));
-    pw.v_f.clear();
-    pw.v_f.extend(pw.recs_f.iter().map(|r| r.v));
+    pw.xm_f.resize(n, [0.0; 4]);
+    pw.v_f.resize(n, [0.0; 3]);
+    let recs_f = &pw.recs_f;
+    for_each2(pool, &mut pw.xm_f, &mut pw.v_f, |slot, xm, v| {
+        let r = &recs_f[slot];
+        *xm = [r.x[0], r.x[1], r.x[2], r.m];
+        *v = r.v;
+    });
     pw.xm_w.clear();
     pw.xm_w
         .extend(pw.recs_w.iter().map(|r| [r.x[0], r.x[1], r.x[2], r.m]));
@@ -420,46 +422,49 @@ fn density_with<const CURL: bool>(
             })
         },
     );
-    // Totals per slot: the covering blocks' partials in block order.
+    // Each particle's total: the covering blocks' partials in block order.
     let nb = pw.dpart.len();
-    pw.dsum.clear();
-    pw.dsum.resize(n, DAcc::default());
-    for (s, tot) in pw.dsum.iter_mut().enumerate() {
+    let (dpart, half, side) = (&pw.dpart, &pw.half, &pw.side);
+    let summation = phys.summation;
+    ws.dens.clear();
+    ws.dens.resize(n, DensOut::default());
+    for_each(pool, &mut ws.dens, |i, o| {
+        let s = grid_a.slot[i] as usize;
+        let mut t = DAcc::default();
         for b in covering(s, block, window, nb) {
-            let off = s - b * block;
-            if let Some(p) = pw.dpart[b].get(off) {
-                tot.rho += p.rho;
-                tot.nd += p.nd;
-                tot.nn += p.nn;
-                tot.div += p.div;
+            if let Some(p) = dpart[b].get(s - b * block) {
+                t.rho += p.rho;
+                t.nd += p.nd;
+                t.nn += p.nn;
+                t.div += p.div;
                 for c in 0..3 {
-                    tot.curl[c] += p.curl[c];
+                    t.curl[c] += p.curl[c];
                 }
             }
         }
-    }
-    ws.dens.clear();
-    ws.dens.resize(n, DensOut::default());
-    for (s, t) in pw.dsum.iter().enumerate() {
-        let i = grid_a.order[s] as usize;
-        let count = (pw.half[s].slot.len() + pw.side[s].slot.len()) as u32;
-        ws.dens[i] = DensOut {
-            rho: if phys.summation { t.rho } else { stage.rho[i] },
+        *o = DensOut {
+            rho: if summation { t.rho } else { stage.rho[i] },
             h,
             omega: 1.0,
             nd: t.nd,
             nn: t.nn.saturating_sub(1),
             div_sum: t.div,
             curl: (t.curl[0] * t.curl[0] + t.curl[1] * t.curl[1] + t.curl[2] * t.curl[2]).sqrt(),
-            count,
+            count: (half[s].slot.len() + side[s].slot.len()) as u32,
             status: 0,
         };
-    }
+    });
 }
 
 /// The density-dependent fields of the records (after [`super::finish_density`]'s per-particle
 /// values).
-pub(super) fn fill_records(phys: &Physics, ws: &mut Workspace, stage: &Stage, out: &Eval) {
+pub(super) fn fill_records(
+    phys: &Physics,
+    pool: Option<&rayon::ThreadPool>,
+    ws: &mut Workspace,
+    stage: &Stage,
+    out: &Eval,
+) {
     let kappa = phys.kappa;
     let pw = &mut ws.pairs;
     let particle = |r: &mut Rec, i: usize| {
@@ -470,9 +475,10 @@ pub(super) fn fill_records(phys: &Physics, ws: &mut Workspace, stage: &Stage, ou
         r.alpha = ws.alpha_eff[i];
         r.e = stage.e[i];
     };
-    for (slot, r) in pw.recs_f.iter_mut().enumerate() {
-        particle(r, ws.grid_a.order[slot] as usize);
-    }
+    let order = &ws.grid_a.order;
+    for_each(pool, &mut pw.recs_f, |slot, r| {
+        particle(r, order[slot] as usize)
+    });
     for (slot, r) in pw.recs_w.iter_mut().enumerate() {
         match pw.src_w[pw.grid_w.order[slot] as usize] {
             Src::Wall(w) => {
@@ -637,29 +643,27 @@ fn force_with<const VISC: bool, const COND: bool>(
         },
     );
     let nb = pw.fpart.len();
-    pw.fsum.clear();
-    pw.fsum.resize(n, FAcc::default());
-    for (s, tot) in pw.fsum.iter_mut().enumerate() {
+    let (fpart, grid_a) = (&pw.fpart, &ws.grid_a);
+    ws.force.clear();
+    ws.force.resize(n, ForceOut::default());
+    for_each(pool, &mut ws.force, |i, o| {
+        let s = grid_a.slot[i] as usize;
+        let mut t = FAcc::default();
         for b in covering(s, block, window, nb) {
-            if let Some(p) = pw.fpart[b].get(s - b * block) {
+            if let Some(p) = fpart[b].get(s - b * block) {
                 for c in 0..3 {
-                    tot.acc[c] += p.acc[c];
+                    t.acc[c] += p.acc[c];
                 }
-                tot.dedt += p.dedt;
-                if p.vsig > tot.vsig {
-                    tot.vsig = p.vsig;
+                t.dedt += p.dedt;
+                if p.vsig > t.vsig {
+                    t.vsig = p.vsig;
                 }
             }
         }
-    }
-    ws.force.clear();
-    ws.force.resize(n, ForceOut::default());
-    for (s, t) in pw.fsum.iter().enumerate() {
-        let i = ws.grid_a.order[s] as usize;
-        ws.force[i] = ForceOut {
+        *o = ForceOut {
             acc: t.acc,
             dedt: if energy { t.dedt } else { 0.0 },
             vsig: t.vsig,
         };
-    }
+    });
 }
