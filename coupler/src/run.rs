@@ -21,6 +21,9 @@ use crate::summary::Summary;
 use protocol::geometry::{Aabb, TriMesh};
 use protocol::participant::{flags, Diagnostics, OutputFrame, StateReport, StepInput};
 use std::path::{Path, PathBuf};
+
+/// Relative drift of the total energy beyond which a finished run's message carries a warning.
+pub const ENERGY_WARNING: f64 = 0.01;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
@@ -172,6 +175,16 @@ pub fn run(
                 "completed {} steps ({:.3e} s simulated)",
                 summary.steps, summary.t_end
             );
+            // The audit: a run that finished but gained or lost more than this much energy
+            // did so through a scheme's unaccounted work, and its results say little.
+            if summary.energy_drift.abs() > ENERGY_WARNING {
+                summary.message = format!(
+                    "{}; WARNING: total energy drifted {:+.2} % (more than {} %): the results are not trustworthy",
+                    summary.message,
+                    100.0 * summary.energy_drift,
+                    100.0 * ENERGY_WARNING
+                );
+            }
         }
         Err(e) => {
             summary.status = e.status().into();
