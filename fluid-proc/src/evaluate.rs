@@ -338,6 +338,43 @@ fn prepare(
         .extend(ws.recs.iter().map(|r| [r.v[0], r.v[1], r.v[2], r.m]));
 }
 
+/// Compacts into `cand[n..]` the slots of `range` (records `xs`: x, y, z and one more value)
+/// for which `near(record, r²)` holds, in order, and returns the new count. Branch-free: every
+/// slot is written at the cursor, which advances only for a neighbour (≈ a quarter of the
+/// candidates: too random a branch to predict).
+#[inline(always)]
+fn scan(
+    xi: [f64; 3],
+    range: std::ops::Range<usize>,
+    xs: &[[f64; 4]],
+    cand: &mut Vec<u32>,
+    n: usize,
+    near: impl Fn(&[f64; 4], f64) -> bool,
+) -> usize {
+    let base = range.start;
+    let need = n + range.len();
+    if cand.len() < need {
+        cand.resize(need, 0);
+    }
+    let buf = &mut cand[n..need];
+    let mut k = 0usize;
+    for (off, p) in xs[range].iter().enumerate() {
+        let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        buf[k] = (base + off) as u32;
+        k += near(p, r2) as usize;
+    }
+    n + k
+}
+
+/// Monaghan's viscosity of an approaching pair (v_ij·r_ij < 0): μ = h̄ v_ij·r_ij/(r² + 0.01 h̄²),
+/// Π_ij = (−α_ij c̄ μ + (β/α) α_ij μ²)/ρ̄.
+#[inline(always)]
+fn monaghan(beta_ratio: f64, hb: f64, vr: f64, r2: f64, cb: f64, rhob: f64, aij: f64) -> f64 {
+    let mu = hb * vr / (r2 + 0.01 * hb * hb);
+    (-aij * cb * mu + beta_ratio * aij * mu * mu) / rhob
+}
+
 /// Fixed h: the density-pass sums over i's list in its order (`CURL`: |∇×v| for the Balsara
 /// switch), and each entry's (F_ij, 1/r) into `geo`. `count` is the list length.
 #[allow(clippy::too_many_arguments)]
@@ -452,20 +489,7 @@ fn density_pass(
                     // Fixed h: one list radius (the support) for every pair.
                     let rl2 = (reach * h) * (reach * h);
                     grid.for_each_row_within(xi, rad, |range| {
-                        let base = range.start;
-                        let need = n + range.len();
-                        if cand.len() < need {
-                            cand.resize(need, 0);
-                        }
-                        let buf = &mut cand[n..need];
-                        let mut k = 0usize;
-                        for (off, p) in xh[range].iter().enumerate() {
-                            let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
-                            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                            buf[k] = (base + off) as u32;
-                            k += (r2 < rl2) as usize;
-                        }
-                        n += k;
+                        n = scan(xi, range, xh, cand, n, |_, r2| r2 < rl2)
                     });
                     list.clear();
                     list.extend_from_slice(&cand[..n]);
@@ -477,22 +501,11 @@ fn density_pass(
                     return;
                 }
                 grid.for_each_row_within(xi, rad, |range| {
-                    let base = range.start;
-                    let need = n + range.len();
-                    if cand.len() < need {
-                        cand.resize(need, 0);
-                    }
-                    let buf = &mut cand[n..need];
-                    let mut k = 0usize;
-                    for (off, p) in xh[range].iter().enumerate() {
-                        let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
-                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    n = scan(xi, range, xh, cand, n, |p, r2| {
                         let hm = if p[3] > hi0 { p[3] } else { hi0 };
                         let rl = reach * hm;
-                        buf[k] = (base + off) as u32;
-                        k += (r2 < rl * rl) as usize;
-                    }
-                    n += k;
+                        r2 < rl * rl
+                    })
                 });
                 list.clear();
                 list.extend_from_slice(&cand[..n]);
@@ -766,17 +779,20 @@ fn pair_sums<const FIXED: bool, const VISC: bool, const COND: bool>(
         let vr = dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2];
         let mut pi_visc = 0.0;
         if VISC && vr < 0.0 {
-            let hb = 0.5 * (hi + hj);
-            let mu = hb * vr / (r2 + 0.01 * hb * hb);
-            let cb = 0.5 * (ci + rec.c);
-            let rhob = 0.5 * (own.rho + rec.rho);
-            let ai = own.alpha;
             let aij = if rec.alpha < 0.0 {
-                ai
+                own.alpha
             } else {
-                0.5 * (ai + rec.alpha)
+                0.5 * (own.alpha + rec.alpha)
             };
-            pi_visc = (-aij * cb * mu + ctx.beta_ratio * aij * mu * mu) / rhob;
+            pi_visc = monaghan(
+                ctx.beta_ratio,
+                0.5 * (hi + hj),
+                vr,
+                r2,
+                0.5 * (ci + rec.c),
+                0.5 * (own.rho + rec.rho),
+                aij,
+            );
         }
         let m = rec.m;
         let coef_i = m * pi * fi;

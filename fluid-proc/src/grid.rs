@@ -336,20 +336,24 @@ impl Grid {
 mod tests {
     use super::*;
 
+    /// `n` points uniform in the unit cube (a fixed LCG from `seed`).
+    fn random_points(n: usize, seed: u64) -> Vec<[f64; 3]> {
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                [0; 3].map(|_| {
+                    s = s
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    (s >> 11) as f64 / (1u64 << 53) as f64
+                })
+            })
+            .collect()
+    }
+
     #[test]
     fn rows_after_meet_every_close_pair_once_from_the_earlier_slot() {
-        let mut pts = Vec::new();
-        let mut s = 99u64;
-        for _ in 0..400 {
-            let mut p = [0.0; 3];
-            for k in 0..3 {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                p[k] = (s >> 11) as f64 / (1u64 << 53) as f64;
-            }
-            pts.push(p);
-        }
+        let pts = random_points(400, 99);
         let mut g = Grid::default();
         let r = 0.17;
         g.build(&pts, r);
@@ -383,18 +387,7 @@ mod tests {
 
     #[test]
     fn rows_cover_every_point_within_one_cell() {
-        let mut pts = Vec::new();
-        let mut s = 12345u64;
-        for _ in 0..500 {
-            let mut p = [0.0; 3];
-            for k in 0..3 {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                p[k] = (s >> 11) as f64 / (1u64 << 53) as f64;
-            }
-            pts.push(p);
-        }
+        let pts = random_points(500, 12345);
         let mut g = Grid::default();
         let r = 0.13;
         g.build(&pts, r);

@@ -17,6 +17,7 @@
 //! bits on any number of threads.
 
 use super::*;
+use crate::kernel::{AtH, Kernel};
 
 /// Density-pass sums of one particle.
 #[derive(Debug, Clone, Copy, Default)]
@@ -265,31 +266,29 @@ pub(super) fn prepare(
     pw.fpart.truncate(nb);
 }
 
-/// Compacts into `cand[n..]` the slots of `range` within √rl2 of `xi` (branch-free: every slot
-/// is written at the cursor, which advances only for a neighbour); returns the new count.
+/// What the density pass computes of a pair: x_ij, v_ij, W, F = ∂W/∂r / r and 1/r.
+struct Pair {
+    d: [f64; 3],
+    dv: [f64; 3],
+    w: f64,
+    f: f64,
+    inv_r: f64,
+}
+
+/// The kernel of i at `xi` (velocity `vi`) and a neighbour (x, y, z, m) `q` of velocity `vj`.
 #[inline(always)]
-fn scan(
-    xi: [f64; 3],
-    rl2: f64,
-    range: std::ops::Range<usize>,
-    xm: &[[f64; 4]],
-    cand: &mut Vec<u32>,
-    n: usize,
-) -> usize {
-    let base = range.start;
-    let need = n + range.len();
-    if cand.len() < need {
-        cand.resize(need, 0);
+fn pair(k: &Kernel, a: &AtH, xi: [f64; 3], vi: [f64; 3], q: [f64; 4], vj: [f64; 3]) -> Pair {
+    let d = [xi[0] - q[0], xi[1] - q[1], xi[2] - q[2]];
+    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    let inv_r = 1.0 / r2.max(1e-300).sqrt();
+    let (w, f, _) = k.eval_at(a, r2 * inv_r, inv_r);
+    Pair {
+        d,
+        dv: [vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]],
+        w,
+        f,
+        inv_r,
     }
-    let buf = &mut cand[n..need];
-    let mut k = 0usize;
-    for (off, p) in xm[range].iter().enumerate() {
-        let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
-        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-        buf[k] = (base + off) as u32;
-        k += (r2 < rl2) as usize;
-    }
-    n + k
 }
 
 /// Density pass: `ws.dens` per particle, and the pair lists for the force pass.
@@ -341,7 +340,9 @@ fn density_with<const CURL: bool>(
                     let p = xm_f[s];
                     let (xi, mi, vi) = ([p[0], p[1], p[2]], p[3], v_f[s]);
                     let mut c = 0;
-                    grid_a.for_each_row_after(xi, rad, s, |r| c = scan(xi, rl2, r, xm_f, cand, c));
+                    grid_a.for_each_row_after(xi, rad, s, |r| {
+                        c = scan(xi, r, xm_f, cand, c, |_, r2| r2 < rl2)
+                    });
                     hl.slot.clear();
                     hl.slot.extend_from_slice(&cand[..c]);
                     let mut own = DAcc {
@@ -354,13 +355,8 @@ fn density_with<const CURL: bool>(
                     for &t in &hl.slot {
                         let t = t as usize;
                         let q = xm_f[t];
-                        let d = [xi[0] - q[0], xi[1] - q[1], xi[2] - q[2]];
-                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                        let inv_r = 1.0 / r2.max(1e-300).sqrt();
-                        let (w, f, _) = k.eval_at(&a, r2 * inv_r, inv_r);
+                        let Pair { d, dv, w, f, inv_r } = pair(&k, &a, xi, vi, q, v_f[t]);
                         hl.geo.push([f, inv_r]);
-                        let vj = v_f[t];
-                        let dv = [vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]];
                         let vd = f * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
                         let cr = if CURL {
                             [
@@ -392,13 +388,8 @@ fn density_with<const CURL: bool>(
                     for &t in &sl.slot {
                         let t = t as usize;
                         let q = xm_w[t];
-                        let d = [xi[0] - q[0], xi[1] - q[1], xi[2] - q[2]];
-                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                        let inv_r = 1.0 / r2.max(1e-300).sqrt();
-                        let (w, f, _) = k.eval_at(&a, r2 * inv_r, inv_r);
+                        let Pair { d, dv, w, f, inv_r } = pair(&k, &a, xi, vi, q, v_w[t]);
                         sl.geo.push([f, inv_r]);
-                        let vj = v_w[t];
-                        let dv = [vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]];
                         let mf = q[3] * f;
                         own.rho += q[3] * w;
                         own.nd += w;
@@ -556,11 +547,15 @@ fn force_with<const VISC: bool, const COND: bool>(
                     let vr = dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2];
                     let mut pi_visc = 0.0;
                     if VISC && vr < 0.0 {
-                        let mu = hi * vr / (r2 + 0.01 * hi * hi);
-                        let cb = 0.5 * (ci + rec.c);
-                        let rhob = 0.5 * (me.rho + rec.rho);
-                        let aij = 0.5 * (me.alpha + rec.alpha);
-                        pi_visc = (-aij * cb * mu + ctx.beta_ratio * aij * mu * mu) / rhob;
+                        pi_visc = monaghan(
+                            ctx.beta_ratio,
+                            hi,
+                            vr,
+                            r2,
+                            0.5 * (ci + rec.c),
+                            0.5 * (me.rho + rec.rho),
+                            0.5 * (me.alpha + rec.alpha),
+                        );
                     }
                     let b = (pi + rec.pterm + pi_visc) * f;
                     let (bi, bj) = (rec.m * b, mi * b);
@@ -598,15 +593,20 @@ fn force_with<const VISC: bool, const COND: bool>(
                     let vr = dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2];
                     let mut pi_visc = 0.0;
                     if VISC && vr < 0.0 {
-                        let mu = hi * vr / (r2 + 0.01 * hi * hi);
-                        let cb = 0.5 * (ci + rec.c);
-                        let rhob = 0.5 * (me.rho + rec.rho);
                         let aij = if rec.alpha < 0.0 {
                             me.alpha
                         } else {
                             0.5 * (me.alpha + rec.alpha)
                         };
-                        pi_visc = (-aij * cb * mu + ctx.beta_ratio * aij * mu * mu) / rhob;
+                        pi_visc = monaghan(
+                            ctx.beta_ratio,
+                            hi,
+                            vr,
+                            r2,
+                            0.5 * (ci + rec.c),
+                            0.5 * (me.rho + rec.rho),
+                            aij,
+                        );
                     }
                     let s = rec.m * (pi + rec.pterm + pi_visc) * f;
                     for c in 0..3 {
