@@ -3,6 +3,7 @@
 
 pub mod acoustic;
 pub mod energy;
+pub mod lattice;
 pub mod rest;
 pub mod scenes;
 pub mod sod;
