@@ -62,6 +62,46 @@ pub struct Rec {
     pub conducts: f64,
 }
 
+impl Rec {
+    /// The density-dependent fields of a wall particle from its extrapolated ρ and p (ideal
+    /// gas sound speed; α < 0 marks a wall for the viscosity, e = 0 for no conduction).
+    fn set_wall(&mut self, rho: f64, p: f64, kappa: f64) {
+        self.rho = rho;
+        self.p = p;
+        self.pterm = p / (rho * rho);
+        self.c = (kappa * p.max(0.0) / rho).sqrt();
+        self.alpha = -1.0;
+        self.e = 0.0;
+    }
+
+    /// The density-dependent fields of fluid particle (or image of) `i`.
+    fn set_fluid(
+        &mut self,
+        i: usize,
+        stage: &Stage,
+        out: &Eval,
+        ws_c: &[f64],
+        pterm: &[f64],
+        alpha: &[f64],
+    ) {
+        self.rho = stage.rho[i];
+        self.p = out.p[i];
+        self.pterm = pterm[i];
+        self.c = ws_c[i];
+        self.alpha = alpha[i];
+        self.e = stage.e[i];
+    }
+
+    /// x_ij, r² and v_ij·x_ij of particle i at `xi` moving at `vi` and this neighbour.
+    #[inline(always)]
+    fn approach(&self, xi: [f64; 3], vi: [f64; 3]) -> ([f64; 3], f64, f64) {
+        let d = [xi[0] - self.x[0], xi[1] - self.x[1], xi[2] - self.x[2]];
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let dv = [vi[0] - self.v[0], vi[1] - self.v[1], vi[2] - self.v[2]];
+        (d, r2, dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2])
+    }
+}
+
 #[derive(Debug, Clone, Copy, Default)]
 struct DensOut {
     rho: f64,
@@ -701,25 +741,12 @@ fn finish_density(
             Src::Fluid(i) => i as usize,
             Src::Ghost(g) => ws.ghosts[g as usize].src as usize,
             Src::Wall(w) => {
-                let w = w as usize;
-                let rho = ws.walls.rho[w];
-                let p = ws.walls.p[w];
-                r.rho = rho;
-                r.p = p;
-                r.pterm = p / (rho * rho);
-                r.c = (kappa * p.max(0.0) / rho).sqrt();
-                r.alpha = -1.0;
-                r.e = 0.0;
+                r.set_wall(ws.walls.rho[w as usize], ws.walls.p[w as usize], kappa);
                 continue;
             }
         };
         r.h = stage.h[i];
-        r.rho = stage.rho[i];
-        r.p = out.p[i];
-        r.pterm = ws.pterm[i];
-        r.c = ws.c[i];
-        r.alpha = ws.alpha_eff[i];
-        r.e = stage.e[i];
+        r.set_fluid(i, stage, out, &ws.c, &ws.pterm, &ws.alpha_eff);
     }
     Ok(())
 }
@@ -761,8 +788,7 @@ fn pair_sums<const FIXED: bool, const VISC: bool, const COND: bool>(
     let mut vsig = 2.0 * ci;
     for (&slot, &[fi, inv_r]) in nbrs.slot.iter().zip(&nbrs.geo) {
         let rec = &recs[slot as usize];
-        let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
-        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let (d, r2, vr) = rec.approach(xi, vi);
         let hj = if FIXED || rec.h > 0.0 { rec.h } else { hi };
         let hm = if FIXED || hj <= hi { hi } else { hj };
         if r2 >= (SUPPORT * hm) * (SUPPORT * hm) || r2 == 0.0 {
@@ -775,8 +801,6 @@ fn pair_sums<const FIXED: bool, const VISC: bool, const COND: bool>(
             k.grad_at(&k.at(hj), r, inv_r)
         };
         let fb = 0.5 * (fi + fj);
-        let dv = [vi[0] - rec.v[0], vi[1] - rec.v[1], vi[2] - rec.v[2]];
-        let vr = dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2];
         let mut pi_visc = 0.0;
         if VISC && vr < 0.0 {
             let aij = if rec.alpha < 0.0 {

@@ -458,30 +458,15 @@ pub(super) fn fill_records(
 ) {
     let kappa = phys.kappa;
     let pw = &mut ws.pairs;
-    let particle = |r: &mut Rec, i: usize| {
-        r.rho = stage.rho[i];
-        r.p = out.p[i];
-        r.pterm = ws.pterm[i];
-        r.c = ws.c[i];
-        r.alpha = ws.alpha_eff[i];
-        r.e = stage.e[i];
-    };
+    let particle =
+        |r: &mut Rec, i: usize| r.set_fluid(i, stage, out, &ws.c, &ws.pterm, &ws.alpha_eff);
     let order = &ws.grid_a.order;
     for_each(pool, &mut pw.recs_f, |slot, r| {
         particle(r, order[slot] as usize)
     });
     for (slot, r) in pw.recs_w.iter_mut().enumerate() {
         match pw.src_w[pw.grid_w.order[slot] as usize] {
-            Src::Wall(w) => {
-                let w = w as usize;
-                let (rho, p) = (ws.walls.rho[w], ws.walls.p[w]);
-                r.rho = rho;
-                r.p = p;
-                r.pterm = p / (rho * rho);
-                r.c = (kappa * p.max(0.0) / rho).sqrt();
-                r.alpha = -1.0;
-                r.e = 0.0;
-            }
+            Src::Wall(w) => r.set_wall(ws.walls.rho[w as usize], ws.walls.p[w as usize], kappa),
             Src::Ghost(g) => particle(r, ws.ghosts[g as usize].src as usize),
             Src::Fluid(_) => unreachable!("no fluid among the walls and ghosts"),
         }
@@ -538,13 +523,10 @@ fn force_with<const VISC: bool, const COND: bool>(
                 for (&t, &[f, inv_r]) in hl.slot.iter().zip(&hl.geo) {
                     let t = t as usize;
                     let rec = &recs_f[t];
-                    let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
-                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    let (d, r2, vr) = rec.approach(xi, vi);
                     if r2 == 0.0 {
                         continue;
                     }
-                    let dv = [vi[0] - rec.v[0], vi[1] - rec.v[1], vi[2] - rec.v[2]];
-                    let vr = dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2];
                     let mut pi_visc = 0.0;
                     if VISC && vr < 0.0 {
                         pi_visc = monaghan(
@@ -584,13 +566,10 @@ fn force_with<const VISC: bool, const COND: bool>(
                 }
                 for (&t, &[f, inv_r]) in sl.slot.iter().zip(&sl.geo) {
                     let rec = &recs_w[t as usize];
-                    let d = [xi[0] - rec.x[0], xi[1] - rec.x[1], xi[2] - rec.x[2]];
-                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    let (d, r2, vr) = rec.approach(xi, vi);
                     if r2 == 0.0 {
                         continue;
                     }
-                    let dv = [vi[0] - rec.v[0], vi[1] - rec.v[1], vi[2] - rec.v[2]];
-                    let vr = dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2];
                     let mut pi_visc = 0.0;
                     if VISC && vr < 0.0 {
                         let aij = if rec.alpha < 0.0 {
