@@ -151,6 +151,7 @@ pub fn run_bench(o: &BenchOptions) -> Result<Vec<Row>, String> {
     print_fronts(&rows);
     print_overhead(&rows);
     print_skip(&rows);
+    print_throughput(&rows);
     Ok(rows)
 }
 
@@ -308,7 +309,7 @@ fn case_series(rows: &[&Row], case_tag: bool) -> Vec<Series> {
 fn write_plots(rows: &[Row], dir: &Path) -> std::io::Result<()> {
     let mut all = Vec::new();
     for case in cases_of(rows) {
-        if case == "skip" || case == "overhead" {
+        if matches!(case.as_str(), "skip" | "overhead" | "throughput") {
             continue;
         }
         let sel: Vec<&Row> = rows.iter().filter(|r| r.config.case == case).collect();
@@ -347,7 +348,7 @@ fn print_fronts(rows: &[Row]) {
         "case", "configuration", "res", "dt [s]", "wall [s]", "cpu [s]", "RSS MB", "error"
     );
     for case in cases_of(rows) {
-        if case == "skip" || case == "overhead" {
+        if matches!(case.as_str(), "skip" | "overhead" | "throughput") {
             continue;
         }
         let sel: Vec<&Row> = rows.iter().filter(|r| r.config.case == case).collect();
@@ -404,6 +405,31 @@ fn print_overhead(rows: &[Row]) {
                 100.0 * (b.wall_s - a.wall_s) / a.wall_s
             );
         }
+    }
+}
+
+fn print_throughput(rows: &[Row]) {
+    let sel: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.config.case == "throughput")
+        .collect();
+    if sel.is_empty() {
+        return;
+    }
+    println!("\nSPH throughput (periodic box, one density + one force evaluation per update):");
+    println!(
+        "{:<28} {:>10} {:>14} {:>12}",
+        "scheme, threads", "particles", "updates/s", "s/eval"
+    );
+    for r in &sel {
+        let o = &r.outcome;
+        println!(
+            "{:<28} {:>10} {:>14.3e} {:>12.4}",
+            r.config.label,
+            o.get("particles"),
+            o.get("updates_per_s"),
+            o.get("seconds_per_evaluation")
+        );
     }
 }
 

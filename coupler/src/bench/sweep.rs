@@ -13,6 +13,7 @@ pub const CASES: &[(&str, &str)] = &[
     ("paper", "the paper scene vs its own finest run (+ energy, mass): dt, integrator, kernel, h mode, viscosity, boundary, exchange mode, resolution"),
     ("skip", "saving of each optional stage of the run plan (energy equation, wall layers, structure, boundary, output)"),
     ("overhead", "co-simulation overhead: three processes vs in-process, small (paper) and large (20³ tank) run"),
+    ("throughput", "SPH particle updates per second (one density + one force evaluation each) in a periodic 3-D box of 10⁵ particles (quick: 8000): scheme (paper / improved), threads (1 / 2)"),
 ];
 
 pub fn case_names() -> Vec<&'static str> {
@@ -30,6 +31,7 @@ pub fn configs(case: &str, quick: bool) -> Vec<Config> {
         "paper" => paper(quick),
         "skip" => skip(quick),
         "overhead" => overhead(quick),
+        "throughput" => throughput(quick),
         _ => Vec::new(),
     }
 }
@@ -449,6 +451,33 @@ fn overhead(quick: bool) -> Vec<Config> {
         );
         c.steps = steps_large;
         v.push(c);
+    }
+    v
+}
+
+/// The gas solver's throughput: n³ periodic box (46³ = 97 336, quick 20³), evaluations timed
+/// in the worker; h mode "fixed" is the paper scheme, "variable" the improved one.
+fn throughput(quick: bool) -> Vec<Config> {
+    let (n, reps) = if quick { (20, 3) } else { (46, 10) };
+    let mut v = Vec::new();
+    for (scheme, h_mode) in [("paper", "fixed"), ("improved", "variable")] {
+        for threads in [1.0, 2.0] {
+            v.push(
+                Config::new(
+                    "throughput",
+                    "throughput",
+                    &format!("{scheme}, {threads} thread(s)"),
+                )
+                .with(|c| {
+                    c.resolution = n;
+                    c.steps = reps;
+                    c.h_mode = h_mode.into();
+                    c.integrator = "leapfrog".into();
+                    c.kernel = "cubic-spline".into();
+                    c.param = threads;
+                }),
+            );
+        }
     }
     v
 }

@@ -20,11 +20,53 @@ pub fn run_config(c: &Config) -> Outcome {
         "penalty-bounce" => Ok(penalty_bounce(c)),
         "scene" => scene_run(c),
         "jitter" => Ok(jitter(c)),
+        "throughput" => throughput(c),
         k => Err(format!(
-            "unknown bench kind '{k}'; allowed: sod-1d, sod-3d, acoustic, cylinder-inflation, penalty-bounce, scene, jitter"
+            "unknown bench kind '{k}'; allowed: sod-1d, sod-3d, acoustic, cylinder-inflation, penalty-bounce, scene, jitter, throughput"
         )),
     };
     r.unwrap_or_else(|m| Outcome::failed("failed", m, "-"))
+}
+
+/// Particle updates per second: `c.steps` evaluations (after one untimed) of the periodic
+/// `c.resolution`³ box on `c.param` threads, paper scheme (h mode "fixed") or improved
+/// ("variable"). No exact answer: the figure is in `extra.updates_per_s`.
+fn throughput(c: &Config) -> Result<Outcome, String> {
+    use fluid::verification::SchemeChoice;
+    let choice = match c.h_mode.as_str() {
+        "fixed" => SchemeChoice::Paper,
+        "variable" => SchemeChoice::Improved,
+        o => {
+            return Err(format!(
+                "h mode '{o}': allowed fixed (paper scheme), variable (improved)"
+            ))
+        }
+    };
+    let n = c.resolution.clamp(4, 200) as usize;
+    let mut setup = fv::energy::energy_setup(n, choice.scheme(1.2, integrator(&c.integrator)?));
+    setup.scheme.threads = c.param.max(1.0) as u32;
+    let mut s = fluid::solver::Solver::new(&setup)?;
+    s.reevaluate()?;
+    let reps = c.steps.max(1);
+    let t0 = std::time::Instant::now();
+    for _ in 0..reps {
+        s.reevaluate()?;
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let particles = s.run.cur.len() as f64;
+    let mut o = Outcome::ok(
+        f64::NAN,
+        "particle updates per second (extra: updates_per_s)",
+        wall,
+    );
+    o.extra
+        .insert("updates_per_s".into(), particles * reps as f64 / wall);
+    o.extra.insert("particles".into(), particles);
+    o.extra
+        .insert("threads".into(), setup.scheme.threads as f64);
+    o.extra
+        .insert("seconds_per_evaluation".into(), wall / reps as f64);
+    Ok(o)
 }
 
 fn integrator(name: &str) -> Result<Integrator, String> {
@@ -460,5 +502,31 @@ pub fn jitter(c: &Config) -> Outcome {
             ..Outcome::failed("unstable", e.to_string(), metric)
         }
         .with("stable_dt_fluid_predicted", predicted),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_throughput_case_counts_every_particle_of_the_box() {
+        for h_mode in ["fixed", "variable"] {
+            let c = Config::new("throughput", "throughput", "t").with(|c| {
+                c.resolution = 8;
+                c.steps = 2;
+                c.h_mode = h_mode.into();
+                c.integrator = "leapfrog".into();
+                c.param = 1.0;
+            });
+            let o = run_config(&c);
+            assert_eq!(o.status, "ok", "{}", o.message);
+            assert_eq!(o.get("particles"), 512.0);
+            let rate = o.get("updates_per_s");
+            let per_eval = o.get("seconds_per_evaluation");
+            assert!(rate > 0.0 && (rate * per_eval - 512.0).abs() < 1e-6 * 512.0);
+        }
+        let bad = Config::new("throughput", "throughput", "t").with(|c| c.h_mode = "nope".into());
+        assert_eq!(run_config(&bad).status, "failed");
     }
 }
