@@ -1,5 +1,6 @@
 //! `coupler bench` and `coupler stress` machinery on one tiny case / axis each: child workers,
-//! wait4 measurements, bench.csv / bench.png / stress.json structure.
+//! wait4 measurements, bench.csv / bench.png / stress.json structure; and the whole `--quick`
+//! sweeps of both commands (every case, every axis), as CI runs them.
 
 use coupler::bench::{self, BenchOptions};
 use coupler::stress::{self, StressOptions};
@@ -103,6 +104,61 @@ fn stress_writes_envelope_for_one_axis() {
     assert!(ls >= 0.1, "{a}");
     // Tried values are reported in order, and the envelope is one of them.
     assert!(tried.iter().any(|t| t.as_f64() == Some(ls)));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `coupler bench --quick` and `coupler stress --quick`, all cases and axes (≈25 s each here):
+/// every case gives rows and none fails to run; every axis reports an envelope value.
+#[test]
+fn the_quick_sweeps_cover_every_case_and_axis() {
+    let dir = tmp("quick-bench");
+    let cases: Vec<String> = bench::sweep::case_names()
+        .iter()
+        .map(|c| c.to_string())
+        .collect();
+    let rows = bench::run_bench(&BenchOptions {
+        cases: cases.clone(),
+        quick: true,
+        out_dir: dir.clone(),
+        exe: exe(),
+        budget: Duration::from_secs(120),
+    })
+    .expect("bench --quick runs");
+    for case in &cases {
+        let of: Vec<_> = rows.iter().filter(|r| &r.config.case == case).collect();
+        assert!(!of.is_empty(), "no rows for {case}");
+        for r in of {
+            assert!(
+                r.outcome.status != "failed",
+                "{case} / {}: {}",
+                r.config.label,
+                r.outcome.message
+            );
+        }
+    }
+    let through: Vec<_> = rows
+        .iter()
+        .filter(|r| r.config.case == "throughput")
+        .collect();
+    assert!(through.iter().all(|r| r.outcome.get("updates_per_s") > 0.0));
+    let _ = std::fs::remove_dir_all(&dir);
+
+    let dir = tmp("quick-stress");
+    let axes = stress::axis_names();
+    let res = stress::run_stress(&StressOptions {
+        axes: axes.iter().map(|a| a.to_string()).collect(),
+        quick: true,
+        out_dir: dir.clone(),
+        exe: exe(),
+        budget: Duration::from_secs(120),
+    })
+    .expect("stress --quick runs");
+    assert_eq!(res.len(), axes.len());
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("stress.json")).unwrap()).unwrap();
+    for a in v["axes"].as_array().unwrap() {
+        assert!(a["largest_stable"].as_f64().is_some(), "{a}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
