@@ -608,7 +608,12 @@ pub fn run_axis(o: &StressOptions, axis: &str) -> AxisResult {
         largest_stable,
         first_unstable: first_unstable.map(|t| t.value),
         unstable_below,
-        first_unstable_reason: first_unstable.map(|t| format!("{}: {}", t.status, t.message)),
+        // A run that completed ("ok") but that a stability rule rejects (energy drift, impact
+        // gain, leak) says so rather than "ok".
+        first_unstable_reason: first_unstable.map(|t| match t.status.as_str() {
+            "ok" => format!("completed, rejected: {}", t.message),
+            s => format!("{s}: {}", t.message),
+        }),
         guard_stopped: first_unstable.map(|t| t.status == "unstable" && !t.message.is_empty()),
         predicted_limit,
         predicted_note,
