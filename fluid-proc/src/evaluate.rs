@@ -92,6 +92,17 @@ impl Rec {
         self.e = stage.e[i];
     }
 
+    /// The viscosity coefficient α_ij of a pair of particle i (α_i) and this neighbour: the
+    /// mean, or α_i alone against a wall (whose α is negative).
+    #[inline(always)]
+    fn pair_alpha(&self, alpha_i: f64) -> f64 {
+        if self.alpha < 0.0 {
+            alpha_i
+        } else {
+            0.5 * (alpha_i + self.alpha)
+        }
+    }
+
     /// x_ij, r² and v_ij·x_ij of particle i at `xi` moving at `vi` and this neighbour.
     #[inline(always)]
     fn approach(&self, xi: [f64; 3], vi: [f64; 3]) -> ([f64; 3], f64, f64) {
@@ -803,11 +814,7 @@ fn pair_sums<const FIXED: bool, const VISC: bool, const COND: bool>(
         let fb = 0.5 * (fi + fj);
         let mut pi_visc = 0.0;
         if VISC && vr < 0.0 {
-            let aij = if rec.alpha < 0.0 {
-                own.alpha
-            } else {
-                0.5 * (own.alpha + rec.alpha)
-            };
+            let aij = rec.pair_alpha(own.alpha);
             pi_visc = monaghan(
                 ctx.beta_ratio,
                 0.5 * (hi + hj),

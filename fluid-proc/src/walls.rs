@@ -53,10 +53,6 @@ pub fn extrapolate(
     hmin: f64,
     out: &mut WallValues,
 ) {
-    out.resize(phys.walls.len());
-    for a in out.active.iter_mut() {
-        *a = false;
-    }
     let k = &phys.kernel;
     let mut sums = std::mem::take(&mut out.sums);
     sums.clear();

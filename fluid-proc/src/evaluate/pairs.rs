@@ -72,30 +72,40 @@ fn blocks(grid: &Grid, n: usize, radius: f64) -> (usize, usize) {
     (window.max(64), window)
 }
 
-/// Runs `f(b, start, items…)` for every block, in parallel on `pool` for large sets.
-fn for_blocks<A: Send, B: Send, C: Send>(
+/// Runs `f(start, half, side, part)` for every block of `block` fluid slots, in parallel on
+/// `pool` for large sets; `part` is the block's partial sums, zeroed and sized to cover its
+/// slots and the `window` after them (within the `n` slots).
+#[allow(clippy::too_many_arguments)]
+fn for_blocks<P: Clone + Default + Send>(
     pool: Option<&rayon::ThreadPool>,
     n: usize,
     block: usize,
-    a: &mut [A],
-    b: &mut [B],
-    c: &mut [C],
-    f: impl Fn(usize, &mut [A], &mut [B], &mut C) + Sync + Send,
+    window: usize,
+    half: &mut [Nbrs],
+    side: &mut [Nbrs],
+    parts: &mut [Vec<P>],
+    f: impl Fn(usize, &mut [Nbrs], &mut [Nbrs], &mut [P]) + Sync + Send,
 ) {
+    let run = |k: usize, h: &mut [Nbrs], sd: &mut [Nbrs], part: &mut Vec<P>| {
+        let start = k * block;
+        part.clear();
+        part.resize((start + block + window).min(n) - start, P::default());
+        f(start, h, sd, part)
+    };
     match pool {
-        Some(p) if n >= PARALLEL_MIN && c.len() > 1 => p.install(|| {
-            a.par_chunks_mut(block)
-                .zip(b.par_chunks_mut(block))
-                .zip(c.par_iter_mut())
+        Some(p) if n >= PARALLEL_MIN && parts.len() > 1 => p.install(|| {
+            half.par_chunks_mut(block)
+                .zip(side.par_chunks_mut(block))
+                .zip(parts.par_iter_mut())
                 .enumerate()
-                .for_each(|(k, ((a, b), c))| f(k * block, a, b, c))
+                .for_each(|(k, ((h, sd), part))| run(k, h, sd, part))
         }),
-        _ => a
+        _ => half
             .chunks_mut(block)
-            .zip(b.chunks_mut(block))
-            .zip(c.iter_mut())
+            .zip(side.chunks_mut(block))
+            .zip(parts.iter_mut())
             .enumerate()
-            .for_each(|(k, ((a, b), c))| f(k * block, a, b, c)),
+            .for_each(|(k, ((h, sd), part))| run(k, h, sd, part)),
     }
 }
 
@@ -326,13 +336,11 @@ fn density_with<const CURL: bool>(
         pool,
         n,
         block,
+        window,
         &mut pw.half,
         &mut pw.side,
         &mut pw.dpart,
         |start, half, side, part| {
-            let len = (start + block + window).min(n) - start;
-            part.clear();
-            part.resize(len, DAcc::default());
             CAND.with(|cand| {
                 let cand = &mut *cand.borrow_mut();
                 for (o, (hl, sl)) in half.iter_mut().zip(side.iter_mut()).enumerate() {
@@ -506,13 +514,11 @@ fn force_with<const VISC: bool, const COND: bool>(
         pool,
         n,
         block,
+        window,
         &mut pw.half,
         &mut pw.side,
         &mut pw.fpart,
         |start, half, side, part| {
-            let len = (start + block + window).min(n) - start;
-            part.clear();
-            part.resize(len, FAcc::default());
             for (o, (hl, sl)) in half.iter().zip(side.iter()).enumerate() {
                 let s = start + o;
                 let me = &recs_f[s];
@@ -572,11 +578,7 @@ fn force_with<const VISC: bool, const COND: bool>(
                     }
                     let mut pi_visc = 0.0;
                     if VISC && vr < 0.0 {
-                        let aij = if rec.alpha < 0.0 {
-                            me.alpha
-                        } else {
-                            0.5 * (me.alpha + rec.alpha)
-                        };
+                        let aij = rec.pair_alpha(me.alpha);
                         pi_visc = monaghan(
                             ctx.beta_ratio,
                             hi,
