@@ -11,6 +11,7 @@
 //! time of the process (all its threads, from /proc/self/task/*/schedstat, in ns), which does
 //! not depend on the load: updates per CPU-second, and for several threads the rate the cores
 //! would give if they were all ours (updates/CPU-s × threads). `SPH_CPU=N` scales the counts.
+//! `SPH_SCALAR=1` runs the pair passes' scalar inner loops where the CPU has AVX-512.
 
 use criterion::{Criterion, Throughput};
 use fluid::setup::Integrator;
@@ -23,7 +24,10 @@ use std::time::{Duration, Instant};
 fn box_solver(choice: SchemeChoice, threads: u32) -> Solver {
     let mut setup = energy_setup(46, choice.scheme(1.2, Integrator::Leapfrog));
     setup.scheme.threads = threads;
-    Solver::new(&setup).expect("bench setup")
+    let mut s = Solver::new(&setup).expect("bench setup");
+    // SPH_SCALAR=1: the pair passes' scalar inner loops (A/B against the AVX-512 ones).
+    s.ws.scalar = std::env::var("SPH_SCALAR").is_ok_and(|v| v == "1");
+    s
 }
 
 fn throughput(c: &mut Criterion) {
@@ -125,6 +129,9 @@ fn cpu_report(scale: u32) {
     // SPH_ONLY=scene: the paper scene alone; SPH_ONLY=paper or improved: that box scheme on one
     // thread alone (profiling).
     let only = std::env::var("SPH_ONLY").unwrap_or_default();
+    // The solvers stay alive to the end: a dropped pool's threads exit, and a thread that exits
+    // between two readings would take its CPU time out of the sum.
+    let mut keep = Vec::new();
     for (name, choice) in [
         ("paper", SchemeChoice::Paper),
         ("improved", SchemeChoice::Improved),
@@ -153,12 +160,14 @@ fn cpu_report(scale: u32) {
             // One step from the evaluated state: the digest checks that a change kept the bits.
             s.advance(&[], &[]).unwrap();
             println!("         digest after one step {:016x}", digest(&s));
+            keep.push(s);
         }
     }
     if !only.is_empty() && only != "scene" {
         return;
     }
     let mut s = Solver::new(&paper_tank(Integrator::Rk4)).unwrap();
+    s.ws.scalar = std::env::var("SPH_SCALAR").is_ok_and(|v| v == "1");
     // SPH_REPS: the scene's step count (instruction counts under callgrind).
     let reps = std::env::var("SPH_REPS")
         .ok()

@@ -27,6 +27,7 @@ use rayon::prelude::*;
 use std::cell::RefCell;
 
 mod pairs;
+mod simd;
 
 thread_local! {
     /// Per-thread scratch of the density pass: (r², r, m) of each listed neighbour, so the
@@ -182,6 +183,9 @@ pub struct Workspace {
     /// Fixed h evaluated by gathering every neighbour, as for variable h, instead of the pair
     /// passes: the reference the pair passes are tested against (same sums, other order).
     pub gather: bool,
+    /// The pair passes' inner loops one lane at a time even where the CPU has AVX-512 (the
+    /// reference the eight-lane loops are tested against: the same bits).
+    pub scalar: bool,
 }
 
 /// Fixed h and not told to gather: the pair passes.
@@ -696,49 +700,118 @@ fn finish_density(
     ws.c.resize(n, 0.0);
     ws.alpha_eff.resize(n, 0.0);
     ws.pterm.resize(n, 0.0);
-    let visc = phys.viscosity;
-    for i in 0..n {
+    // The first particle (lowest index) with a bad density or Ω stops the evaluation.
+    let positive = |v: f64| v > 0.0 && v.is_finite();
+    let bad = |d: &DensOut| !positive(d.rho) || !positive(d.omega);
+    let first_bad = match pool {
+        Some(p) if n >= PARALLEL_MIN => p.install(|| ws.dens.par_iter().position_first(bad)),
+        _ => ws.dens.iter().position(bad),
+    };
+    if let Some(i) = first_bad {
         let d = ws.dens[i];
-        if !(d.rho > 0.0) || !d.rho.is_finite() {
-            return Err(format!(
-                "density of particle {i} is {:e} (must be > 0)",
-                d.rho
-            ));
-        }
-        if !(d.omega > 0.0) || !d.omega.is_finite() {
-            return Err(format!("grad-h factor Ω of particle {i} is {:e}", d.omega));
-        }
-        if phys.summation {
-            stage.rho[i] = d.rho;
-        }
-        stage.h[i] = d.h;
-        let e = stage.e[i];
-        let p = phys.pressure(d.rho, e);
-        let c = (phys.kappa * (phys.kappa - 1.0) * e.max(0.0)).sqrt();
-        let div_v = -d.div_sum / d.rho;
-        let curl_v = d.curl / d.rho;
-        out.p[i] = p;
-        out.number_density[i] = d.nd;
-        out.neighbours[i] = d.nn;
-        out.omega[i] = d.omega;
-        out.drhodt[i] = if phys.summation { 0.0 } else { d.div_sum };
-        ws.c[i] = c;
-        ws.pterm[i] = p / (d.omega * d.rho * d.rho);
-        let (a, dadt) = match visc.switch {
-            ViscositySwitch::None => (visc.alpha, 0.0),
-            ViscositySwitch::Balsara => {
-                let f = div_v.abs() / (div_v.abs() + curl_v + 1e-4 * c / d.h + 1e-300);
-                (visc.alpha * f, 0.0)
+        return Err(if !positive(d.rho) {
+            format!("density of particle {i} is {:e} (must be > 0)", d.rho)
+        } else {
+            format!("grad-h factor Ω of particle {i} is {:e}", d.omega)
+        });
+    }
+    let visc = phys.viscosity;
+    let (dens, e_of, alpha_of) = (&ws.dens, &stage.e, &stage.alpha);
+    // One chunk of particles from `i0`: the per-particle values of the density pass.
+    type Chunk<'a> = (
+        &'a mut [f64],
+        &'a mut [f64],
+        &'a mut [f64],
+        &'a mut [f64],
+        &'a mut [u32],
+        &'a mut [f64],
+        &'a mut [f64],
+        &'a mut [f64],
+        &'a mut [f64],
+        &'a mut [f64],
+        &'a mut [f64],
+    );
+    let fill = |i0: usize, (rho, h, p_out, nd, nn, om, drho, c_out, pt, al, dal): Chunk| {
+        for o in 0..h.len() {
+            let i = i0 + o;
+            let d = dens[i];
+            if phys.summation {
+                rho[o] = d.rho;
             }
-            ViscositySwitch::MorrisMonaghan { alpha_min, decay } => {
-                let a = stage.alpha[i];
-                let tau = d.h / (decay * c).max(1e-300);
-                let source = (-div_v).max(0.0) * (visc.alpha - a);
-                (a, -(a - alpha_min) / tau + source)
-            }
-        };
-        ws.alpha_eff[i] = a;
-        out.dalphadt[i] = dadt;
+            h[o] = d.h;
+            let e = e_of[i];
+            let p = phys.pressure(d.rho, e);
+            let c = (phys.kappa * (phys.kappa - 1.0) * e.max(0.0)).sqrt();
+            let div_v = -d.div_sum / d.rho;
+            let curl_v = d.curl / d.rho;
+            p_out[o] = p;
+            nd[o] = d.nd;
+            nn[o] = d.nn;
+            om[o] = d.omega;
+            drho[o] = if phys.summation { 0.0 } else { d.div_sum };
+            c_out[o] = c;
+            pt[o] = p / (d.omega * d.rho * d.rho);
+            let (a, dadt) = match visc.switch {
+                ViscositySwitch::None => (visc.alpha, 0.0),
+                ViscositySwitch::Balsara => {
+                    let f = div_v.abs() / (div_v.abs() + curl_v + 1e-4 * c / d.h + 1e-300);
+                    (visc.alpha * f, 0.0)
+                }
+                ViscositySwitch::MorrisMonaghan { alpha_min, decay } => {
+                    let a = alpha_of[i];
+                    let tau = d.h / (decay * c).max(1e-300);
+                    let source = (-div_v).max(0.0) * (visc.alpha - a);
+                    (a, -(a - alpha_min) / tau + source)
+                }
+            };
+            al[o] = a;
+            dal[o] = dadt;
+        }
+    };
+    match pool {
+        Some(pl) if n >= PARALLEL_MIN => {
+            const C: usize = 512;
+            pl.install(|| {
+                (
+                    (
+                        stage.rho.par_chunks_mut(C),
+                        stage.h.par_chunks_mut(C),
+                        out.p.par_chunks_mut(C),
+                        out.number_density.par_chunks_mut(C),
+                        out.neighbours.par_chunks_mut(C),
+                        out.omega.par_chunks_mut(C),
+                    ),
+                    (
+                        out.drhodt.par_chunks_mut(C),
+                        ws.c.par_chunks_mut(C),
+                        ws.pterm.par_chunks_mut(C),
+                        ws.alpha_eff.par_chunks_mut(C),
+                        out.dalphadt.par_chunks_mut(C),
+                    ),
+                )
+                    .into_par_iter()
+                    .enumerate()
+                    .for_each(|(k, ((a, b, c, d, e, f), (g, h, i, j, l)))| {
+                        fill(k * C, (a, b, c, d, e, f, g, h, i, j, l))
+                    })
+            })
+        }
+        _ => fill(
+            0,
+            (
+                &mut stage.rho,
+                &mut stage.h,
+                &mut out.p,
+                &mut out.number_density,
+                &mut out.neighbours,
+                &mut out.omega,
+                &mut out.drhodt,
+                &mut ws.c,
+                &mut ws.pterm,
+                &mut ws.alpha_eff,
+                &mut out.dalphadt,
+            ),
+        ),
     }
     if pairs_on(phys, ws) {
         pairs::fill_records(phys, pool, ws, stage, out);

@@ -115,6 +115,12 @@ impl Kernel {
         }
     }
 
+    /// (σ/h^d, σ/h^{d+2}) of `a`: W = σ/h^d · f(q) and F = σ/h^{d+2} · f'(q) · h/r, as
+    /// [`Kernel::eval_at`] computes them.
+    pub fn scales(&self, a: &AtH) -> (f64, f64) {
+        (a.s, a.g)
+    }
+
     /// W at distance r for the constants `a` (no division; the same bits as [`Kernel::w`]).
     #[inline(always)]
     pub fn w_at(&self, a: &AtH, r: f64) -> f64 {

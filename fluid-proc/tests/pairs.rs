@@ -119,3 +119,80 @@ fn the_pair_passes_give_the_same_bits_on_one_and_two_threads() {
         );
     }
 }
+
+/// Positions, velocities and accelerations after three RK4 steps.
+fn three_steps(setup: &FluidSetup, scalar: bool) -> Vec<Vec<[u64; 3]>> {
+    let mut solver = Solver::new(setup).unwrap();
+    solver.ws.scalar = scalar;
+    for _ in 0..3 {
+        solver.advance(&[], &[]).unwrap();
+    }
+    let c = &solver.run.cur;
+    vec![
+        common::bits(&c.x),
+        common::bits(&c.v),
+        common::bits(&solver.run.eval.acc),
+    ]
+}
+
+#[test]
+fn the_eight_lane_loops_give_the_bits_of_the_scalar_loops() {
+    if !std::arch::is_x86_feature_detected!("avx512f") {
+        eprintln!("no AVX-512 on this CPU: both runs take the scalar loops");
+    }
+    let mut periodic = common::periodic_box(13, SchemeChoice::Paper, Integrator::Rk4);
+    periodic.scheme.threads = 2;
+    for setup in [
+        periodic,
+        moving_tank(|_| {}),
+        // |∇×v| for the Balsara switch.
+        moving_tank(|s| {
+            s.viscosity = Viscosity {
+                alpha: 1.0,
+                beta: 2.0,
+                switch: ViscositySwitch::Balsara,
+                conductivity: 0.5,
+            };
+        }),
+        moving_tank(|s| s.kernel = KernelKind::WendlandC2),
+    ] {
+        assert!(
+            three_steps(&setup, false) == three_steps(&setup, true),
+            "{}: eight lanes and one lane differ",
+            setup.scene
+        );
+    }
+}
+
+#[test]
+fn a_reused_workspace_gives_the_bits_of_a_fresh_one() {
+    // The lists and records kept from evaluation to evaluation must not leak into the next:
+    // evaluate another state first, then this one, against a fresh solver at this one.
+    for setup in [
+        common::periodic_box(13, SchemeChoice::Paper, Integrator::Rk4),
+        moving_tank(|_| {}),
+    ] {
+        let mut fresh = Solver::new(&setup).unwrap();
+        let mut warm = Solver::new(&setup).unwrap();
+        // Another state: the gas moved by 2.5 h along each axis (other cells and lists: slots
+        // whose neighbours, walls or images were near now see none, and their lists must empty).
+        let c = &mut warm.run.cur;
+        for i in 0..c.len() {
+            let d = 2.5 * c.h[i];
+            c.x[i].iter_mut().for_each(|x| *x += d);
+        }
+        warm.reevaluate().unwrap();
+        warm.run.cur = fresh.run.cur.clone();
+        warm.reevaluate().unwrap();
+        fresh.reevaluate().unwrap();
+        assert!(
+            common::bits(&warm.run.eval.acc) == common::bits(&fresh.run.eval.acc)
+                && warm.run.eval.dedt == fresh.run.eval.dedt
+                && warm.run.eval.drhodt == fresh.run.eval.drhodt
+                && warm.run.eval.vsig == fresh.run.eval.vsig
+                && warm.run.eval.neighbours == fresh.run.eval.neighbours,
+            "{}: a reused workspace changed the rates",
+            setup.scene
+        );
+    }
+}

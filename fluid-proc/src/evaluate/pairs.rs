@@ -16,8 +16,13 @@
 //! total is the sum of the blocks' partials in block order. The same positions give the same
 //! bits on any number of threads.
 
+use super::simd::{self, Soa, Terms};
 use super::*;
-use crate::kernel::{AtH, Kernel};
+
+thread_local! {
+    /// Per-thread pair terms of one neighbour list (no allocation once grown).
+    static TERMS: RefCell<Terms> = RefCell::new(Terms::default());
+}
 
 /// Density-pass sums of one particle.
 #[derive(Debug, Clone, Copy, Default)]
@@ -51,7 +56,12 @@ pub(super) struct PairWork {
     xm_f: Vec<[f64; 4]>,
     v_f: Vec<[f64; 3]>,
     xm_w: Vec<[f64; 4]>,
-    v_w: Vec<[f64; 3]>,
+    /// Positions and velocities of the same, one array per component (candidate scans and
+    /// pair terms).
+    soa_f: Soa,
+    soa_w: Soa,
+    /// The eight-lane loops (`simd`) for this evaluation.
+    fast: bool,
     /// Per fluid slot: the later fluid slots within the support, and the walls and ghosts
     /// within it, each with (F, 1/r).
     half: Vec<Nbrs>,
@@ -147,23 +157,20 @@ pub(super) fn prepare(
         pw.wall_u.push(u32::MAX);
     }
     pw.grid_w.build_cells(&pw.pts_w, cell);
+    pw.fast = !ws.scalar && simd::available();
+    pw.soa_w.set_points(&pw.pts_w, &pw.grid_w.order);
     // Each fluid particle's walls and ghosts within its support (positions only).
     pw.side.resize_with(n, Nbrs::default);
     let rl2 = rad * rad;
-    let (grid_a, grid_w) = (&ws.grid_a, &pw.grid_w);
+    let (grid_a, grid_w, soa_w, fast) = (&ws.grid_a, &pw.grid_w, &pw.soa_w, pw.fast);
     let xw: &[[f64; 3]] = &pw.pts_w;
     let order_w = &grid_w.order;
     let side_of = |s: usize, sl: &mut Nbrs| {
-        sl.slot.clear();
         let xi = stage.x[grid_a.order[s] as usize];
-        grid_w.for_each_row_within(xi, rad, |range| {
-            for t in range {
-                let p = xw[order_w[t] as usize];
-                let d = [xi[0] - p[0], xi[1] - p[1], xi[2] - p[2]];
-                if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < rl2 {
-                    sl.slot.push(t as u32);
-                }
-            }
+        sl.slot.clear();
+        let mut c = 0;
+        grid_w.for_each_row_within(xi, rad, |r| {
+            c = simd::scan(fast, xi, r, soa_w, rl2, &mut sl.slot, c)
         });
     };
     match pool {
@@ -217,7 +224,7 @@ pub(super) fn prepare(
                 });
         }
     }
-    pw.recs_f.clear();
+    // Every field of every record is written below or by `fill_records`: no clearing.
     pw.recs_f.resize(n, Rec::default());
     let order = &ws.grid_a.order;
     for_each(pool, &mut pw.recs_f, |slot, r| {
@@ -228,29 +235,29 @@ pub(super) fn prepare(
         r.h = h;
         r.conducts = 1.0;
     });
-    let nw = pw.pts_w.len();
-    pw.recs_w.clear();
-    pw.recs_w.resize(nw, Rec::default());
-    for (slot, r) in pw.recs_w.iter_mut().enumerate() {
-        let k = pw.grid_w.order[slot] as usize;
-        r.x = pw.pts_w[k];
+    pw.recs_w.resize(pw.pts_w.len(), Rec::default());
+    let (order_w, pts_w, src_w) = (&pw.grid_w.order, &pw.pts_w, &pw.src_w);
+    let (walls, ghosts) = (&ws.walls, &ws.ghosts);
+    for_each(pool, &mut pw.recs_w, |slot, r| {
+        let k = order_w[slot] as usize;
+        r.x = pts_w[k];
         r.h = h;
-        match pw.src_w[k] {
+        match src_w[k] {
             Src::Wall(w) => {
                 let w = w as usize;
-                r.v = ws.walls.v[w];
-                r.m = ws.walls.rho[w] * phys.wall_volume[w];
+                r.v = walls.v[w];
+                r.m = walls.rho[w] * phys.wall_volume[w];
                 r.conducts = 0.0;
             }
             Src::Ghost(g) => {
-                let gh = ws.ghosts[g as usize];
+                let gh = ghosts[g as usize];
                 r.v = gh.v;
                 r.m = phys.mass[gh.src as usize];
                 r.conducts = 1.0;
             }
             Src::Fluid(_) => unreachable!("no fluid among the walls and ghosts"),
         }
-    }
+    });
     pw.xm_f.resize(n, [0.0; 4]);
     pw.v_f.resize(n, [0.0; 3]);
     let recs_f = &pw.recs_f;
@@ -262,8 +269,9 @@ pub(super) fn prepare(
     pw.xm_w.clear();
     pw.xm_w
         .extend(pw.recs_w.iter().map(|r| [r.x[0], r.x[1], r.x[2], r.m]));
-    pw.v_w.clear();
-    pw.v_w.extend(pw.recs_w.iter().map(|r| r.v));
+    pw.soa_f.set_positions(&pw.xm_f);
+    pw.soa_f.set_velocities(&pw.v_f);
+    pw.soa_w.set_velocities_of(&pw.recs_w);
     let (block, window) = blocks(&ws.grid_a, n, SUPPORT * h);
     pw.block = block;
     pw.window = window;
@@ -274,31 +282,6 @@ pub(super) fn prepare(
     pw.fpart.resize_with(nb, Vec::new);
     pw.dpart.truncate(nb);
     pw.fpart.truncate(nb);
-}
-
-/// What the density pass computes of a pair: x_ij, v_ij, W, F = ∂W/∂r / r and 1/r.
-struct Pair {
-    d: [f64; 3],
-    dv: [f64; 3],
-    w: f64,
-    f: f64,
-    inv_r: f64,
-}
-
-/// The kernel of i at `xi` (velocity `vi`) and a neighbour (x, y, z, m) `q` of velocity `vj`.
-#[inline(always)]
-fn pair(k: &Kernel, a: &AtH, xi: [f64; 3], vi: [f64; 3], q: [f64; 4], vj: [f64; 3]) -> Pair {
-    let d = [xi[0] - q[0], xi[1] - q[1], xi[2] - q[2]];
-    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-    let inv_r = 1.0 / r2.max(1e-300).sqrt();
-    let (w, f, _) = k.eval_at(a, r2 * inv_r, inv_r);
-    Pair {
-        d,
-        dv: [vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]],
-        w,
-        f,
-        inv_r,
-    }
 }
 
 /// Density pass: `ws.dens` per particle, and the pair lists for the force pass.
@@ -331,7 +314,9 @@ fn density_with<const CURL: bool>(
     let grid_a = &ws.grid_a;
     let pw = &mut ws.pairs;
     let (block, window) = (pw.block, pw.window);
-    let (xm_f, v_f, xm_w, v_w) = (&pw.xm_f, &pw.v_f, &pw.xm_w, &pw.v_w);
+    let (xm_f, v_f, xm_w) = (&pw.xm_f, &pw.v_f, &pw.xm_w);
+    let (soa_f, soa_w, fast) = (&pw.soa_f, &pw.soa_w, pw.fast);
+    let kc = simd::KConst::new(&k, &a);
     for_blocks(
         pool,
         n,
@@ -341,41 +326,31 @@ fn density_with<const CURL: bool>(
         &mut pw.side,
         &mut pw.dpart,
         |start, half, side, part| {
-            CAND.with(|cand| {
-                let cand = &mut *cand.borrow_mut();
+            TERMS.with(|tm| {
+                let tm = &mut *tm.borrow_mut();
                 for (o, (hl, sl)) in half.iter_mut().zip(side.iter_mut()).enumerate() {
                     let s = start + o;
                     let p = xm_f[s];
                     let (xi, mi, vi) = ([p[0], p[1], p[2]], p[3], v_f[s]);
+                    hl.slot.clear();
                     let mut c = 0;
                     grid_a.for_each_row_after(xi, rad, s, |r| {
-                        c = scan(xi, r, xm_f, cand, c, |_, r2| r2 < rl2)
+                        c = simd::scan(fast, xi, r, soa_f, rl2, &mut hl.slot, c)
                     });
-                    hl.slot.clear();
-                    hl.slot.extend_from_slice(&cand[..c]);
                     let mut own = DAcc {
                         rho: mi * w0,
                         nd: w0,
                         nn: 1,
                         ..DAcc::default()
                     };
+                    simd::terms(fast, CURL, &kc, xi, vi, &hl.slot, soa_f, tm);
                     hl.geo.clear();
-                    for &t in &hl.slot {
+                    for (e, &t) in hl.slot.iter().enumerate() {
                         let t = t as usize;
-                        let q = xm_f[t];
-                        let Pair { d, dv, w, f, inv_r } = pair(&k, &a, xi, vi, q, v_f[t]);
-                        hl.geo.push([f, inv_r]);
-                        let vd = f * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
-                        let cr = if CURL {
-                            [
-                                f * (dv[1] * d[2] - dv[2] * d[1]),
-                                f * (dv[2] * d[0] - dv[0] * d[2]),
-                                f * (dv[0] * d[1] - dv[1] * d[0]),
-                            ]
-                        } else {
-                            [0.0; 3]
-                        };
-                        let mj = q[3];
+                        let (w, f) = (tm.w[e], tm.f[e]);
+                        hl.geo.push([f, tm.inv_r[e]]);
+                        let vd = f * tm.vd[e];
+                        let mj = xm_f[t][3];
                         own.rho += mj * w;
                         own.nd += w;
                         own.nn += 1;
@@ -387,26 +362,27 @@ fn density_with<const CURL: bool>(
                         other.div += mi * vd;
                         if CURL {
                             for c in 0..3 {
-                                own.curl[c] += mj * cr[c];
-                                other.curl[c] += mi * cr[c];
+                                let cr = f * tm.cr[c][e];
+                                own.curl[c] += mj * cr;
+                                other.curl[c] += mi * cr;
                             }
                         }
                     }
+                    simd::terms(fast, CURL, &kc, xi, vi, &sl.slot, soa_w, tm);
                     sl.geo.clear();
-                    for &t in &sl.slot {
-                        let t = t as usize;
-                        let q = xm_w[t];
-                        let Pair { d, dv, w, f, inv_r } = pair(&k, &a, xi, vi, q, v_w[t]);
-                        sl.geo.push([f, inv_r]);
-                        let mf = q[3] * f;
-                        own.rho += q[3] * w;
+                    for (e, &t) in sl.slot.iter().enumerate() {
+                        let (w, f) = (tm.w[e], tm.f[e]);
+                        sl.geo.push([f, tm.inv_r[e]]);
+                        let mj = xm_w[t as usize][3];
+                        let mf = mj * f;
+                        own.rho += mj * w;
                         own.nd += w;
                         own.nn += 1;
-                        own.div += mf * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
+                        own.div += mf * tm.vd[e];
                         if CURL {
-                            own.curl[0] += mf * (dv[1] * d[2] - dv[2] * d[1]);
-                            own.curl[1] += mf * (dv[2] * d[0] - dv[0] * d[2]);
-                            own.curl[2] += mf * (dv[0] * d[1] - dv[1] * d[0]);
+                            for c in 0..3 {
+                                own.curl[c] += mf * tm.cr[c][e];
+                            }
                         }
                     }
                     let me = &mut part[o];
