@@ -314,7 +314,7 @@ fn density_with<const CURL: bool>(
     let grid_a = &ws.grid_a;
     let pw = &mut ws.pairs;
     let (block, window) = (pw.block, pw.window);
-    let (xm_f, v_f, xm_w) = (&pw.xm_f, &pw.v_f, &pw.xm_w);
+    let (xm_f, v_f) = (&pw.xm_f, &pw.v_f);
     let (soa_f, soa_w, fast) = (&pw.soa_f, &pw.soa_w, pw.fast);
     let kc = simd::KConst::new(&k, &a);
     for_blocks(
@@ -350,7 +350,7 @@ fn density_with<const CURL: bool>(
                         let (w, f) = (tm.w[e], tm.f[e]);
                         hl.geo.push([f, tm.inv_r[e]]);
                         let vd = f * tm.vd[e];
-                        let mj = xm_f[t][3];
+                        let mj = tm.m[e];
                         own.rho += mj * w;
                         own.nd += w;
                         own.nn += 1;
@@ -370,10 +370,10 @@ fn density_with<const CURL: bool>(
                     }
                     simd::terms(fast, CURL, &kc, xi, vi, &sl.slot, soa_w, tm);
                     sl.geo.clear();
-                    for (e, &t) in sl.slot.iter().enumerate() {
+                    for e in 0..sl.slot.len() {
                         let (w, f) = (tm.w[e], tm.f[e]);
                         sl.geo.push([f, tm.inv_r[e]]);
-                        let mj = xm_w[t as usize][3];
+                        let mj = tm.m[e];
                         let mf = mj * f;
                         own.rho += mj * w;
                         own.nd += w;

@@ -23,12 +23,13 @@ pub(super) struct Soa {
     pub vx: Vec<f64>,
     pub vy: Vec<f64>,
     pub vz: Vec<f64>,
+    pub m: Vec<f64>,
 }
 
 impl Soa {
-    /// Positions from the (x, y, z, m) records.
+    /// Positions and masses from the (x, y, z, m) records.
     pub fn set_positions(&mut self, xm: &[[f64; 4]]) {
-        for (c, dst) in [&mut self.x, &mut self.y, &mut self.z]
+        for (c, dst) in [&mut self.x, &mut self.y, &mut self.z, &mut self.m]
             .into_iter()
             .enumerate()
         {
@@ -48,8 +49,10 @@ impl Soa {
         }
     }
 
-    /// Velocities of the records.
+    /// Velocities and masses of the records.
     pub fn set_velocities_of(&mut self, recs: &[super::Rec]) {
+        self.m.clear();
+        self.m.extend(recs.iter().map(|r| r.m));
         for (c, dst) in [&mut self.vx, &mut self.vy, &mut self.vz]
             .into_iter()
             .enumerate()
@@ -77,6 +80,8 @@ pub(super) struct Terms {
     pub w: Vec<f64>,
     pub f: Vec<f64>,
     pub inv_r: Vec<f64>,
+    /// m_j.
+    pub m: Vec<f64>,
     /// v_ij·x_ij.
     pub vd: Vec<f64>,
     /// v_ij × x_ij (filled only when asked for).
@@ -85,7 +90,13 @@ pub(super) struct Terms {
 
 impl Terms {
     fn size(&mut self, n: usize, curl: bool) {
-        for v in [&mut self.w, &mut self.f, &mut self.inv_r, &mut self.vd] {
+        for v in [
+            &mut self.w,
+            &mut self.f,
+            &mut self.inv_r,
+            &mut self.m,
+            &mut self.vd,
+        ] {
             v.resize(n, 0.0);
         }
         if curl {
@@ -245,6 +256,7 @@ pub(super) fn terms(
         out.w[k] = kc.s * f;
         out.f[k] = kc.g * fp * kc.h * inv_r;
         out.inv_r[k] = inv_r;
+        out.m[k] = soa.m[t];
         out.vd[k] = dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2];
         if curl {
             out.cr[0][k] = dv[1] * d[2] - dv[2] * d[1];
@@ -374,6 +386,7 @@ mod x86 {
                 _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(g, fp), h), inv_r),
             );
             store(&mut out.inv_r, inv_r);
+            store(&mut out.m, gather(soa.m.as_ptr()));
             store(&mut out.vd, vd);
             if CURL {
                 let [c0, c1, c2] = &mut out.cr;
