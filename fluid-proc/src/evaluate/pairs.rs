@@ -52,12 +52,8 @@ pub(super) struct PairWork {
     /// Records of the fluid in fluid-grid slot order, and of walls and ghosts in `grid_w` order.
     recs_f: Vec<Rec>,
     recs_w: Vec<Rec>,
-    /// (x, y, z, m) and v of the same, for the density pass.
-    xm_f: Vec<[f64; 4]>,
-    v_f: Vec<[f64; 3]>,
-    xm_w: Vec<[f64; 4]>,
-    /// Positions and velocities of the same, one array per component (candidate scans and
-    /// pair terms).
+    /// Positions, velocities and masses of the same, one array per component (candidate
+    /// scans and pair terms).
     soa_f: Soa,
     soa_w: Soa,
     /// The eight-lane loops (`simd`) for this evaluation.
@@ -258,20 +254,8 @@ pub(super) fn prepare(
             Src::Fluid(_) => unreachable!("no fluid among the walls and ghosts"),
         }
     });
-    pw.xm_f.resize(n, [0.0; 4]);
-    pw.v_f.resize(n, [0.0; 3]);
-    let recs_f = &pw.recs_f;
-    for_each2(pool, &mut pw.xm_f, &mut pw.v_f, |slot, xm, v| {
-        let r = &recs_f[slot];
-        *xm = [r.x[0], r.x[1], r.x[2], r.m];
-        *v = r.v;
-    });
-    pw.xm_w.clear();
-    pw.xm_w
-        .extend(pw.recs_w.iter().map(|r| [r.x[0], r.x[1], r.x[2], r.m]));
-    pw.soa_f.set_positions(&pw.xm_f);
-    pw.soa_f.set_velocities(&pw.v_f);
-    pw.soa_w.set_velocities_of(&pw.recs_w);
+    pw.soa_f.set_records(&pw.recs_f);
+    pw.soa_w.set_records(&pw.recs_w);
     let (block, window) = blocks(&ws.grid_a, n, SUPPORT * h);
     pw.block = block;
     pw.window = window;
@@ -314,7 +298,7 @@ fn density_with<const CURL: bool>(
     let grid_a = &ws.grid_a;
     let pw = &mut ws.pairs;
     let (block, window) = (pw.block, pw.window);
-    let (xm_f, v_f) = (&pw.xm_f, &pw.v_f);
+    let recs_f = &pw.recs_f;
     let (soa_f, soa_w, fast) = (&pw.soa_f, &pw.soa_w, pw.fast);
     let kc = simd::KConst::new(&k, &a);
     for_blocks(
@@ -330,8 +314,7 @@ fn density_with<const CURL: bool>(
                 let tm = &mut *tm.borrow_mut();
                 for (o, (hl, sl)) in half.iter_mut().zip(side.iter_mut()).enumerate() {
                     let s = start + o;
-                    let p = xm_f[s];
-                    let (xi, mi, vi) = ([p[0], p[1], p[2]], p[3], v_f[s]);
+                    let (xi, mi, vi) = (recs_f[s].x, recs_f[s].m, recs_f[s].v);
                     hl.slot.clear();
                     let mut c = 0;
                     grid_a.for_each_row_after(xi, rad, s, |r| {

@@ -14,7 +14,7 @@
 use crate::kernel::{AtH, Kernel};
 use crate::setup::KernelKind;
 
-/// Positions and velocities of the records in slot order, one array per component.
+/// Positions, velocities and masses of the records in slot order, one array per component.
 #[derive(Debug, Default)]
 pub(super) struct Soa {
     pub x: Vec<f64>,
@@ -27,18 +27,7 @@ pub(super) struct Soa {
 }
 
 impl Soa {
-    /// Positions and masses from the (x, y, z, m) records.
-    pub fn set_positions(&mut self, xm: &[[f64; 4]]) {
-        for (c, dst) in [&mut self.x, &mut self.y, &mut self.z, &mut self.m]
-            .into_iter()
-            .enumerate()
-        {
-            dst.clear();
-            dst.extend(xm.iter().map(|p| p[c]));
-        }
-    }
-
-    /// Positions of `pts` taken in `order` (a grid's slot order).
+    /// Positions of `pts` taken in `order` (a grid's slot order), before the records exist.
     pub fn set_points(&mut self, pts: &[[f64; 3]], order: &[u32]) {
         for (c, dst) in [&mut self.x, &mut self.y, &mut self.z]
             .into_iter()
@@ -49,27 +38,30 @@ impl Soa {
         }
     }
 
-    /// Velocities and masses of the records.
-    pub fn set_velocities_of(&mut self, recs: &[super::Rec]) {
-        self.m.clear();
-        self.m.extend(recs.iter().map(|r| r.m));
-        for (c, dst) in [&mut self.vx, &mut self.vy, &mut self.vz]
-            .into_iter()
-            .enumerate()
-        {
-            dst.clear();
-            dst.extend(recs.iter().map(|r| r.v[c]));
+    /// Positions, velocities and masses of the records.
+    pub fn set_records(&mut self, recs: &[super::Rec]) {
+        let [x, y, z, vx, vy, vz, m] = [
+            &mut self.x,
+            &mut self.y,
+            &mut self.z,
+            &mut self.vx,
+            &mut self.vy,
+            &mut self.vz,
+            &mut self.m,
+        ];
+        for v in [
+            &mut *x, &mut *y, &mut *z, &mut *vx, &mut *vy, &mut *vz, &mut *m,
+        ] {
+            v.clear();
         }
-    }
-
-    /// Velocities.
-    pub fn set_velocities(&mut self, v: &[[f64; 3]]) {
-        for (c, dst) in [&mut self.vx, &mut self.vy, &mut self.vz]
-            .into_iter()
-            .enumerate()
-        {
-            dst.clear();
-            dst.extend(v.iter().map(|p| p[c]));
+        for r in recs {
+            x.push(r.x[0]);
+            y.push(r.x[1]);
+            z.push(r.x[2]);
+            vx.push(r.v[0]);
+            vy.push(r.v[1]);
+            vz.push(r.v[2]);
+            m.push(r.m);
         }
     }
 }
