@@ -190,7 +190,8 @@ pub struct SphSection {
     pub energy_equation: bool,
     pub courant: f64,
     pub membrane_boundary: String,
-    /// Threads for the fluid physics (0: all cores, 1: serial; results identical).
+    /// Threads for the fluid physics (0: automatic, all cores from `fluid::solver::
+    /// AUTO_SERIAL_BELOW` = 500 fluid particles and serial below; 1: serial; results identical).
     pub threads: u32,
     pub max_substeps: u32,
 }

@@ -12,6 +12,7 @@
 //! not depend on the load: updates per CPU-second, and for several threads the rate the cores
 //! would give if they were all ours (updates/CPU-s × threads). `SPH_CPU=N` scales the counts.
 //! `SPH_SCALAR=1` runs the pair passes' scalar inner loops where the CPU has AVX-512.
+//! `SPH_ONLY=threads` compares one and two threads over box sizes (where a pool stops paying).
 
 use criterion::{Criterion, Throughput};
 use fluid::setup::Integrator;
@@ -187,7 +188,57 @@ fn cpu_report(scale: u32) {
     );
 }
 
+/// SPH_ONLY=threads: wall time per evaluation on one and two threads for periodic boxes of n³
+/// particles and for the paper scene's RK4 step (where two threads stop paying).
+fn thread_crossover(scale: u32) {
+    println!(
+        "{:>8} {:>12} {:>12} {:>7}",
+        "points", "1 thread", "2 threads", "2 / 1"
+    );
+    for n in [6usize, 7, 8, 10, 13, 16, 20, 26, 32] {
+        let mut t = [0.0; 2];
+        for (k, threads) in [1u32, 2].into_iter().enumerate() {
+            let mut setup = energy_setup(n, SchemeChoice::Paper.scheme(1.2, Integrator::Leapfrog));
+            setup.scheme.threads = threads;
+            let mut s = Solver::new(&setup).unwrap();
+            let reps = (scale as usize * 2_000_000 / (n * n * n)).clamp(5, 20_000) as u32;
+            t[k] = measure(reps, || black_box(s.reevaluate().unwrap())).1 / reps as f64;
+        }
+        println!(
+            "{:>8} {:>9.1} µs {:>9.1} µs {:>7.2}",
+            n * n * n,
+            t[0] * 1e6,
+            t[1] * 1e6,
+            t[1] / t[0]
+        );
+    }
+    let mut t = [0.0; 2];
+    for (k, threads) in [1u32, 2].into_iter().enumerate() {
+        let mut setup = paper_tank(Integrator::Rk4);
+        setup.scheme.threads = threads;
+        let mut s = Solver::new(&setup).unwrap();
+        let reps = 300 * scale;
+        t[k] = measure(reps, || black_box(s.advance(&[], &[]).unwrap())).1 / reps as f64;
+    }
+    println!(
+        "{:>8} {:>9.1} µs {:>9.1} µs {:>7.2}   (paper scene, RK4 step)",
+        216,
+        t[0] * 1e6,
+        t[1] * 1e6,
+        t[1] / t[0]
+    );
+}
+
 fn main() {
+    if std::env::var("SPH_ONLY").is_ok_and(|v| v == "threads") {
+        thread_crossover(
+            std::env::var("SPH_CPU")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(1),
+        );
+        return;
+    }
     if let Ok(v) = std::env::var("SPH_CPU") {
         cpu_report(v.parse().unwrap_or(1).max(1));
         return;

@@ -68,12 +68,28 @@ pub struct Solver {
     x_prev: Vec<[f64; 3]>,
 }
 
+/// With `threads = 0` (automatic) a scene with fewer fluid particles than this runs serially:
+/// waking the second thread for each pass costs more than the pass gains. Measured here
+/// (`SPH_ONLY=threads cargo bench -p fluid-proc --bench sph`, wall per evaluation, 2 threads /
+/// 1): periodic boxes of 216 / 343 / 512 / 1000 particles 1.32 / 1.18 / 0.87 / 0.94, the paper
+/// scene (216 fluid, 784 walls) 1.20 per RK4 step. The results are the same bits either way.
+pub const AUTO_SERIAL_BELOW: usize = 500;
+
 impl Solver {
     /// Builds the solver from a validated setup and evaluates the initial state.
     pub fn new(setup: &FluidSetup) -> Result<Solver, String> {
-        let phys = Physics::new(setup);
+        let mut phys = Physics::new(setup);
         let n = setup.particles.len();
-        let pool = match setup.scheme.threads {
+        let threads = match setup.scheme.threads {
+            0 if n < AUTO_SERIAL_BELOW => {
+                phys.plan.push(format!(
+                    "threads: automatic → 1 ({n} fluid particles, below {AUTO_SERIAL_BELOW}: a second thread costs more than it gains)"
+                ));
+                1
+            }
+            t => t,
+        };
+        let pool = match threads {
             1 => None,
             t => Some(
                 rayon::ThreadPoolBuilder::new()

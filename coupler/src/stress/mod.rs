@@ -405,8 +405,8 @@ fn trial(o: &StressOptions, axis: &str, value: f64, k: usize, cfg: Config) -> Tr
     let dir = o.out_dir.join("runs").join(format!("{axis}-{k:02}"));
     cfg.out_dir = dir.display().to_string();
     let budget = if axis == "long-run" {
-        // The 216-particle tank in three processes costs 5.6–6.1 ms per step here (10⁶
-        // steps ≈ 100 min): allow 8 ms per step.
+        // The 216-particle tank in three processes cost 5.6–6.1 ms per step in session 2 and
+        // 2.3 ms in session 4 (10⁵ steps in 235 s; 10⁶ ≈ 40 min): allow 8 ms per step.
         o.budget
             .max(Duration::from_secs_f64(8e-3 * cfg.steps as f64))
     } else {
@@ -424,6 +424,11 @@ fn trial(o: &StressOptions, axis: &str, value: f64, k: usize, cfg: Config) -> Tr
             budget.as_secs_f64(),
             out.message
         );
+    }
+    if out.status == "failed" && out.message.contains("interrupted by a signal") {
+        // Stopped from outside (the trial's process group was signalled), not by the scheme:
+        // no verdict, as a timeout.
+        out.status = "interrupted".into();
     }
     let nan = cfg.kind == "scene" && nan_in_outputs(&dir);
     let leaked = out.get("leaked_particles");
@@ -511,12 +516,18 @@ pub fn run_axis(o: &StressOptions, axis: &str) -> AxisResult {
         k += 1;
         print_trial(axis, &t);
         let unstable = !t.stable;
-        if t.status == "timeout" {
-            // Out of time is not unstable: the run was healthy when stopped. It ends the
-            // sweep (larger values cost more) without bounding the envelope.
+        if t.status == "timeout" || t.status == "interrupted" {
+            // Out of time (or stopped from outside) is not unstable: the run was healthy when
+            // stopped. It ends the sweep (larger values cost more) without bounding the
+            // envelope.
             println!(
-                "  {axis}: {} not reached within the budget; the envelope stops below",
-                t.value
+                "  {axis}: {} not reached ({}); the envelope stops below",
+                t.value,
+                if t.status == "timeout" {
+                    "out of the wall-clock budget"
+                } else {
+                    "the trial was stopped from outside"
+                }
             );
             timeouts.push(t);
             break;

@@ -47,6 +47,8 @@ struct FAcc {
 pub(super) struct PairWork {
     /// Walls in use and ghosts, binned with the fluid's cell size.
     grid_w: Grid,
+    /// `grid_w` holds the walls alone, for this (cell size bits, number of walls): kept.
+    walls_only: Option<(u64, usize)>,
     pts_w: Vec<[f64; 3]>,
     src_w: Vec<Src>,
     /// Records of the fluid in fluid-grid slot order, and of walls and ghosts in `grid_w` order.
@@ -139,22 +141,28 @@ pub(super) fn prepare(
     let h = phys.fixed_h.expect("pair passes need a fixed h");
     let rad = SUPPORT * h;
     let pw = &mut ws.pairs;
-    pw.pts_w.clear();
-    pw.src_w.clear();
-    pw.wall_u.clear();
-    for (u, &w) in phys.wall_used.iter().enumerate() {
-        pw.pts_w.push(phys.walls[w as usize].position);
-        pw.src_w.push(Src::Wall(w));
-        pw.wall_u.push(u as u32);
+    // Without ghosts the points of `grid_w` are the walls in use, which never move: their grid
+    // is built once (per cell size) and kept.
+    let key = (cell.to_bits(), phys.wall_used.len());
+    if !(ws.ghosts.is_empty() && pw.walls_only == Some(key)) {
+        pw.pts_w.clear();
+        pw.src_w.clear();
+        pw.wall_u.clear();
+        for (u, &w) in phys.wall_used.iter().enumerate() {
+            pw.pts_w.push(phys.walls[w as usize].position);
+            pw.src_w.push(Src::Wall(w));
+            pw.wall_u.push(u as u32);
+        }
+        for (g, gh) in ws.ghosts.iter().enumerate() {
+            pw.pts_w.push(gh.x);
+            pw.src_w.push(Src::Ghost(g as u32));
+            pw.wall_u.push(u32::MAX);
+        }
+        pw.grid_w.build_cells(&pw.pts_w, cell);
+        pw.soa_w.set_points(&pw.pts_w, &pw.grid_w.order);
+        pw.walls_only = ws.ghosts.is_empty().then_some(key);
     }
-    for (g, gh) in ws.ghosts.iter().enumerate() {
-        pw.pts_w.push(gh.x);
-        pw.src_w.push(Src::Ghost(g as u32));
-        pw.wall_u.push(u32::MAX);
-    }
-    pw.grid_w.build_cells(&pw.pts_w, cell);
     pw.fast = !ws.scalar && simd::available();
-    pw.soa_w.set_points(&pw.pts_w, &pw.grid_w.order);
     // Each fluid particle's walls and ghosts within its support (positions only).
     pw.side.resize_with(n, Nbrs::default);
     let rl2 = rad * rad;
