@@ -327,10 +327,17 @@ fn write_plots(rows: &[Row], dir: &Path) -> std::io::Result<()> {
             hlines: vec![],
         };
         write_png(&plot, &dir.join(format!("bench-{case}.png")), 1000, 650)?;
-        all.extend(series);
+        // In the plot of all cases only the fronts are named: forty legend entries would
+        // cover the points (each case's own plot names every series).
+        all.extend(series.into_iter().map(|mut s| {
+            if !s.emphasis {
+                s.label.clear();
+            }
+            s
+        }));
     }
     let plot = Plot {
-        title: "coupler bench: error against wall time, all cases (each case's Pareto front emphasised)".into(),
+        title: "coupler bench: error against wall time, all cases (each case's Pareto front emphasised and named; bench-<case>.png names every series)".into(),
         x_label: "wall time per run [s]".into(),
         y_label: "error (the case's metric, see bench.csv)".into(),
         log_x: true,

@@ -187,7 +187,7 @@ fn scene_cfg(
 fn free_expansion(quick: bool) -> Vec<Config> {
     let t_end = if quick { 0.1e-3 } else { 3e-3 };
     let fe = |label: &str, ov: &[&str], dt: f64| {
-        scene_cfg(
+        let mut c = scene_cfg(
             "free-expansion",
             label,
             "free-expansion",
@@ -195,7 +195,14 @@ fn free_expansion(quick: bool) -> Vec<Config> {
             dt,
             t_end,
             "in-process",
-        )
+        );
+        // The scene's tank is 8³ unless an override says otherwise (the csv's resolution).
+        c.resolution = ov
+            .iter()
+            .find_map(|o| o.strip_prefix("tank.particles_per_edge="))
+            .and_then(|n| n.parse().ok())
+            .unwrap_or(8);
+        c
     };
     let mut v = vec![fe("free-expansion paper+switch", &[], 1e-6)];
     if !quick {

@@ -11,6 +11,12 @@ const SPACE: u32 = 4;
 
 /// Rows of a glyph (bit 0 = leftmost pixel) or the replacement `?` for an unknown character.
 pub fn glyph(ch: char) -> [u8; 8] {
+    // Superscripts, which font8x8 lacks: a small digit in the upper rows.
+    match ch {
+        '²' => return [0x03, 0x04, 0x02, 0x01, 0x07, 0, 0, 0],
+        '³' => return [0x07, 0x04, 0x06, 0x04, 0x07, 0, 0, 0],
+        _ => {}
+    }
     BASIC_FONTS
         .get(ch)
         .or_else(|| LATIN_FONTS.get(ch))
@@ -78,9 +84,9 @@ mod tests {
         assert!(text_width("1e-3", 1) > text_width("1", 1));
         assert_eq!(text_width("ab", 2), 2 * text_width("ab", 1));
         assert_eq!(text_width("", 1), 0);
-        // Symbols used in labels exist: ρ, ³, µ, °.
-        for ch in ['ρ', '³', 'µ', '°', 'γ'] {
-            assert_ne!(glyph(ch), glyph('\u{1}'), "{ch}");
+        // Symbols used in labels exist (are not the replacement `?`): ρ, ², ³, µ, °, γ.
+        for ch in ['ρ', '²', '³', 'µ', '°', 'γ'] {
+            assert_ne!(glyph(ch), glyph('?'), "{ch}");
             assert!(ink_columns(&glyph(ch)).is_some(), "{ch}");
         }
     }
