@@ -81,7 +81,7 @@ impl Kernel {
 
     /// Shape f(q) and f'(q), without any division.
     #[inline(always)]
-    fn shape_d(&self, q: f64) -> (f64, f64) {
+    pub(crate) fn shape_d(&self, q: f64) -> (f64, f64) {
         match self.kind {
             KernelKind::CubicSpline => {
                 let a = (2.0 - q).max(0.0);

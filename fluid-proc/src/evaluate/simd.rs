@@ -99,7 +99,7 @@ impl Terms {
     }
 }
 
-/// Kernel shapes f(q) of `kernel.rs` (`Kernel::shape_d`), written out here for the lanes.
+/// Kernel shapes f(q) of `kernel.rs` (`Kernel::shape_d`), written out in the eight-lane loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum Shape {
     Cubic,
@@ -112,6 +112,7 @@ pub(super) enum Shape {
 /// The kernel's constants at the one h: W = s·f(q), F = g·f'(q)·h/r.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct KConst {
+    pub kernel: Kernel,
     pub shape: Shape,
     pub s: f64,
     pub g: f64,
@@ -128,6 +129,7 @@ impl KConst {
         };
         let (s, g) = k.scales(a);
         KConst {
+            kernel: *k,
             shape,
             s,
             g,
@@ -227,23 +229,7 @@ pub(super) fn terms(
         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
         let inv_r = 1.0 / r2.max(1e-300).sqrt();
         let q = r2 * inv_r * kc.inv_h;
-        let (f, fp) = match kc.shape {
-            Shape::Cubic => {
-                let a = (2.0 - q).max(0.0);
-                let b = (1.0 - q).max(0.0);
-                (0.25 * a * a * a - b * b * b, -0.75 * a * a + 3.0 * b * b)
-            }
-            Shape::Wendland => {
-                let a = (1.0 - 0.5 * q).max(0.0);
-                let a3 = a * a * a;
-                (a3 * a * (2.0 * q + 1.0), -5.0 * q * a3)
-            }
-            Shape::Wendland1 => {
-                let a = (1.0 - 0.5 * q).max(0.0);
-                let a2 = a * a;
-                (a2 * a * (1.5 * q + 1.0), -3.0 * q * a2)
-            }
-        };
+        let (f, fp) = kc.kernel.shape_d(q);
         let dv = [vi[0] - soa.vx[t], vi[1] - soa.vy[t], vi[2] - soa.vz[t]];
         out.w[k] = kc.s * f;
         out.f[k] = kc.g * fp * kc.h * inv_r;
