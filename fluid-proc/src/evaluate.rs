@@ -104,6 +104,35 @@ impl Rec {
         }
     }
 
+    /// Monaghan's Π_ij of particle i (c_i, ρ_i) and this neighbour approaching at v_ij·x_ij =
+    /// `vr` < 0 (0 when receding), with mean smoothing length `hb` and coefficient `aij`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn viscosity(
+        &self,
+        beta_ratio: f64,
+        hb: f64,
+        vr: f64,
+        r2: f64,
+        ci: f64,
+        rho_i: f64,
+        aij: f64,
+    ) -> f64 {
+        if vr < 0.0 {
+            monaghan(
+                beta_ratio,
+                hb,
+                vr,
+                r2,
+                0.5 * (ci + self.c),
+                0.5 * (rho_i + self.rho),
+                aij,
+            )
+        } else {
+            0.0
+        }
+    }
+
     /// x_ij, r² and v_ij·x_ij of particle i at `xi` moving at `vi` and this neighbour.
     #[inline(always)]
     fn approach(&self, xi: [f64; 3], vi: [f64; 3]) -> ([f64; 3], f64, f64) {
@@ -885,19 +914,12 @@ fn pair_sums<const FIXED: bool, const VISC: bool, const COND: bool>(
             k.grad_at(&k.at(hj), r, inv_r)
         };
         let fb = 0.5 * (fi + fj);
-        let mut pi_visc = 0.0;
-        if VISC && vr < 0.0 {
+        let pi_visc = if VISC {
             let aij = rec.pair_alpha(own.alpha);
-            pi_visc = monaghan(
-                ctx.beta_ratio,
-                0.5 * (hi + hj),
-                vr,
-                r2,
-                0.5 * (ci + rec.c),
-                0.5 * (own.rho + rec.rho),
-                aij,
-            );
-        }
+            rec.viscosity(ctx.beta_ratio, 0.5 * (hi + hj), vr, r2, ci, own.rho, aij)
+        } else {
+            0.0
+        };
         let m = rec.m;
         let coef_i = m * pi * fi;
         let coef_j = m * rec.pterm * fj;

@@ -500,18 +500,12 @@ fn force_with<const VISC: bool, const COND: bool>(
                     if r2 == 0.0 {
                         continue;
                     }
-                    let mut pi_visc = 0.0;
-                    if VISC && vr < 0.0 {
-                        pi_visc = monaghan(
-                            ctx.beta_ratio,
-                            hi,
-                            vr,
-                            r2,
-                            0.5 * (ci + rec.c),
-                            0.5 * (me.rho + rec.rho),
-                            0.5 * (me.alpha + rec.alpha),
-                        );
-                    }
+                    let pi_visc = if VISC {
+                        let aij = 0.5 * (me.alpha + rec.alpha);
+                        rec.viscosity(ctx.beta_ratio, hi, vr, r2, ci, me.rho, aij)
+                    } else {
+                        0.0
+                    };
                     let b = (pi + rec.pterm + pi_visc) * f;
                     let (bi, bj) = (rec.m * b, mi * b);
                     let other = &mut part[t - start];
@@ -543,19 +537,12 @@ fn force_with<const VISC: bool, const COND: bool>(
                     if r2 == 0.0 {
                         continue;
                     }
-                    let mut pi_visc = 0.0;
-                    if VISC && vr < 0.0 {
+                    let pi_visc = if VISC {
                         let aij = rec.pair_alpha(me.alpha);
-                        pi_visc = monaghan(
-                            ctx.beta_ratio,
-                            hi,
-                            vr,
-                            r2,
-                            0.5 * (ci + rec.c),
-                            0.5 * (me.rho + rec.rho),
-                            aij,
-                        );
-                    }
+                        rec.viscosity(ctx.beta_ratio, hi, vr, r2, ci, me.rho, aij)
+                    } else {
+                        0.0
+                    };
                     let s = rec.m * (pi + rec.pterm + pi_visc) * f;
                     for c in 0..3 {
                         acc[c] -= s * d[c];

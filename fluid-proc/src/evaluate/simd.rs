@@ -179,7 +179,8 @@ pub(super) fn scan(
         }
         return cand.len();
     }
-    let _ = fast;
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = fast; // only the x86-64 build has the eight-lane loops
     let buf = &mut cand.spare_capacity_mut()[..range.len()];
     let mut k = 0usize;
     for t in range {
@@ -222,7 +223,8 @@ pub(super) fn terms(
         }
         return;
     }
-    let _ = fast;
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = fast; // only the x86-64 build has the eight-lane loops
     for (k, &t) in list.iter().enumerate() {
         let t = t as usize;
         let d = [xi[0] - soa.x[t], xi[1] - soa.y[t], xi[2] - soa.z[t]];
