@@ -215,6 +215,9 @@ pub struct Workspace {
     /// The pair passes' inner loops one lane at a time even where the CPU has AVX-512 (the
     /// reference the eight-lane loops are tested against: the same bits).
     pub scalar: bool,
+    /// The density and force sums in two passes even where one sweep serves (`pairs::fused`:
+    /// the reference the sweep is tested against, the same bits).
+    pub unfused: bool,
 }
 
 /// Fixed h and not told to gather: the pair passes.
@@ -289,8 +292,26 @@ pub fn evaluate(
     if let (Some(h), false) = (phys.fixed_h, ws.gather) {
         // Fixed h: cells of h, each fluid pair evaluated once.
         prepare(phys, pool, ws, stage, SUPPORT * h, h);
+        if pairs::fused(phys) && !ws.unfused {
+            // ρ is the state's: p, c, P and α first (the same check of ρ), one sweep for
+            // both sums, then the density pass's values with its sums (same p, c, P).
+            ws.dens.clear();
+            ws.dens.extend(stage.rho.iter().map(|&rho| DensOut {
+                rho,
+                h,
+                omega: 1.0,
+                ..DensOut::default()
+            }));
+            finish_density(phys, pool, ws, stage, out)?;
+            fill_records(phys, pool, ws, stage, out);
+            pairs::both(phys, pool, ws, stage, &PairCtx::of(phys));
+            finish_density(phys, pool, ws, stage, out)?;
+            finish_force(phys, pool, ws, stage, out);
+            return Ok(());
+        }
         pairs::density(phys, pool, ws, stage);
         finish_density(phys, pool, ws, stage, out)?;
+        fill_records(phys, pool, ws, stage, out);
         force_pass(phys, pool, ws, stage, out);
         return Ok(());
     }
@@ -319,6 +340,7 @@ pub fn evaluate(
         }
     }
     finish_density(phys, pool, ws, stage, out)?;
+    fill_records(phys, pool, ws, stage, out);
     force_pass(phys, pool, ws, stage, out);
     Ok(())
 }
@@ -842,9 +864,20 @@ fn finish_density(
             ),
         ),
     }
+    Ok(())
+}
+
+/// The density-dependent fields of the records (after [`finish_density`]).
+fn fill_records(
+    phys: &Physics,
+    pool: Option<&rayon::ThreadPool>,
+    ws: &mut Workspace,
+    stage: &Stage,
+    out: &Eval,
+) {
     if pairs_on(phys, ws) {
         pairs::fill_records(phys, pool, ws, stage, out);
-        return Ok(());
+        return;
     }
     let kappa = phys.kappa;
     for slot in 0..ws.recs.len() {
@@ -861,7 +894,6 @@ fn finish_density(
         r.h = stage.h[i];
         r.set_fluid(i, stage, out, &ws.c, &ws.pterm, &ws.alpha_eff);
     }
-    Ok(())
 }
 
 /// The scheme's constants for the pair sums.
@@ -870,6 +902,19 @@ struct PairCtx {
     beta_ratio: f64,
     beta_sig: f64,
     cond: f64,
+}
+
+impl PairCtx {
+    fn of(phys: &Physics) -> PairCtx {
+        let visc = phys.viscosity;
+        let visc_on = visc.alpha > 0.0;
+        PairCtx {
+            k: phys.kernel,
+            beta_ratio: if visc_on { visc.beta / visc.alpha } else { 0.0 },
+            beta_sig: if visc_on { visc.beta.max(1.0) } else { 2.0 },
+            cond: visc.conductivity,
+        }
+    }
 }
 
 /// Particle i's own values in the pair sums.
@@ -967,27 +1012,14 @@ fn force_pass(
     ws.force.clear();
     ws.force.resize(n, ForceOut::default());
     let recs = &ws.recs;
-    let k = phys.kernel;
     let fixed = phys.fixed_h.is_some();
-    let visc = phys.viscosity;
-    let visc_on = visc.alpha > 0.0;
-    let beta_ratio = if visc.alpha > 0.0 {
-        visc.beta / visc.alpha
-    } else {
-        0.0
-    };
-    let beta_sig = if visc_on { visc.beta.max(1.0) } else { 2.0 };
-    let cond = visc.conductivity;
+    let visc_on = phys.viscosity.alpha > 0.0;
+    let cond = phys.viscosity.conductivity;
     let energy = phys.energy_equation;
     let (c, alpha_eff, pterm) = (&ws.c, &ws.alpha_eff, &ws.pterm);
     let p_all = &out.p;
     let lists = &ws.lists;
-    let ctx = PairCtx {
-        k,
-        beta_ratio,
-        beta_sig,
-        cond,
-    };
+    let ctx = PairCtx::of(phys);
     if pairs_on(phys, ws) {
         pairs::force(phys, pool, ws, &ctx, energy);
         finish_force(phys, pool, ws, stage, out);

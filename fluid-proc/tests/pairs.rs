@@ -164,6 +164,72 @@ fn the_eight_lane_loops_give_the_bits_of_the_scalar_loops() {
     }
 }
 
+/// Everything an evaluation returns after three RK4 steps, as bits.
+fn rates_after_three_steps(setup: &FluidSetup, unfused: bool) -> Vec<Vec<u64>> {
+    let mut solver = Solver::new(setup).unwrap();
+    solver.ws.unfused = unfused;
+    for _ in 0..3 {
+        solver.advance(&[], &[]).unwrap();
+    }
+    let (c, e) = (&solver.run.cur, &solver.run.eval);
+    let scalars = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
+    let mut out: Vec<Vec<u64>> = [&c.x, &c.v, &e.acc]
+        .into_iter()
+        .map(|a| common::bits(a).into_iter().flatten().collect())
+        .collect();
+    for v in [
+        &c.rho,
+        &c.e,
+        &e.dedt,
+        &e.drhodt,
+        &e.vsig,
+        &e.p,
+        &e.number_density,
+        &e.dalphadt,
+    ] {
+        out.push(scalars(v));
+    }
+    out.push(e.neighbours.iter().map(|&n| n as u64).collect());
+    out.push(vec![e.dt_stable.to_bits()]);
+    out
+}
+
+#[test]
+fn one_sweep_gives_the_bits_of_the_two_passes() {
+    // Continuity density without the Balsara switch: the density and force sums share a sweep.
+    let mut periodic = common::periodic_box(13, SchemeChoice::Paper, Integrator::Rk4);
+    periodic.scheme.threads = 2;
+    for p in &mut periodic.particles {
+        p.velocity[0] += 0.05 * (2.0 * std::f64::consts::PI * p.position[0]).sin();
+    }
+    let mut viscous = periodic.clone();
+    viscous.scheme.viscosity = Viscosity {
+        alpha: 1.0,
+        beta: 2.0,
+        switch: ViscositySwitch::MorrisMonaghan {
+            alpha_min: 0.1,
+            decay: 0.2,
+        },
+        conductivity: 0.5,
+    };
+    for setup in [
+        periodic,
+        viscous,
+        moving_tank(|_| {}),
+        moving_tank(|s| {
+            s.viscosity.alpha = 1.0;
+            s.viscosity.beta = 2.0;
+            s.viscosity.conductivity = 0.5;
+        }),
+    ] {
+        assert!(
+            rates_after_three_steps(&setup, false) == rates_after_three_steps(&setup, true),
+            "{}: one sweep and two passes differ",
+            setup.scene
+        );
+    }
+}
+
 #[test]
 fn a_reused_workspace_gives_the_bits_of_a_fresh_one() {
     // The lists and records kept from evaluation to evaluation must not leak into the next:

@@ -72,6 +72,8 @@ pub(super) struct PairWork {
     window: usize,
     dpart: Vec<Vec<DAcc>>,
     fpart: Vec<Vec<FAcc>>,
+    /// Both passes' partial sums in one sweep ([`both`]).
+    upart: Vec<Vec<(DAcc, FAcc)>>,
 }
 
 /// Block size and forward window for `n` fluid slots of `grid`, query radius `radius`.
@@ -272,8 +274,282 @@ pub(super) fn prepare(
     pw.side.resize_with(n, Nbrs::default);
     pw.dpart.resize_with(nb, Vec::new);
     pw.fpart.resize_with(nb, Vec::new);
+    pw.upart.resize_with(nb, Vec::new);
     pw.dpart.truncate(nb);
     pw.fpart.truncate(nb);
+    pw.upart.truncate(nb);
+}
+
+impl DAcc {
+    /// i's own term (r = 0).
+    fn own(mi: f64, w0: f64) -> DAcc {
+        DAcc {
+            rho: mi * w0,
+            nd: w0,
+            nn: 1,
+            ..DAcc::default()
+        }
+    }
+
+    /// The density terms of a fluid pair, entry `e` of `tm`: i's (mass `mi`) into `self`,
+    /// j's into `other`.
+    #[inline(always)]
+    fn fluid_pair<const CURL: bool>(&mut self, other: &mut DAcc, tm: &Terms, e: usize, mi: f64) {
+        let (w, f) = (tm.w[e], tm.f[e]);
+        let vd = f * tm.vd[e];
+        let mj = tm.m[e];
+        self.rho += mj * w;
+        self.nd += w;
+        self.nn += 1;
+        self.div += mj * vd;
+        other.rho += mi * w;
+        other.nd += w;
+        other.nn += 1;
+        other.div += mi * vd;
+        if CURL {
+            for c in 0..3 {
+                let cr = f * tm.cr[c][e];
+                self.curl[c] += mj * cr;
+                other.curl[c] += mi * cr;
+            }
+        }
+    }
+
+    /// The density terms of a wall or image, entry `e` of `tm`: on i alone.
+    #[inline(always)]
+    fn side_pair<const CURL: bool>(&mut self, tm: &Terms, e: usize) {
+        let (w, f) = (tm.w[e], tm.f[e]);
+        let mf = tm.m[e] * f;
+        self.rho += tm.m[e] * w;
+        self.nd += w;
+        self.nn += 1;
+        self.div += mf * tm.vd[e];
+        if CURL {
+            for c in 0..3 {
+                self.curl[c] += mf * tm.cr[c][e];
+            }
+        }
+    }
+
+    fn add(&mut self, o: &DAcc) {
+        self.rho += o.rho;
+        self.nd += o.nd;
+        self.nn += o.nn;
+        self.div += o.div;
+        for c in 0..3 {
+            self.curl[c] += o.curl[c];
+        }
+    }
+
+    /// The particle's density-pass values from its total (`rho`: the state's, used unless
+    /// the density is summed).
+    fn out(&self, summation: bool, rho: f64, h: f64, count: usize) -> DensOut {
+        let c = self.curl;
+        DensOut {
+            rho: if summation { self.rho } else { rho },
+            h,
+            omega: 1.0,
+            nd: self.nd,
+            nn: self.nn.saturating_sub(1),
+            div_sum: self.div,
+            curl: (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt(),
+            count: count as u32,
+            status: 0,
+        }
+    }
+}
+
+/// One pair as seen from i: x_ij, r², v_ij·x_ij, F and 1/r.
+#[derive(Debug, Clone, Copy)]
+struct Pair {
+    d: [f64; 3],
+    r2: f64,
+    vr: f64,
+    f: f64,
+    inv_r: f64,
+}
+
+impl Terms {
+    /// Entry `e` (computed with `geo`).
+    #[inline(always)]
+    fn pair(&self, e: usize) -> Pair {
+        Pair {
+            d: [self.d[0][e], self.d[1][e], self.d[2][e]],
+            r2: self.r2[e],
+            vr: self.vd[e],
+            f: self.f[e],
+            inv_r: self.inv_r[e],
+        }
+    }
+}
+
+impl FAcc {
+    /// i's sums before its pairs (sound speed `ci`).
+    fn start(ci: f64) -> FAcc {
+        FAcc {
+            vsig: 2.0 * ci,
+            ..FAcc::default()
+        }
+    }
+
+    /// The force terms of a fluid pair, i = `me`, j = `rec`: i's into `self`, j's into `other`.
+    #[inline(always)]
+    fn fluid_pair<const VISC: bool, const COND: bool>(
+        &mut self,
+        other: &mut FAcc,
+        ctx: &PairCtx,
+        me: &Rec,
+        rec: &Rec,
+        p: Pair,
+    ) {
+        let Pair {
+            d,
+            r2,
+            vr,
+            f,
+            inv_r,
+        } = p;
+        let (ci, mi) = (me.c, me.m);
+        let pi_visc = if VISC {
+            let aij = 0.5 * (me.alpha + rec.alpha);
+            rec.viscosity(ctx.beta_ratio, me.h, vr, r2, ci, me.rho, aij)
+        } else {
+            0.0
+        };
+        let b = (me.pterm + rec.pterm + pi_visc) * f;
+        let (bi, bj) = (rec.m * b, mi * b);
+        for c in 0..3 {
+            self.acc[c] -= bi * d[c];
+            other.acc[c] += bj * d[c];
+        }
+        self.dedt += 0.5 * bi * vr;
+        other.dedt += 0.5 * bj * vr;
+        if COND {
+            let rhob = 0.5 * (me.rho + rec.rho);
+            let vu = ((me.p - rec.p).abs() / rhob).sqrt();
+            let q = ctx.cond * vu * (me.e - rec.e) / rhob * f * (r2 * inv_r);
+            self.dedt += rec.m * q;
+            other.dedt -= mi * q;
+        }
+        let w = vr * inv_r;
+        let vs = ci + rec.c - ctx.beta_sig * w.min(0.0);
+        if vs > self.vsig {
+            self.vsig = vs;
+        }
+        if vs > other.vsig {
+            other.vsig = vs;
+        }
+    }
+
+    /// The force terms of a wall or image `rec` on i = `me`.
+    #[inline(always)]
+    fn side_pair<const VISC: bool, const COND: bool>(
+        &mut self,
+        ctx: &PairCtx,
+        me: &Rec,
+        rec: &Rec,
+        p: Pair,
+    ) {
+        let Pair {
+            d,
+            r2,
+            vr,
+            f,
+            inv_r,
+        } = p;
+        let (vi, ci) = (me.v, me.c);
+        let pi_visc = if VISC {
+            let aij = rec.pair_alpha(me.alpha);
+            rec.viscosity(ctx.beta_ratio, me.h, vr, r2, ci, me.rho, aij)
+        } else {
+            0.0
+        };
+        let s = rec.m * (me.pterm + rec.pterm + pi_visc) * f;
+        for c in 0..3 {
+            self.acc[c] -= s * d[c];
+        }
+        if rec.conducts == 0.0 {
+            // A fixed wall does no work on the gas (see the gather pass).
+            self.dedt += s * (vi[0] * d[0] + vi[1] * d[1] + vi[2] * d[2]);
+        } else {
+            self.dedt += 0.5 * s * vr;
+        }
+        if COND {
+            let rhob = 0.5 * (me.rho + rec.rho);
+            let vu = ((me.p - rec.p).abs() / rhob).sqrt();
+            self.dedt +=
+                rec.conducts * rec.m * ctx.cond * vu * (me.e - rec.e) / rhob * f * (r2 * inv_r);
+        }
+        let w = vr * inv_r;
+        let vs = ci + rec.c - ctx.beta_sig * w.min(0.0);
+        if vs > self.vsig {
+            self.vsig = vs;
+        }
+    }
+
+    fn add(&mut self, o: &FAcc) {
+        for c in 0..3 {
+            self.acc[c] += o.acc[c];
+        }
+        self.dedt += o.dedt;
+        if o.vsig > self.vsig {
+            self.vsig = o.vsig;
+        }
+    }
+
+    fn out(&self, energy: bool) -> ForceOut {
+        ForceOut {
+            acc: self.acc,
+            dedt: if energy { self.dedt } else { 0.0 },
+            vsig: self.vsig,
+        }
+    }
+}
+
+/// The later fluid slots than `s` within √`rl2` of `xi` (each pair once), into `out`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn later_within(
+    grid: &Grid,
+    fast: bool,
+    soa: &Soa,
+    xi: [f64; 3],
+    rad: f64,
+    rl2: f64,
+    s: usize,
+    out: &mut Vec<u32>,
+) {
+    out.clear();
+    let mut c = 0;
+    grid.for_each_row_after(xi, rad, s, |r| {
+        c = simd::scan(fast, xi, r, soa, rl2, out, c)
+    });
+}
+
+/// Each particle's total of `parts` (the covering blocks' partials in block order), by its
+/// index `i` and slot `s`.
+fn totals<P: Clone + Default + Send + Sync, O: Send + Default + Clone>(
+    pool: Option<&rayon::ThreadPool>,
+    grid: &Grid,
+    parts: &[Vec<P>],
+    (block, window): (usize, usize),
+    add: impl Fn(&mut P, &P) + Sync + Send,
+    finish: impl Fn(usize, usize, &P) -> O + Sync + Send,
+    out: &mut Vec<O>,
+) {
+    let nb = parts.len();
+    out.clear();
+    out.resize(grid.order.len(), O::default());
+    for_each(pool, out, |i, o| {
+        let s = grid.slot[i] as usize;
+        let mut t = P::default();
+        for b in covering(s, block, window, nb) {
+            if let Some(p) = parts[b].get(s - b * block) {
+                add(&mut t, p);
+            }
+        }
+        *o = finish(i, s, &t);
+    });
 }
 
 /// Density pass: `ws.dens` per particle, and the pair lists for the force pass.
@@ -296,7 +572,6 @@ fn density_with<const CURL: bool>(
     ws: &mut Workspace,
     stage: &Stage,
 ) {
-    let n = stage.len();
     let h = phys.fixed_h.expect("pair passes need a fixed h");
     let k = phys.kernel;
     let a = k.at(h);
@@ -311,7 +586,7 @@ fn density_with<const CURL: bool>(
     let kc = simd::KConst::new(&k, &a);
     for_blocks(
         pool,
-        n,
+        stage.len(),
         block,
         window,
         &mut pw.half,
@@ -323,103 +598,148 @@ fn density_with<const CURL: bool>(
                 for (o, (hl, sl)) in half.iter_mut().zip(side.iter_mut()).enumerate() {
                     let s = start + o;
                     let (xi, mi, vi) = (recs_f[s].x, recs_f[s].m, recs_f[s].v);
-                    hl.slot.clear();
-                    let mut c = 0;
-                    grid_a.for_each_row_after(xi, rad, s, |r| {
-                        c = simd::scan(fast, xi, r, soa_f, rl2, &mut hl.slot, c)
-                    });
-                    let mut own = DAcc {
-                        rho: mi * w0,
-                        nd: w0,
-                        nn: 1,
-                        ..DAcc::default()
-                    };
-                    simd::terms(fast, CURL, &kc, xi, vi, &hl.slot, soa_f, tm);
+                    later_within(grid_a, fast, soa_f, xi, rad, rl2, s, &mut hl.slot);
+                    let mut own = DAcc::own(mi, w0);
+                    simd::terms(fast, CURL, false, &kc, xi, vi, &hl.slot, soa_f, tm);
                     hl.geo.clear();
                     for (e, &t) in hl.slot.iter().enumerate() {
-                        let t = t as usize;
-                        let (w, f) = (tm.w[e], tm.f[e]);
-                        hl.geo.push([f, tm.inv_r[e]]);
-                        let vd = f * tm.vd[e];
-                        let mj = tm.m[e];
-                        own.rho += mj * w;
-                        own.nd += w;
-                        own.nn += 1;
-                        own.div += mj * vd;
-                        let other = &mut part[t - start];
-                        other.rho += mi * w;
-                        other.nd += w;
-                        other.nn += 1;
-                        other.div += mi * vd;
-                        if CURL {
-                            for c in 0..3 {
-                                let cr = f * tm.cr[c][e];
-                                own.curl[c] += mj * cr;
-                                other.curl[c] += mi * cr;
-                            }
-                        }
+                        hl.geo.push([tm.f[e], tm.inv_r[e]]);
+                        own.fluid_pair::<CURL>(&mut part[t as usize - start], tm, e, mi);
                     }
-                    simd::terms(fast, CURL, &kc, xi, vi, &sl.slot, soa_w, tm);
+                    simd::terms(fast, CURL, false, &kc, xi, vi, &sl.slot, soa_w, tm);
                     sl.geo.clear();
                     for e in 0..sl.slot.len() {
-                        let (w, f) = (tm.w[e], tm.f[e]);
-                        sl.geo.push([f, tm.inv_r[e]]);
-                        let mj = tm.m[e];
-                        let mf = mj * f;
-                        own.rho += mj * w;
-                        own.nd += w;
-                        own.nn += 1;
-                        own.div += mf * tm.vd[e];
-                        if CURL {
-                            for c in 0..3 {
-                                own.curl[c] += mf * tm.cr[c][e];
-                            }
-                        }
+                        sl.geo.push([tm.f[e], tm.inv_r[e]]);
+                        own.side_pair::<CURL>(tm, e);
                     }
-                    let me = &mut part[o];
-                    me.rho += own.rho;
-                    me.nd += own.nd;
-                    me.nn += own.nn;
-                    me.div += own.div;
-                    for c in 0..3 {
-                        me.curl[c] += own.curl[c];
-                    }
+                    part[o].add(&own);
                 }
             })
         },
     );
-    // Each particle's total: the covering blocks' partials in block order.
-    let nb = pw.dpart.len();
-    let (dpart, half, side) = (&pw.dpart, &pw.half, &pw.side);
-    let summation = phys.summation;
-    ws.dens.clear();
-    ws.dens.resize(n, DensOut::default());
-    for_each(pool, &mut ws.dens, |i, o| {
-        let s = grid_a.slot[i] as usize;
-        let mut t = DAcc::default();
-        for b in covering(s, block, window, nb) {
-            if let Some(p) = dpart[b].get(s - b * block) {
-                t.rho += p.rho;
-                t.nd += p.nd;
-                t.nn += p.nn;
-                t.div += p.div;
-                for c in 0..3 {
-                    t.curl[c] += p.curl[c];
+    let (half, side) = (&pw.half, &pw.side);
+    let count = |s: usize| half[s].slot.len() + side[s].slot.len();
+    totals(
+        pool,
+        grid_a,
+        &pw.dpart,
+        (block, window),
+        DAcc::add,
+        |i, s, t| t.out(phys.summation, stage.rho[i], h, count(s)),
+        &mut ws.dens,
+    );
+}
+
+/// True if the density and force sums can share one pass ([`both`]): the force needs none of
+/// the density sums where ρ is integrated (continuity: ρ, hence p, c and P, are the state's)
+/// and no switch reads ∇·v or ∇×v of this evaluation (Balsara).
+pub(super) fn fused(phys: &Physics) -> bool {
+    !phys.summation && !matches!(phys.viscosity.switch, ViscositySwitch::Balsara)
+}
+
+/// Density and force pass in one sweep ([`fused`] schemes, records filled from the state):
+/// `ws.dens` and `ws.force` per particle. Each pair's terms are computed once for both, and
+/// every sum meets the same terms in the same order as in the two passes: the same bits.
+pub(super) fn both(
+    phys: &Physics,
+    pool: Option<&rayon::ThreadPool>,
+    ws: &mut Workspace,
+    stage: &Stage,
+    ctx: &PairCtx,
+) {
+    let visc_on = phys.viscosity.alpha > 0.0;
+    let cond = phys.viscosity.conductivity > 0.0;
+    let f = match (visc_on, cond) {
+        (false, false) => both_with::<false, false>,
+        (true, false) => both_with::<true, false>,
+        (false, true) => both_with::<false, true>,
+        (true, true) => both_with::<true, true>,
+    };
+    f(phys, pool, ws, stage, ctx)
+}
+
+fn both_with<const VISC: bool, const COND: bool>(
+    phys: &Physics,
+    pool: Option<&rayon::ThreadPool>,
+    ws: &mut Workspace,
+    stage: &Stage,
+    ctx: &PairCtx,
+) {
+    let h = phys.fixed_h.expect("pair passes need a fixed h");
+    let k = phys.kernel;
+    let a = k.at(h);
+    let w0 = k.w_at(&a, 0.0);
+    let rad = SUPPORT * h;
+    let rl2 = rad * rad;
+    let grid_a = &ws.grid_a;
+    let pw = &mut ws.pairs;
+    let (block, window) = (pw.block, pw.window);
+    let (recs_f, recs_w) = (&pw.recs_f, &pw.recs_w);
+    let (soa_f, soa_w, fast) = (&pw.soa_f, &pw.soa_w, pw.fast);
+    let kc = simd::KConst::new(&k, &a);
+    for_blocks(
+        pool,
+        stage.len(),
+        block,
+        window,
+        &mut pw.half,
+        &mut pw.side,
+        &mut pw.upart,
+        |start, half, side, part| {
+            TERMS.with(|tm| {
+                let tm = &mut *tm.borrow_mut();
+                for (o, (hl, sl)) in half.iter_mut().zip(side.iter()).enumerate() {
+                    let s = start + o;
+                    let me = &recs_f[s];
+                    let (xi, vi, mi) = (me.x, me.v, me.m);
+                    later_within(grid_a, fast, soa_f, xi, rad, rl2, s, &mut hl.slot);
+                    let (mut dn, mut fo) = (DAcc::own(mi, w0), FAcc::start(me.c));
+                    simd::terms(fast, false, true, &kc, xi, vi, &hl.slot, soa_f, tm);
+                    for (e, &t) in hl.slot.iter().enumerate() {
+                        let t = t as usize;
+                        let other = &mut part[t - start];
+                        dn.fluid_pair::<false>(&mut other.0, tm, e, mi);
+                        let p = tm.pair(e);
+                        if p.r2 != 0.0 {
+                            fo.fluid_pair::<VISC, COND>(&mut other.1, ctx, me, &recs_f[t], p);
+                        }
+                    }
+                    simd::terms(fast, false, true, &kc, xi, vi, &sl.slot, soa_w, tm);
+                    for (e, &t) in sl.slot.iter().enumerate() {
+                        dn.side_pair::<false>(tm, e);
+                        let p = tm.pair(e);
+                        if p.r2 != 0.0 {
+                            fo.side_pair::<VISC, COND>(ctx, me, &recs_w[t as usize], p);
+                        }
+                    }
+                    part[o].0.add(&dn);
+                    part[o].1.add(&fo);
                 }
-            }
-        }
-        *o = DensOut {
-            rho: if summation { t.rho } else { stage.rho[i] },
-            h,
-            omega: 1.0,
-            nd: t.nd,
-            nn: t.nn.saturating_sub(1),
-            div_sum: t.div,
-            curl: (t.curl[0] * t.curl[0] + t.curl[1] * t.curl[1] + t.curl[2] * t.curl[2]).sqrt(),
-            count: (half[s].slot.len() + side[s].slot.len()) as u32,
-            status: 0,
-        };
-    });
+            })
+        },
+    );
+    let (half, side) = (&pw.half, &pw.side);
+    let count = |s: usize| half[s].slot.len() + side[s].slot.len();
+    let bw = (block, window);
+    totals(
+        pool,
+        grid_a,
+        &pw.upart,
+        bw,
+        |t, p| t.0.add(&p.0),
+        |i, s, t| t.0.out(false, stage.rho[i], h, count(s)),
+        &mut ws.dens,
+    );
+    let energy = phys.energy_equation;
+    totals(
+        pool,
+        grid_a,
+        &pw.upart,
+        bw,
+        |t, p| t.1.add(&p.1),
+        |_, _, t| t.1.out(energy),
+        &mut ws.force,
+    );
 }
 
 /// The density-dependent fields of the records (after [`super::finish_density`]'s per-particle
@@ -487,118 +807,43 @@ fn force_with<const VISC: bool, const COND: bool>(
         &mut pw.fpart,
         |start, half, side, part| {
             for (o, (hl, sl)) in half.iter().zip(side.iter()).enumerate() {
-                let s = start + o;
-                let me = &recs_f[s];
-                let (xi, vi, hi, pi, ci, mi) = (me.x, me.v, me.h, me.pterm, me.c, me.m);
-                let mut acc = [0.0; 3];
-                let mut dedt = 0.0;
-                let mut vsig = 2.0 * ci;
-                for (&t, &[f, inv_r]) in hl.slot.iter().zip(&hl.geo) {
+                let me = &recs_f[start + o];
+                let mut acc = FAcc::start(me.c);
+                let pair = |rec: &Rec, [f, inv_r]: [f64; 2]| {
+                    let (d, r2, vr) = rec.approach(me.x, me.v);
+                    Pair {
+                        d,
+                        r2,
+                        vr,
+                        f,
+                        inv_r,
+                    }
+                };
+                for (&t, &geo) in hl.slot.iter().zip(&hl.geo) {
                     let t = t as usize;
-                    let rec = &recs_f[t];
-                    let (d, r2, vr) = rec.approach(xi, vi);
-                    if r2 == 0.0 {
-                        continue;
-                    }
-                    let pi_visc = if VISC {
-                        let aij = 0.5 * (me.alpha + rec.alpha);
-                        rec.viscosity(ctx.beta_ratio, hi, vr, r2, ci, me.rho, aij)
-                    } else {
-                        0.0
-                    };
-                    let b = (pi + rec.pterm + pi_visc) * f;
-                    let (bi, bj) = (rec.m * b, mi * b);
-                    let other = &mut part[t - start];
-                    for c in 0..3 {
-                        acc[c] -= bi * d[c];
-                        other.acc[c] += bj * d[c];
-                    }
-                    dedt += 0.5 * bi * vr;
-                    other.dedt += 0.5 * bj * vr;
-                    if COND {
-                        let rhob = 0.5 * (me.rho + rec.rho);
-                        let vu = ((me.p - rec.p).abs() / rhob).sqrt();
-                        let q = ctx.cond * vu * (me.e - rec.e) / rhob * f * (r2 * inv_r);
-                        dedt += rec.m * q;
-                        other.dedt -= mi * q;
-                    }
-                    let w = vr * inv_r;
-                    let vs = ci + rec.c - ctx.beta_sig * w.min(0.0);
-                    if vs > vsig {
-                        vsig = vs;
-                    }
-                    if vs > other.vsig {
-                        other.vsig = vs;
+                    let p = pair(&recs_f[t], geo);
+                    if p.r2 != 0.0 {
+                        acc.fluid_pair::<VISC, COND>(&mut part[t - start], ctx, me, &recs_f[t], p);
                     }
                 }
-                for (&t, &[f, inv_r]) in sl.slot.iter().zip(&sl.geo) {
+                for (&t, &geo) in sl.slot.iter().zip(&sl.geo) {
                     let rec = &recs_w[t as usize];
-                    let (d, r2, vr) = rec.approach(xi, vi);
-                    if r2 == 0.0 {
-                        continue;
-                    }
-                    let pi_visc = if VISC {
-                        let aij = rec.pair_alpha(me.alpha);
-                        rec.viscosity(ctx.beta_ratio, hi, vr, r2, ci, me.rho, aij)
-                    } else {
-                        0.0
-                    };
-                    let s = rec.m * (pi + rec.pterm + pi_visc) * f;
-                    for c in 0..3 {
-                        acc[c] -= s * d[c];
-                    }
-                    if rec.conducts == 0.0 {
-                        // A fixed wall does no work on the gas (see the gather pass).
-                        dedt += s * (vi[0] * d[0] + vi[1] * d[1] + vi[2] * d[2]);
-                    } else {
-                        dedt += 0.5 * s * vr;
-                    }
-                    if COND {
-                        let rhob = 0.5 * (me.rho + rec.rho);
-                        let vu = ((me.p - rec.p).abs() / rhob).sqrt();
-                        dedt += rec.conducts * rec.m * ctx.cond * vu * (me.e - rec.e) / rhob
-                            * f
-                            * (r2 * inv_r);
-                    }
-                    let w = vr * inv_r;
-                    let vs = ci + rec.c - ctx.beta_sig * w.min(0.0);
-                    if vs > vsig {
-                        vsig = vs;
+                    let p = pair(rec, geo);
+                    if p.r2 != 0.0 {
+                        acc.side_pair::<VISC, COND>(ctx, me, rec, p);
                     }
                 }
-                let me = &mut part[o];
-                for c in 0..3 {
-                    me.acc[c] += acc[c];
-                }
-                me.dedt += dedt;
-                if vsig > me.vsig {
-                    me.vsig = vsig;
-                }
+                part[o].add(&acc);
             }
         },
     );
-    let nb = pw.fpart.len();
-    let (fpart, grid_a) = (&pw.fpart, &ws.grid_a);
-    ws.force.clear();
-    ws.force.resize(n, ForceOut::default());
-    for_each(pool, &mut ws.force, |i, o| {
-        let s = grid_a.slot[i] as usize;
-        let mut t = FAcc::default();
-        for b in covering(s, block, window, nb) {
-            if let Some(p) = fpart[b].get(s - b * block) {
-                for c in 0..3 {
-                    t.acc[c] += p.acc[c];
-                }
-                t.dedt += p.dedt;
-                if p.vsig > t.vsig {
-                    t.vsig = p.vsig;
-                }
-            }
-        }
-        *o = ForceOut {
-            acc: t.acc,
-            dedt: if energy { t.dedt } else { 0.0 },
-            vsig: t.vsig,
-        };
-    });
+    totals(
+        pool,
+        &ws.grid_a,
+        &pw.fpart,
+        (block, window),
+        FAcc::add,
+        |_, _, t| t.out(energy),
+        &mut ws.force,
+    );
 }

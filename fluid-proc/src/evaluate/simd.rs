@@ -78,10 +78,21 @@ pub(super) struct Terms {
     pub vd: Vec<f64>,
     /// v_ij × x_ij (filled only when asked for).
     pub cr: [Vec<f64>; 3],
+    /// x_ij and r² (filled only when asked for: the force terms of the fused pass).
+    pub d: [Vec<f64>; 3],
+    pub r2: Vec<f64>,
 }
 
 impl Terms {
-    fn size(&mut self, n: usize, curl: bool) {
+    /// At least `n` entries in each array asked for. The arrays only grow (the entries past
+    /// a list's length are never read), so a thread's buffers stop being written to once they
+    /// are as long as its longest list.
+    fn size(&mut self, n: usize, curl: bool, geo: bool) {
+        let grow = |v: &mut Vec<f64>| {
+            if v.len() < n {
+                v.resize(n, 0.0)
+            }
+        };
         for v in [
             &mut self.w,
             &mut self.f,
@@ -89,12 +100,13 @@ impl Terms {
             &mut self.m,
             &mut self.vd,
         ] {
-            v.resize(n, 0.0);
+            grow(v);
         }
         if curl {
-            for v in &mut self.cr {
-                v.resize(n, 0.0);
-            }
+            self.cr.iter_mut().for_each(grow);
+        }
+        if geo {
+            self.d.iter_mut().chain([&mut self.r2]).for_each(grow);
         }
     }
 }
@@ -194,12 +206,14 @@ pub(super) fn scan(
     n + k
 }
 
-/// The pair terms of `i` (at `xi`, moving at `vi`) with each slot of `list` (records `soa`).
+/// The pair terms of `i` (at `xi`, moving at `vi`) with each slot of `list` (records `soa`);
+/// `curl`: v_ij × x_ij too, `geo`: x_ij and r² too.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn terms(
     fast: bool,
     curl: bool,
+    geo: bool,
     kc: &KConst,
     xi: [f64; 3],
     vi: [f64; 3],
@@ -207,7 +221,7 @@ pub(super) fn terms(
     soa: &Soa,
     out: &mut Terms,
 ) {
-    out.size(list.len(), curl);
+    out.size(list.len(), curl, geo);
     if list.is_empty() {
         return;
     }
@@ -215,10 +229,11 @@ pub(super) fn terms(
     if fast && kc.shape != Shape::Wendland1 {
         // SAFETY: as in `scan`; every slot of `list` indexes the arrays of `soa`.
         unsafe {
-            if curl {
-                x86::terms::<true>(kc, xi, vi, list, soa, out)
-            } else {
-                x86::terms::<false>(kc, xi, vi, list, soa, out)
+            match (curl, geo) {
+                (true, true) => x86::terms::<true, true>(kc, xi, vi, list, soa, out),
+                (true, false) => x86::terms::<true, false>(kc, xi, vi, list, soa, out),
+                (false, true) => x86::terms::<false, true>(kc, xi, vi, list, soa, out),
+                (false, false) => x86::terms::<false, false>(kc, xi, vi, list, soa, out),
             }
         }
         return;
@@ -242,6 +257,12 @@ pub(super) fn terms(
             out.cr[0][k] = dv[1] * d[2] - dv[2] * d[1];
             out.cr[1][k] = dv[2] * d[0] - dv[0] * d[2];
             out.cr[2][k] = dv[0] * d[1] - dv[1] * d[0];
+        }
+        if geo {
+            for c in 0..3 {
+                out.d[c][k] = d[c];
+            }
+            out.r2[k] = r2;
         }
     }
 }
@@ -298,7 +319,7 @@ mod x86 {
     }
 
     #[target_feature(enable = "avx512f,avx512vl")]
-    pub(super) unsafe fn terms<const CURL: bool>(
+    pub(super) unsafe fn terms<const CURL: bool, const GEO: bool>(
         kc: &KConst,
         xi: [f64; 3],
         vi: [f64; 3],
@@ -382,6 +403,13 @@ mod x86 {
                     c2,
                     _mm512_sub_pd(_mm512_mul_pd(dvx, dy), _mm512_mul_pd(dvy, dx)),
                 );
+            }
+            if GEO {
+                let [d0, d1, d2] = &mut out.d;
+                store(d0, dx);
+                store(d1, dy);
+                store(d2, dz);
+                store(&mut out.r2, r2);
             }
             k += 8;
         }
