@@ -173,6 +173,8 @@ struct ForceOut {
 struct Nbrs {
     slot: Vec<u32>,
     geo: Vec<[f64; 2]>,
+    /// The pair passes' wall lists: W(r) of each entry (the walls' Shepard weights).
+    w: Vec<f64>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -566,7 +568,9 @@ fn density_pass(
         fixed_sums::<false>
     };
     for_each2(pool, &mut ws.dens, &mut ws.lists, |i, o, nbrs| {
-        let Nbrs { slot: list, geo } = nbrs;
+        let Nbrs {
+            slot: list, geo, ..
+        } = nbrs;
         NEAR.with(|cell| {
             CAND.with(|cand| {
                 let near = &mut *cell.borrow_mut();

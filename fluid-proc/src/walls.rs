@@ -96,7 +96,7 @@ pub fn extrapolate(
                 if h != at.h {
                     at = k.at(h);
                 }
-                add_fluid(phys, stage, w, l, k.w_at(&at, r2.sqrt()), &mut acc);
+                FluidAt::of(phys, stage, l).add_to(wall.normal, k.w_at(&at, r2.sqrt()), &mut acc);
             }
         });
         *o = (acc, true);
@@ -120,28 +120,42 @@ pub fn extrapolate(
     out.sums = sums;
 }
 
-/// The fluid part of one wall's Shepard sums, given its fluid neighbour l: the weight
-/// V_l W(r, h_l) and the terms it carries (Σw, Σw v_t, Σw p, Σw ρ, in that order).
-#[inline(always)]
-pub fn add_fluid(
-    phys: &Physics,
-    stage: &Stage,
-    wall: usize,
-    l: usize,
-    w_of_r: f64,
-    sums: &mut [f64; 6],
-) {
-    let n = phys.walls[wall].normal;
-    let rho = stage.rho[l];
-    let wgt = phys.mass[l] / rho * w_of_r;
-    let vl = stage.v[l];
-    let vn = vl[0] * n[0] + vl[1] * n[1] + vl[2] * n[2];
-    for c in 0..3 {
-        sums[1 + c] += wgt * (vl[c] - vn * n[c]);
+/// What a fluid particle l gives the walls' Shepard sums: V_l = m_l/ρ_l, v_l, p_l, ρ_l.
+#[derive(Debug, Clone, Copy)]
+pub struct FluidAt {
+    vol: f64,
+    v: [f64; 3],
+    p: f64,
+    rho: f64,
+}
+
+impl FluidAt {
+    #[inline(always)]
+    pub fn of(phys: &Physics, stage: &Stage, l: usize) -> FluidAt {
+        let rho = stage.rho[l];
+        FluidAt {
+            vol: phys.mass[l] / rho,
+            v: stage.v[l],
+            p: phys.pressure(rho, stage.e[l]),
+            rho,
+        }
     }
-    sums[0] += wgt;
-    sums[4] += wgt * phys.pressure(rho, stage.e[l]);
-    sums[5] += wgt * rho;
+
+    /// The fluid part of the Shepard sums of a wall with normal `n` at kernel value `w_of_r`
+    /// from this particle: the weight V_l W and the terms it carries (Σw, Σw v_t, Σw p, Σw ρ,
+    /// in that order).
+    #[inline(always)]
+    pub fn add_to(&self, n: [f64; 3], w_of_r: f64, sums: &mut [f64; 6]) {
+        let wgt = self.vol * w_of_r;
+        let vl = self.v;
+        let vn = vl[0] * n[0] + vl[1] * n[1] + vl[2] * n[2];
+        for c in 0..3 {
+            sums[1 + c] += wgt * (vl[c] - vn * n[c]);
+        }
+        sums[0] += wgt;
+        sums[4] += wgt * self.p;
+        sums[5] += wgt * self.rho;
+    }
 }
 
 /// Completes the walls in use from the fluid parts of their sums (one per entry of

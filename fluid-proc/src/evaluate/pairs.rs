@@ -42,6 +42,92 @@ struct FAcc {
     vsig: f64,
 }
 
+/// The partial sums of a particle in the one sweep ([`both`]): those of [`DAcc`] the sweep's
+/// schemes use (no summed ρ, no curl) and [`FAcc`]'s, in one cache line.
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(align(64))]
+struct UAcc {
+    nd: f64,
+    div: f64,
+    acc: [f64; 3],
+    dedt: f64,
+    vsig: f64,
+    nn: u32,
+}
+
+impl UAcc {
+    /// j's density terms of a fluid pair: those of [`DAcc::fluid_pair`].
+    #[inline(always)]
+    fn fluid_density(&mut self, tm: &Terms, e: usize, mi: f64) {
+        let (w, f) = (tm.w[e], tm.f[e]);
+        self.nd += w;
+        self.nn += 1;
+        self.div += mi * (f * tm.vd[e]);
+    }
+
+    /// j's view of its force sums ([`FAcc::fluid_pair`] and [`FAcc::fluid_terms`] add to it).
+    #[inline(always)]
+    fn force(&mut self) -> FView<'_> {
+        FView {
+            acc: &mut self.acc,
+            dedt: &mut self.dedt,
+            vsig: &mut self.vsig,
+        }
+    }
+
+    /// Adds i's own sums after its pairs.
+    fn add_own(&mut self, d: &DAcc, f: &FAcc) {
+        self.nd += d.nd;
+        self.nn += d.nn;
+        self.div += d.div;
+        for c in 0..3 {
+            self.acc[c] += f.acc[c];
+        }
+        self.dedt += f.dedt;
+        if f.vsig > self.vsig {
+            self.vsig = f.vsig;
+        }
+    }
+
+    fn add(&mut self, o: &UAcc) {
+        let (d, f) = o.split();
+        self.add_own(&d, &f);
+    }
+
+    fn split(&self) -> (DAcc, FAcc) {
+        (
+            DAcc {
+                nd: self.nd,
+                div: self.div,
+                nn: self.nn,
+                ..DAcc::default()
+            },
+            FAcc {
+                acc: self.acc,
+                dedt: self.dedt,
+                vsig: self.vsig,
+            },
+        )
+    }
+}
+
+/// The force sums of the other particle of a pair, wherever they are kept.
+struct FView<'a> {
+    acc: &'a mut [f64; 3],
+    dedt: &'a mut f64,
+    vsig: &'a mut f64,
+}
+
+impl<'a> From<&'a mut FAcc> for FView<'a> {
+    fn from(f: &'a mut FAcc) -> FView<'a> {
+        FView {
+            acc: &mut f.acc,
+            dedt: &mut f.dedt,
+            vsig: &mut f.vsig,
+        }
+    }
+}
+
 /// Buffers of the pair passes, kept from evaluation to evaluation.
 #[derive(Debug, Default)]
 pub(super) struct PairWork {
@@ -73,7 +159,7 @@ pub(super) struct PairWork {
     dpart: Vec<Vec<DAcc>>,
     fpart: Vec<Vec<FAcc>>,
     /// Both passes' partial sums in one sweep ([`both`]).
-    upart: Vec<Vec<(DAcc, FAcc)>>,
+    upart: Vec<Vec<UAcc>>,
 }
 
 /// Block size and forward window for `n` fluid slots of `grid`, query radius `radius`.
@@ -169,8 +255,9 @@ pub(super) fn prepare(
     pw.side.resize_with(n, Nbrs::default);
     let rl2 = rad * rad;
     let (grid_a, grid_w, soa_w, fast) = (&ws.grid_a, &pw.grid_w, &pw.soa_w, pw.fast);
-    let xw: &[[f64; 3]] = &pw.pts_w;
     let order_w = &grid_w.order;
+    let walls = !phys.wall_used.is_empty();
+    let kc = simd::KConst::new(&phys.kernel, &phys.kernel.at(h));
     let side_of = |s: usize, sl: &mut Nbrs| {
         let xi = stage.x[grid_a.order[s] as usize];
         sl.slot.clear();
@@ -178,6 +265,9 @@ pub(super) fn prepare(
         grid_w.for_each_row_within(xi, rad, |r| {
             c = simd::scan(fast, xi, r, soa_w, rl2, &mut sl.slot, c)
         });
+        if walls {
+            simd::shepard(fast, &kc, xi, &sl.slot, soa_w, &mut sl.w);
+        }
     };
     match pool {
         Some(p) if n >= PARALLEL_MIN => p.install(|| {
@@ -195,27 +285,20 @@ pub(super) fn prepare(
     }
     // The walls' Shepard sums from the same pairs, transposed: fluid slots in order, which is
     // the order a wall's own search would meet them in (same sums, same bits).
-    if !phys.wall_used.is_empty() {
-        let k = phys.kernel;
-        let a = k.at(h);
+    if walls {
         let sums = &mut pw.wall_sums;
         sums.clear();
         sums.resize(phys.wall_used.len(), ([0.0; 6], false));
         for (s, sl) in pw.side.iter().enumerate() {
-            let l = grid_a.order[s] as usize;
-            let xl = stage.x[l];
-            for &t in &sl.slot {
-                let k_w = order_w[t as usize] as usize;
-                let u = pw.wall_u[k_w];
+            let l = walls::FluidAt::of(phys, stage, grid_a.order[s] as usize);
+            for (&t, &w_of_r) in sl.slot.iter().zip(&sl.w) {
+                let u = pw.wall_u[order_w[t as usize] as usize];
                 if u == u32::MAX {
                     continue;
                 }
-                let w = phys.wall_used[u as usize] as usize;
-                let xr = xw[k_w];
-                let d = [xr[0] - xl[0], xr[1] - xl[1], xr[2] - xl[2]];
-                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                let normal = phys.walls[phys.wall_used[u as usize] as usize].normal;
                 let e = &mut sums[u as usize];
-                walls::add_fluid(phys, stage, w, l, k.w_at(&a, r2.sqrt()), &mut e.0);
+                l.add_to(normal, w_of_r, &mut e.0);
                 e.1 = true;
             }
         }
@@ -315,6 +398,16 @@ impl DAcc {
         }
     }
 
+    /// i's density terms of a fluid pair without the summed ρ (the one sweep's part of
+    /// [`DAcc::fluid_pair`]: continuity, no curl).
+    #[inline(always)]
+    fn fluid_half(&mut self, tm: &Terms, e: usize) {
+        let (w, f) = (tm.w[e], tm.f[e]);
+        self.nd += w;
+        self.nn += 1;
+        self.div += tm.m[e] * (f * tm.vd[e]);
+    }
+
     /// The density terms of a wall or image, entry `e` of `tm`: on i alone.
     #[inline(always)]
     fn side_pair<const CURL: bool>(&mut self, tm: &Terms, e: usize) {
@@ -396,7 +489,7 @@ impl FAcc {
     #[inline(always)]
     fn fluid_pair<const VISC: bool, const COND: bool>(
         &mut self,
-        other: &mut FAcc,
+        other: FView,
         ctx: &PairCtx,
         me: &Rec,
         rec: &Rec,
@@ -423,21 +516,21 @@ impl FAcc {
             other.acc[c] += bj * d[c];
         }
         self.dedt += 0.5 * bi * vr;
-        other.dedt += 0.5 * bj * vr;
+        *other.dedt += 0.5 * bj * vr;
         if COND {
             let rhob = 0.5 * (me.rho + rec.rho);
             let vu = ((me.p - rec.p).abs() / rhob).sqrt();
             let q = ctx.cond * vu * (me.e - rec.e) / rhob * f * (r2 * inv_r);
             self.dedt += rec.m * q;
-            other.dedt -= mi * q;
+            *other.dedt -= mi * q;
         }
         let w = vr * inv_r;
         let vs = ci + rec.c - ctx.beta_sig * w.min(0.0);
         if vs > self.vsig {
             self.vsig = vs;
         }
-        if vs > other.vsig {
-            other.vsig = vs;
+        if vs > *other.vsig {
+            *other.vsig = vs;
         }
     }
 
@@ -484,6 +577,36 @@ impl FAcc {
         let vs = ci + rec.c - ctx.beta_sig * w.min(0.0);
         if vs > self.vsig {
             self.vsig = vs;
+        }
+    }
+
+    /// [`FAcc::fluid_pair`] of an inviscid pair from its terms, entry `e` of `tm`.
+    #[inline(always)]
+    fn fluid_terms(&mut self, other: FView, tm: &Terms, e: usize) {
+        for c in 0..3 {
+            self.acc[c] -= tm.fi[c][e];
+            other.acc[c] += tm.fj[c][e];
+        }
+        self.dedt += tm.ei[e];
+        *other.dedt += tm.ej[e];
+        let vs = tm.vs[e];
+        if vs > self.vsig {
+            self.vsig = vs;
+        }
+        if vs > *other.vsig {
+            *other.vsig = vs;
+        }
+    }
+
+    /// [`FAcc::side_pair`] of an inviscid wall or image from its terms, entry `e` of `tm`.
+    #[inline(always)]
+    fn side_terms(&mut self, tm: &Terms, e: usize) {
+        for c in 0..3 {
+            self.acc[c] -= tm.fi[c][e];
+        }
+        self.dedt += tm.ei[e];
+        if tm.vs[e] > self.vsig {
+            self.vsig = tm.vs[e];
         }
     }
 
@@ -600,13 +723,13 @@ fn density_with<const CURL: bool>(
                     let (xi, mi, vi) = (recs_f[s].x, recs_f[s].m, recs_f[s].v);
                     later_within(grid_a, fast, soa_f, xi, rad, rl2, s, &mut hl.slot);
                     let mut own = DAcc::own(mi, w0);
-                    simd::terms(fast, CURL, false, &kc, xi, vi, &hl.slot, soa_f, tm);
+                    simd::terms(fast, CURL, false, None, &kc, xi, vi, &hl.slot, soa_f, tm);
                     hl.geo.clear();
                     for (e, &t) in hl.slot.iter().enumerate() {
                         hl.geo.push([tm.f[e], tm.inv_r[e]]);
                         own.fluid_pair::<CURL>(&mut part[t as usize - start], tm, e, mi);
                     }
-                    simd::terms(fast, CURL, false, &kc, xi, vi, &sl.slot, soa_w, tm);
+                    simd::terms(fast, CURL, false, None, &kc, xi, vi, &sl.slot, soa_w, tm);
                     sl.geo.clear();
                     for e in 0..sl.slot.len() {
                         sl.geo.push([tm.f[e], tm.inv_r[e]]);
@@ -686,48 +809,84 @@ fn both_with<const VISC: bool, const COND: bool>(
         &mut pw.side,
         &mut pw.upart,
         |start, half, side, part| {
-            TERMS.with(|tm| {
-                let tm = &mut *tm.borrow_mut();
-                for (o, (hl, sl)) in half.iter_mut().zip(side.iter()).enumerate() {
-                    let s = start + o;
-                    let me = &recs_f[s];
-                    let (xi, vi, mi) = (me.x, me.v, me.m);
-                    later_within(grid_a, fast, soa_f, xi, rad, rl2, s, &mut hl.slot);
-                    let (mut dn, mut fo) = (DAcc::own(mi, w0), FAcc::start(me.c));
-                    simd::terms(fast, false, true, &kc, xi, vi, &hl.slot, soa_f, tm);
-                    for (e, &t) in hl.slot.iter().enumerate() {
-                        let t = t as usize;
-                        let other = &mut part[t - start];
-                        dn.fluid_pair::<false>(&mut other.0, tm, e, mi);
-                        let p = tm.pair(e);
-                        if p.r2 != 0.0 {
-                            fo.fluid_pair::<VISC, COND>(&mut other.1, ctx, me, &recs_f[t], p);
+            // The lists are not kept (the one sweep is their only use): one per thread.
+            CAND.with(|cand| {
+                TERMS.with(|tm| {
+                    let (list, tm) = (&mut *cand.borrow_mut(), &mut *tm.borrow_mut());
+                    for (o, sl) in side.iter().enumerate().take(half.len()) {
+                        let s = start + o;
+                        let me = &recs_f[s];
+                        let (xi, vi, mi) = (me.x, me.v, me.m);
+                        later_within(grid_a, fast, soa_f, xi, rad, rl2, s, list);
+                        let (mut dn, mut fo) = (DAcc::own(mi, w0), FAcc::start(me.c));
+                        if VISC || COND {
+                            simd::terms(fast, false, true, None, &kc, xi, vi, list, soa_f, tm);
+                            for (e, &t) in list.iter().enumerate() {
+                                let t = t as usize;
+                                let other = &mut part[t - start];
+                                dn.fluid_half(tm, e);
+                                other.fluid_density(tm, e, mi);
+                                let p = tm.pair(e);
+                                if p.r2 != 0.0 {
+                                    let rec = &recs_f[t];
+                                    fo.fluid_pair::<VISC, COND>(other.force(), ctx, me, rec, p);
+                                }
+                            }
+                        } else {
+                            // Inviscid: the force terms come with the pair terms (the same
+                            // operations as `FAcc::fluid_pair`, the sums in the same order).
+                            let mut own = simd::ForceOwn {
+                                pterm: me.pterm,
+                                c: me.c,
+                                m: mi,
+                                v: vi,
+                                beta_sig: ctx.beta_sig,
+                                side: false,
+                            };
+                            simd::terms(fast, false, true, Some(own), &kc, xi, vi, list, soa_f, tm);
+                            for (e, &t) in list.iter().enumerate() {
+                                let other = &mut part[t as usize - start];
+                                dn.fluid_half(tm, e);
+                                other.fluid_density(tm, e, mi);
+                                if tm.r2[e] != 0.0 {
+                                    fo.fluid_terms(other.force(), tm, e);
+                                }
+                            }
+                            own.side = true;
+                            let side = &sl.slot;
+                            simd::terms(fast, false, true, Some(own), &kc, xi, vi, side, soa_w, tm);
+                            for e in 0..side.len() {
+                                dn.side_pair::<false>(tm, e);
+                                if tm.r2[e] != 0.0 {
+                                    fo.side_terms(tm, e);
+                                }
+                            }
+                            part[o].add_own(&dn, &fo);
+                            continue;
                         }
-                    }
-                    simd::terms(fast, false, true, &kc, xi, vi, &sl.slot, soa_w, tm);
-                    for (e, &t) in sl.slot.iter().enumerate() {
-                        dn.side_pair::<false>(tm, e);
-                        let p = tm.pair(e);
-                        if p.r2 != 0.0 {
-                            fo.side_pair::<VISC, COND>(ctx, me, &recs_w[t as usize], p);
+                        simd::terms(fast, false, true, None, &kc, xi, vi, &sl.slot, soa_w, tm);
+                        for (e, &t) in sl.slot.iter().enumerate() {
+                            dn.side_pair::<false>(tm, e);
+                            let p = tm.pair(e);
+                            if p.r2 != 0.0 {
+                                fo.side_pair::<VISC, COND>(ctx, me, &recs_w[t as usize], p);
+                            }
                         }
+                        part[o].add_own(&dn, &fo);
                     }
-                    part[o].0.add(&dn);
-                    part[o].1.add(&fo);
-                }
+                })
             })
         },
     );
-    let (half, side) = (&pw.half, &pw.side);
-    let count = |s: usize| half[s].slot.len() + side[s].slot.len();
     let bw = (block, window);
+    // The pair lists are not kept: no count (only the gather passes read it).
     totals(
         pool,
         grid_a,
         &pw.upart,
         bw,
-        |t, p| t.0.add(&p.0),
-        |i, s, t| t.0.out(false, stage.rho[i], h, count(s)),
+        UAcc::add,
+        |i, _, t| t.split().0.out(false, stage.rho[i], h, 0),
         &mut ws.dens,
     );
     let energy = phys.energy_equation;
@@ -736,8 +895,8 @@ fn both_with<const VISC: bool, const COND: bool>(
         grid_a,
         &pw.upart,
         bw,
-        |t, p| t.1.add(&p.1),
-        |_, _, t| t.1.out(energy),
+        UAcc::add,
+        |_, _, t| t.split().1.out(energy),
         &mut ws.force,
     );
 }
@@ -766,6 +925,8 @@ pub(super) fn fill_records(
             Src::Fluid(_) => unreachable!("no fluid among the walls and ghosts"),
         }
     }
+    pw.soa_f.set_state(&pw.recs_f);
+    pw.soa_w.set_state(&pw.recs_w);
 }
 
 /// Force pass: `ws.force` per particle.
@@ -823,7 +984,8 @@ fn force_with<const VISC: bool, const COND: bool>(
                     let t = t as usize;
                     let p = pair(&recs_f[t], geo);
                     if p.r2 != 0.0 {
-                        acc.fluid_pair::<VISC, COND>(&mut part[t - start], ctx, me, &recs_f[t], p);
+                        let other = (&mut part[t - start]).into();
+                        acc.fluid_pair::<VISC, COND>(other, ctx, me, &recs_f[t], p);
                     }
                 }
                 for (&t, &geo) in sl.slot.iter().zip(&sl.geo) {

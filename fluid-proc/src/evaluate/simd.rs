@@ -24,6 +24,11 @@ pub(super) struct Soa {
     pub vy: Vec<f64>,
     pub vz: Vec<f64>,
     pub m: Vec<f64>,
+    /// P = p/ρ², c and whether it conducts (1, fluid and images; 0, walls) of the records
+    /// (after their density-dependent fields are set).
+    pub pt: Vec<f64>,
+    pub c: Vec<f64>,
+    pub conducts: Vec<f64>,
 }
 
 impl Soa {
@@ -66,6 +71,31 @@ impl Soa {
     }
 }
 
+impl Soa {
+    /// P, c and `conducts` of the records.
+    pub fn set_state(&mut self, recs: &[super::Rec]) {
+        for v in [&mut self.pt, &mut self.c, &mut self.conducts] {
+            v.clear();
+        }
+        self.pt.extend(recs.iter().map(|r| r.pterm));
+        self.c.extend(recs.iter().map(|r| r.c));
+        self.conducts.extend(recs.iter().map(|r| r.conducts));
+    }
+}
+
+/// What the inviscid force terms of a pair need of particle i: P_i, c_i, m_i, v_i, the signal
+/// velocity's β, and whether the list holds fluid (both get their half) or walls and images
+/// (i alone).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct ForceOwn {
+    pub pterm: f64,
+    pub c: f64,
+    pub m: f64,
+    pub v: [f64; 3],
+    pub beta_sig: f64,
+    pub side: bool,
+}
+
 /// The pair terms of one neighbour list, entry by entry.
 #[derive(Debug, Default)]
 pub(super) struct Terms {
@@ -81,13 +111,23 @@ pub(super) struct Terms {
     /// x_ij and r² (filled only when asked for: the force terms of the fused pass).
     pub d: [Vec<f64>; 3],
     pub r2: Vec<f64>,
+    /// The inviscid force terms (filled only when asked for). Fluid pairs, B = (P_i + P_j + 0) F:
+    /// m_j B x_ij and m_i B x_ij, ½ m_j B v_ij·x_ij and ½ m_i B v_ij·x_ij. Walls and images,
+    /// S = m_j (P_i + P_j + 0) F: S x_ij in `fi`, and in `ei` S v_i·x_ij for a wall (which does
+    /// no work) or ½ S v_ij·x_ij for an image. Both: the signal velocity
+    /// c_i + c_j − β min(v_ij·x_ij/r, 0).
+    pub fi: [Vec<f64>; 3],
+    pub fj: [Vec<f64>; 3],
+    pub ei: Vec<f64>,
+    pub ej: Vec<f64>,
+    pub vs: Vec<f64>,
 }
 
 impl Terms {
     /// At least `n` entries in each array asked for. The arrays only grow (the entries past
     /// a list's length are never read), so a thread's buffers stop being written to once they
     /// are as long as its longest list.
-    fn size(&mut self, n: usize, curl: bool, geo: bool) {
+    fn size(&mut self, n: usize, curl: bool, geo: bool, force: bool) {
         let grow = |v: &mut Vec<f64>| {
             if v.len() < n {
                 v.resize(n, 0.0)
@@ -107,6 +147,13 @@ impl Terms {
         }
         if geo {
             self.d.iter_mut().chain([&mut self.r2]).for_each(grow);
+        }
+        if force {
+            self.fi
+                .iter_mut()
+                .chain(&mut self.fj)
+                .chain([&mut self.ei, &mut self.ej, &mut self.vs])
+                .for_each(grow);
         }
     }
 }
@@ -206,14 +253,47 @@ pub(super) fn scan(
     n + k
 }
 
+/// The kernel W(r) of `xi` and each slot of `list` as [`Kernel::w_at`] computes it (r = √r²:
+/// the weights of the walls' Shepard sums), into `out`.
+#[inline(always)]
+pub(super) fn shepard(
+    fast: bool,
+    kc: &KConst,
+    xi: [f64; 3],
+    list: &[u32],
+    soa: &Soa,
+    out: &mut Vec<f64>,
+) {
+    out.clear();
+    #[cfg(target_arch = "x86_64")]
+    if fast && kc.shape != Shape::Wendland1 {
+        out.reserve(list.len());
+        // SAFETY: as in `terms`; `out` has room for the list and `set_len` covers what was
+        // stored.
+        unsafe {
+            x86::shepard(kc, xi, list, soa, out.as_mut_ptr());
+            out.set_len(list.len());
+        }
+        return;
+    }
+    out.extend(list.iter().map(|&t| {
+        let t = t as usize;
+        let d = [xi[0] - soa.x[t], xi[1] - soa.y[t], xi[2] - soa.z[t]];
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        kc.s * kc.kernel.shape_d(r2.sqrt() * kc.inv_h).0
+    }));
+}
+
 /// The pair terms of `i` (at `xi`, moving at `vi`) with each slot of `list` (records `soa`);
-/// `curl`: v_ij × x_ij too, `geo`: x_ij and r² too.
+/// `curl`: v_ij × x_ij too, `geo`: x_ij and r² too, `force`: the inviscid force terms too
+/// (with `geo`; `soa` then holds P and c).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn terms(
     fast: bool,
     curl: bool,
     geo: bool,
+    force: Option<ForceOwn>,
     kc: &KConst,
     xi: [f64; 3],
     vi: [f64; 3],
@@ -221,7 +301,7 @@ pub(super) fn terms(
     soa: &Soa,
     out: &mut Terms,
 ) {
-    out.size(list.len(), curl, geo);
+    out.size(list.len(), curl, geo, force.is_some());
     if list.is_empty() {
         return;
     }
@@ -229,11 +309,22 @@ pub(super) fn terms(
     if fast && kc.shape != Shape::Wendland1 {
         // SAFETY: as in `scan`; every slot of `list` indexes the arrays of `soa`.
         unsafe {
-            match (curl, geo) {
-                (true, true) => x86::terms::<true, true>(kc, xi, vi, list, soa, out),
-                (true, false) => x86::terms::<true, false>(kc, xi, vi, list, soa, out),
-                (false, true) => x86::terms::<false, true>(kc, xi, vi, list, soa, out),
-                (false, false) => x86::terms::<false, false>(kc, xi, vi, list, soa, out),
+            let fo = force.unwrap_or(ForceOwn {
+                pterm: 0.0,
+                c: 0.0,
+                m: 0.0,
+                v: [0.0; 3],
+                beta_sig: 0.0,
+                side: false,
+            });
+            let q = (kc, xi, vi, fo, list, soa, out);
+            use x86::{FLUID, NONE, SIDE};
+            match (curl, geo, force.map(|f| f.side)) {
+                (true, _, _) => x86::terms::<true, false, NONE>(q),
+                (false, false, _) => x86::terms::<false, false, NONE>(q),
+                (false, true, None) => x86::terms::<false, true, NONE>(q),
+                (false, true, Some(false)) => x86::terms::<false, true, FLUID>(q),
+                (false, true, Some(true)) => x86::terms::<false, true, SIDE>(q),
             }
         }
         return;
@@ -264,12 +355,38 @@ pub(super) fn terms(
             }
             out.r2[k] = r2;
         }
+        if let Some(fo) = force {
+            let vr = out.vd[k];
+            if fo.side {
+                let s = soa.m[t] * (fo.pterm + soa.pt[t] + 0.0) * out.f[k];
+                for c in 0..3 {
+                    out.fi[c][k] = s * d[c];
+                }
+                let vi = fo.v;
+                out.ei[k] = if soa.conducts[t] == 0.0 {
+                    s * (vi[0] * d[0] + vi[1] * d[1] + vi[2] * d[2])
+                } else {
+                    0.5 * s * vr
+                };
+            } else {
+                let b = (fo.pterm + soa.pt[t] + 0.0) * out.f[k];
+                let (bi, bj) = (soa.m[t] * b, fo.m * b);
+                for c in 0..3 {
+                    out.fi[c][k] = bi * d[c];
+                    out.fj[c][k] = bj * d[c];
+                }
+                out.ei[k] = 0.5 * bi * vr;
+                out.ej[k] = 0.5 * bj * vr;
+            }
+            let w = vr * inv_r;
+            out.vs[k] = fo.c + soa.c[t] - fo.beta_sig * w.min(0.0);
+        }
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{KConst, Shape, Soa, Terms};
+    use super::{ForceOwn, KConst, Shape, Soa, Terms};
     use std::arch::x86_64::*;
 
     /// Lanes of the last, partial group of eight.
@@ -318,19 +435,91 @@ mod x86 {
         k
     }
 
+    /// The arguments of [`terms`]: constants, i's position, velocity and force values, the
+    /// list, the records, the output.
+    pub(super) type Query<'a> = (
+        &'a KConst,
+        [f64; 3],
+        [f64; 3],
+        ForceOwn,
+        &'a [u32],
+        &'a Soa,
+        &'a mut Terms,
+    );
+
+    /// The kernel's shape f(q) and f'(q) of `kc`, lane by lane as `Kernel::shape_d`.
+    #[inline(always)]
+    unsafe fn shape(kc: &KConst, q: __m512d) -> (__m512d, __m512d) {
+        let set = |v: f64| _mm512_set1_pd(v);
+        let (zero, one, two) = (set(0.0), set(1.0), set(2.0));
+        if kc.shape == Shape::Cubic {
+            let a = _mm512_max_pd(_mm512_sub_pd(two, q), zero);
+            let b = _mm512_max_pd(_mm512_sub_pd(one, q), zero);
+            let f = _mm512_sub_pd(
+                _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(set(0.25), a), a), a),
+                _mm512_mul_pd(_mm512_mul_pd(b, b), b),
+            );
+            let fp = _mm512_add_pd(
+                _mm512_mul_pd(_mm512_mul_pd(set(-0.75), a), a),
+                _mm512_mul_pd(_mm512_mul_pd(set(3.0), b), b),
+            );
+            (f, fp)
+        } else {
+            let a = _mm512_max_pd(_mm512_sub_pd(one, _mm512_mul_pd(set(0.5), q)), zero);
+            let a3 = _mm512_mul_pd(_mm512_mul_pd(a, a), a);
+            let f = _mm512_mul_pd(
+                _mm512_mul_pd(a3, a),
+                _mm512_add_pd(_mm512_mul_pd(two, q), one),
+            );
+            let fp = _mm512_mul_pd(_mm512_mul_pd(set(-5.0), q), a3);
+            (f, fp)
+        }
+    }
+
     #[target_feature(enable = "avx512f,avx512vl")]
-    pub(super) unsafe fn terms<const CURL: bool, const GEO: bool>(
+    pub(super) unsafe fn shepard(
         kc: &KConst,
         xi: [f64; 3],
-        vi: [f64; 3],
         list: &[u32],
         soa: &Soa,
-        out: &mut Terms,
+        out: *mut f64,
+    ) {
+        let set = |v: f64| _mm512_set1_pd(v);
+        let (bx, by, bz) = (set(xi[0]), set(xi[1]), set(xi[2]));
+        let (s, inv_h) = (set(kc.s), set(kc.inv_h));
+        let n = list.len();
+        let mut k = 0usize;
+        while k < n {
+            let m = lanes(n - k);
+            let idx = _mm256_maskz_loadu_epi32(m, list.as_ptr().add(k) as *const i32);
+            let gather = |p: *const f64| _mm512_i32gather_pd::<8>(idx, p);
+            let dx = _mm512_sub_pd(bx, gather(soa.x.as_ptr()));
+            let dy = _mm512_sub_pd(by, gather(soa.y.as_ptr()));
+            let dz = _mm512_sub_pd(bz, gather(soa.z.as_ptr()));
+            let r2 = _mm512_add_pd(
+                _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
+                _mm512_mul_pd(dz, dz),
+            );
+            let q = _mm512_mul_pd(_mm512_sqrt_pd(r2), inv_h);
+            let (f, _) = shape(kc, q);
+            _mm512_mask_storeu_pd(out.add(k), m, _mm512_mul_pd(s, f));
+            k += 8;
+        }
+    }
+
+    /// The force terms of [`terms`]: none, fluid pairs, walls and images.
+    pub(super) const NONE: u8 = 0;
+    pub(super) const FLUID: u8 = 1;
+    pub(super) const SIDE: u8 = 2;
+
+    #[target_feature(enable = "avx512f,avx512vl")]
+    pub(super) unsafe fn terms<const CURL: bool, const GEO: bool, const FORCE: u8>(
+        (kc, xi, vi, fo, list, soa, out): Query,
     ) {
         let set = |v: f64| _mm512_set1_pd(v);
         let (bx, by, bz) = (set(xi[0]), set(xi[1]), set(xi[2]));
         let (bvx, bvy, bvz) = (set(vi[0]), set(vi[1]), set(vi[2]));
-        let (zero, one, two, tiny) = (set(0.0), set(1.0), set(2.0), set(1e-300));
+        let (zero, one, tiny) = (set(0.0), set(1.0), set(1e-300));
         let (s, g, h, inv_h) = (set(kc.s), set(kc.g), set(kc.h), set(kc.inv_h));
         let n = list.len();
         let mut k = 0usize;
@@ -349,28 +538,7 @@ mod x86 {
             );
             let inv_r = _mm512_div_pd(one, _mm512_sqrt_pd(_mm512_max_pd(r2, tiny)));
             let q = _mm512_mul_pd(_mm512_mul_pd(r2, inv_r), inv_h);
-            let (f, fp) = if kc.shape == Shape::Cubic {
-                let a = _mm512_max_pd(_mm512_sub_pd(two, q), zero);
-                let b = _mm512_max_pd(_mm512_sub_pd(one, q), zero);
-                let f = _mm512_sub_pd(
-                    _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(set(0.25), a), a), a),
-                    _mm512_mul_pd(_mm512_mul_pd(b, b), b),
-                );
-                let fp = _mm512_add_pd(
-                    _mm512_mul_pd(_mm512_mul_pd(set(-0.75), a), a),
-                    _mm512_mul_pd(_mm512_mul_pd(set(3.0), b), b),
-                );
-                (f, fp)
-            } else {
-                let a = _mm512_max_pd(_mm512_sub_pd(one, _mm512_mul_pd(set(0.5), q)), zero);
-                let a3 = _mm512_mul_pd(_mm512_mul_pd(a, a), a);
-                let f = _mm512_mul_pd(
-                    _mm512_mul_pd(a3, a),
-                    _mm512_add_pd(_mm512_mul_pd(two, q), one),
-                );
-                let fp = _mm512_mul_pd(_mm512_mul_pd(set(-5.0), q), a3);
-                (f, fp)
-            };
+            let (f, fp) = shape(kc, q);
             let dvx = _mm512_sub_pd(bvx, gather(soa.vx.as_ptr()));
             let dvy = _mm512_sub_pd(bvy, gather(soa.vy.as_ptr()));
             let dvz = _mm512_sub_pd(bvz, gather(soa.vz.as_ptr()));
@@ -382,12 +550,10 @@ mod x86 {
                 _mm512_mask_storeu_pd(dst.as_mut_ptr().add(k), m, v)
             };
             store(&mut out.w, _mm512_mul_pd(s, f));
-            store(
-                &mut out.f,
-                _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(g, fp), h), inv_r),
-            );
+            let mj = gather(soa.m.as_ptr());
+            let fk = _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(g, fp), h), inv_r);
             store(&mut out.inv_r, inv_r);
-            store(&mut out.m, gather(soa.m.as_ptr()));
+            store(&mut out.m, mj);
             store(&mut out.vd, vd);
             if CURL {
                 let [c0, c1, c2] = &mut out.cr;
@@ -411,6 +577,53 @@ mod x86 {
                 store(d2, dz);
                 store(&mut out.r2, r2);
             }
+            if FORCE != NONE {
+                // The scalar loop's operations lane by lane: (P_i + P_j + 0), then B or S, …
+                let pt = _mm512_add_pd(_mm512_add_pd(set(fo.pterm), gather(soa.pt.as_ptr())), zero);
+                let half = set(0.5);
+                if FORCE == FLUID {
+                    let b = _mm512_mul_pd(pt, fk);
+                    let (bi, bj) = (_mm512_mul_pd(mj, b), _mm512_mul_pd(set(fo.m), b));
+                    let [i0, i1, i2] = &mut out.fi;
+                    let [j0, j1, j2] = &mut out.fj;
+                    for (dst_i, dst_j, d) in [(i0, j0, dx), (i1, j1, dy), (i2, j2, dz)] {
+                        store(dst_i, _mm512_mul_pd(bi, d));
+                        store(dst_j, _mm512_mul_pd(bj, d));
+                    }
+                    store(&mut out.ei, _mm512_mul_pd(_mm512_mul_pd(half, bi), vd));
+                    store(&mut out.ej, _mm512_mul_pd(_mm512_mul_pd(half, bj), vd));
+                } else {
+                    let sc = _mm512_mul_pd(_mm512_mul_pd(mj, pt), fk);
+                    let [i0, i1, i2] = &mut out.fi;
+                    for (dst, d) in [(i0, dx), (i1, dy), (i2, dz)] {
+                        store(dst, _mm512_mul_pd(sc, d));
+                    }
+                    let vid = _mm512_add_pd(
+                        _mm512_add_pd(
+                            _mm512_mul_pd(set(fo.v[0]), dx),
+                            _mm512_mul_pd(set(fo.v[1]), dy),
+                        ),
+                        _mm512_mul_pd(set(fo.v[2]), dz),
+                    );
+                    let wall =
+                        _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(gather(soa.conducts.as_ptr()), zero);
+                    let e = _mm512_mask_blend_pd(
+                        wall,
+                        _mm512_mul_pd(_mm512_mul_pd(half, sc), vd),
+                        _mm512_mul_pd(sc, vid),
+                    );
+                    store(&mut out.ei, e);
+                }
+                // min(w, 0) gives 0 for a NaN w, as f64::min; a zero's sign cannot reach vs
+                // (c_i + c_j ≥ 0 minus ±0).
+                let w = _mm512_min_pd(_mm512_mul_pd(vd, inv_r), zero);
+                let vs = _mm512_sub_pd(
+                    _mm512_add_pd(set(fo.c), gather(soa.c.as_ptr())),
+                    _mm512_mul_pd(set(fo.beta_sig), w),
+                );
+                store(&mut out.vs, vs);
+            }
+            store(&mut out.f, fk);
             k += 8;
         }
     }
