@@ -656,6 +656,13 @@ fn density_pass(
                     let (rho, drho) = sums(h);
                     let hd = powd(h);
                     let g = hd * rho - target;
+                    if g == 0.0 {
+                        // An exact root (a particle of a regular lattice, whose last h already
+                        // solves it): a Newton step of 0 would land on the bracket's end and
+                        // be taken for an overshoot.
+                        converged = true;
+                        break;
+                    }
                     if g < 0.0 {
                         lo = lo.max(h);
                     } else {
