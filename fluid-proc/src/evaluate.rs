@@ -656,20 +656,27 @@ fn density_pass(
                     let (rho, drho) = sums(h);
                     let hd = powd(h);
                     let g = hd * rho - target;
-                    if g == 0.0 {
-                        // An exact root (a particle of a regular lattice, whose last h already
-                        // solves it): a Newton step of 0 would land on the bracket's end and
-                        // be taken for an overshoot.
-                        converged = true;
-                        break;
-                    }
                     if g < 0.0 {
                         lo = lo.max(h);
                     } else {
                         hi = hi.min(h);
                     }
                     let dg = dim * hd / h * rho + hd * drho;
-                    let mut hn = if dg > 0.0 { h - g / dg } else { f64::NAN };
+                    let newton = if dg > 0.0 { h - g / dg } else { f64::NAN };
+                    // Converged when the Newton step itself is small: its result is then
+                    // within ≈ step² ≤ 1e-16 h of the root (quadratic convergence), so a step
+                    // of 1e-8 h is the last one needed. Tested before the bracket: at (or a
+                    // rounding from) the root, h is also the bracket's end, and a step of ≈0
+                    // onto it is no overshoot to bisect (it was: ≈40 bisections for a lattice
+                    // particle whose h already solved it).
+                    if (newton - h).abs() <= 1e-8 * h {
+                        if newton > lo && newton < hi && newton <= hcap {
+                            h = newton;
+                        }
+                        converged = true;
+                        break;
+                    }
+                    let mut hn = newton;
                     if !(hn > lo && hn < hi) || !hn.is_finite() {
                         hn = if hi.is_finite() {
                             0.5 * (lo + hi)

@@ -55,9 +55,14 @@ impl SodParams {
     /// The same for the 1-D tube with η = 1.0 (four neighbours in 1-D): L1 1.91e-3 at 640 + 80
     /// with observed order 1.00 over 80…640, against 2.71e-3 and order 0.87 at η = 1.2. (In the
     /// 3-D duct η = 1.0 leaves ≈33 neighbours and is worse: 2.39e-2 against 1.55e-2 at 80.)
+    /// Courant 0.5 with 1.5 n_left coupling steps: the step is not what limits the error here
+    /// (at 640 + 80: 1.9103e-3 against 1.9097e-3 at courant 0.25 and 1600 steps, sub-cycled
+    /// twice), in a third of the time; 80…1280 run stably at it.
     pub fn improved_1d(n_left: usize) -> SodParams {
         let mut p = SodParams::improved(n_left);
         p.scheme.smoothing = SmoothingLength::Variable { eta: 1.0 };
+        p.scheme.courant = 0.5;
+        p.steps = (n_left as u64 * 3 / 2).max(120);
         p
     }
 }
