@@ -155,6 +155,13 @@ fn the_eight_lane_loops_give_the_bits_of_the_scalar_loops() {
             };
         }),
         moving_tank(|s| s.kernel = KernelKind::WendlandC2),
+        // Viscosity without conductivity (Π_ij in the lanes), fluid pairs and walls.
+        moving_tank(|s| {
+            s.viscosity.alpha = 1.0;
+            s.viscosity.beta = 2.0;
+            s.viscosity.conductivity = 0.0;
+            s.viscosity.switch = ViscositySwitch::None;
+        }),
     ] {
         assert!(
             three_steps(&setup, false) == three_steps(&setup, true),
@@ -212,14 +219,24 @@ fn one_sweep_gives_the_bits_of_the_two_passes() {
         },
         conductivity: 0.5,
     };
+    let mut viscous_only = viscous.clone();
+    viscous_only.scheme.viscosity.conductivity = 0.0;
     for setup in [
         periodic,
         viscous,
+        viscous_only,
         moving_tank(|_| {}),
         moving_tank(|s| {
             s.viscosity.alpha = 1.0;
             s.viscosity.beta = 2.0;
             s.viscosity.conductivity = 0.5;
+        }),
+        // Viscosity without conductivity: Π_ij with the pair terms, eight lanes.
+        moving_tank(|s| {
+            s.viscosity.alpha = 1.0;
+            s.viscosity.beta = 2.0;
+            s.viscosity.conductivity = 0.0;
+            s.viscosity.switch = ViscositySwitch::None;
         }),
     ] {
         assert!(

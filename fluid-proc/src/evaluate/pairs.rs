@@ -819,7 +819,7 @@ fn both_with<const VISC: bool, const COND: bool>(
                         let (xi, vi, mi) = (me.x, me.v, me.m);
                         later_within(grid_a, fast, soa_f, xi, rad, rl2, s, list);
                         let (mut dn, mut fo) = (DAcc::own(mi, w0), FAcc::start(me.c));
-                        if VISC || COND {
+                        if COND {
                             simd::terms(fast, false, true, None, &kc, xi, vi, list, soa_f, tm);
                             for (e, &t) in list.iter().enumerate() {
                                 let t = t as usize;
@@ -842,6 +842,12 @@ fn both_with<const VISC: bool, const COND: bool>(
                                 v: vi,
                                 beta_sig: ctx.beta_sig,
                                 side: false,
+                                visc: VISC.then_some(simd::ViscOwn {
+                                    alpha: me.alpha,
+                                    rho: me.rho,
+                                    h: me.h,
+                                    beta_ratio: ctx.beta_ratio,
+                                }),
                             };
                             simd::terms(fast, false, true, Some(own), &kc, xi, vi, list, soa_f, tm);
                             for (e, &t) in list.iter().enumerate() {

@@ -29,6 +29,9 @@ pub(super) struct Soa {
     pub pt: Vec<f64>,
     pub c: Vec<f64>,
     pub conducts: Vec<f64>,
+    /// α (negative for a wall) and ρ of the records (the viscosity).
+    pub alpha: Vec<f64>,
+    pub rho: Vec<f64>,
 }
 
 impl Soa {
@@ -72,14 +75,25 @@ impl Soa {
 }
 
 impl Soa {
-    /// P, c and `conducts` of the records.
+    /// P, c, `conducts`, α and ρ of the records.
     pub fn set_state(&mut self, recs: &[super::Rec]) {
-        for v in [&mut self.pt, &mut self.c, &mut self.conducts] {
+        let cols = [
+            &mut self.pt,
+            &mut self.c,
+            &mut self.conducts,
+            &mut self.alpha,
+            &mut self.rho,
+        ];
+        for v in cols {
             v.clear();
         }
-        self.pt.extend(recs.iter().map(|r| r.pterm));
-        self.c.extend(recs.iter().map(|r| r.c));
-        self.conducts.extend(recs.iter().map(|r| r.conducts));
+        for r in recs {
+            self.pt.push(r.pterm);
+            self.c.push(r.c);
+            self.conducts.push(r.conducts);
+            self.alpha.push(r.alpha);
+            self.rho.push(r.rho);
+        }
     }
 }
 
@@ -94,6 +108,39 @@ pub(super) struct ForceOwn {
     pub v: [f64; 3],
     pub beta_sig: f64,
     pub side: bool,
+    /// Monaghan's viscosity with i's α_i, ρ_i, h and β/α (`None`: inviscid).
+    pub visc: Option<ViscOwn>,
+}
+
+/// What Monaghan's Π_ij needs of particle i.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct ViscOwn {
+    pub alpha: f64,
+    pub rho: f64,
+    pub h: f64,
+    pub beta_ratio: f64,
+}
+
+impl ForceOwn {
+    /// Π_ij against slot `t` of `soa` (v_ij·x_ij = `vr`), as `Rec::viscosity` with the fluid
+    /// loop's mean α or the wall loop's `pair_alpha`.
+    #[inline(always)]
+    fn viscosity(&self, soa: &Soa, t: usize, vr: f64, r2: f64) -> f64 {
+        let Some(v) = self.visc else {
+            return 0.0;
+        };
+        if !(vr < 0.0) {
+            return 0.0;
+        }
+        let aj = soa.alpha[t];
+        let aij = if self.side && aj < 0.0 {
+            v.alpha
+        } else {
+            0.5 * (v.alpha + aj)
+        };
+        let (cb, rhob) = (0.5 * (self.c + soa.c[t]), 0.5 * (v.rho + soa.rho[t]));
+        super::monaghan(v.beta_ratio, v.h, vr, r2, cb, rhob, aij)
+    }
 }
 
 /// The pair terms of one neighbour list, entry by entry.
@@ -316,15 +363,18 @@ pub(super) fn terms(
                 v: [0.0; 3],
                 beta_sig: 0.0,
                 side: false,
+                visc: None,
             });
             let q = (kc, xi, vi, fo, list, soa, out);
             use x86::{FLUID, NONE, SIDE};
-            match (curl, geo, force.map(|f| f.side)) {
-                (true, _, _) => x86::terms::<true, false, NONE>(q),
-                (false, false, _) => x86::terms::<false, false, NONE>(q),
-                (false, true, None) => x86::terms::<false, true, NONE>(q),
-                (false, true, Some(false)) => x86::terms::<false, true, FLUID>(q),
-                (false, true, Some(true)) => x86::terms::<false, true, SIDE>(q),
+            match (curl, geo, force.map(|f| (f.side, f.visc.is_some()))) {
+                (true, _, _) => x86::terms::<true, false, NONE, false>(q),
+                (false, false, _) => x86::terms::<false, false, NONE, false>(q),
+                (false, true, None) => x86::terms::<false, true, NONE, false>(q),
+                (false, true, Some((false, false))) => x86::terms::<false, true, FLUID, false>(q),
+                (false, true, Some((true, false))) => x86::terms::<false, true, SIDE, false>(q),
+                (false, true, Some((false, true))) => x86::terms::<false, true, FLUID, true>(q),
+                (false, true, Some((true, true))) => x86::terms::<false, true, SIDE, true>(q),
             }
         }
         return;
@@ -357,8 +407,9 @@ pub(super) fn terms(
         }
         if let Some(fo) = force {
             let vr = out.vd[k];
+            let pv = fo.viscosity(soa, t, vr, r2);
             if fo.side {
-                let s = soa.m[t] * (fo.pterm + soa.pt[t] + 0.0) * out.f[k];
+                let s = soa.m[t] * (fo.pterm + soa.pt[t] + pv) * out.f[k];
                 for c in 0..3 {
                     out.fi[c][k] = s * d[c];
                 }
@@ -369,7 +420,7 @@ pub(super) fn terms(
                     0.5 * s * vr
                 };
             } else {
-                let b = (fo.pterm + soa.pt[t] + 0.0) * out.f[k];
+                let b = (fo.pterm + soa.pt[t] + pv) * out.f[k];
                 let (bi, bj) = (soa.m[t] * b, fo.m * b);
                 for c in 0..3 {
                     out.fi[c][k] = bi * d[c];
@@ -513,7 +564,12 @@ mod x86 {
     pub(super) const SIDE: u8 = 2;
 
     #[target_feature(enable = "avx512f,avx512vl")]
-    pub(super) unsafe fn terms<const CURL: bool, const GEO: bool, const FORCE: u8>(
+    pub(super) unsafe fn terms<
+        const CURL: bool,
+        const GEO: bool,
+        const FORCE: u8,
+        const VISC: bool,
+    >(
         (kc, xi, vi, fo, list, soa, out): Query,
     ) {
         let set = |v: f64| _mm512_set1_pd(v);
@@ -578,9 +634,48 @@ mod x86 {
                 store(&mut out.r2, r2);
             }
             if FORCE != NONE {
-                // The scalar loop's operations lane by lane: (P_i + P_j + 0), then B or S, …
-                let pt = _mm512_add_pd(_mm512_add_pd(set(fo.pterm), gather(soa.pt.as_ptr())), zero);
+                // The scalar loop's operations lane by lane: (P_i + P_j + Π_ij), then B or S, …
                 let half = set(0.5);
+                let cj = gather(soa.c.as_ptr());
+                let pv = if VISC {
+                    // `Rec::viscosity`: Π_ij where v_ij·x_ij < 0, +0 elsewhere (and for NaN).
+                    let v = fo.visc.unwrap_or(super::ViscOwn {
+                        alpha: 0.0,
+                        rho: 0.0,
+                        h: 0.0,
+                        beta_ratio: 0.0,
+                    });
+                    let (ai, aj) = (set(v.alpha), gather(soa.alpha.as_ptr()));
+                    let mean = _mm512_mul_pd(half, _mm512_add_pd(ai, aj));
+                    let aij = if FORCE == SIDE {
+                        let wall = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(aj, zero);
+                        _mm512_mask_blend_pd(wall, mean, ai)
+                    } else {
+                        mean
+                    };
+                    let hb = set(v.h);
+                    let cb = _mm512_mul_pd(half, _mm512_add_pd(set(fo.c), cj));
+                    let rhob =
+                        _mm512_mul_pd(half, _mm512_add_pd(set(v.rho), gather(soa.rho.as_ptr())));
+                    let mu = _mm512_div_pd(
+                        _mm512_mul_pd(hb, vd),
+                        _mm512_add_pd(r2, _mm512_mul_pd(_mm512_mul_pd(set(0.01), hb), hb)),
+                    );
+                    // −α_ij by its sign bit, as the scalar negation.
+                    let neg = _mm512_castsi512_pd(_mm512_xor_si512(
+                        _mm512_castpd_si512(aij),
+                        _mm512_set1_epi64(i64::MIN),
+                    ));
+                    let num = _mm512_add_pd(
+                        _mm512_mul_pd(_mm512_mul_pd(neg, cb), mu),
+                        _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(set(v.beta_ratio), aij), mu), mu),
+                    );
+                    let approaching = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(vd, zero);
+                    _mm512_maskz_mov_pd(approaching, _mm512_div_pd(num, rhob))
+                } else {
+                    zero
+                };
+                let pt = _mm512_add_pd(_mm512_add_pd(set(fo.pterm), gather(soa.pt.as_ptr())), pv);
                 if FORCE == FLUID {
                     let b = _mm512_mul_pd(pt, fk);
                     let (bi, bj) = (_mm512_mul_pd(mj, b), _mm512_mul_pd(set(fo.m), b));
@@ -618,7 +713,7 @@ mod x86 {
                 // (c_i + c_j ≥ 0 minus ±0).
                 let w = _mm512_min_pd(_mm512_mul_pd(vd, inv_r), zero);
                 let vs = _mm512_sub_pd(
-                    _mm512_add_pd(set(fo.c), gather(soa.c.as_ptr())),
+                    _mm512_add_pd(set(fo.c), cj),
                     _mm512_mul_pd(set(fo.beta_sig), w),
                 );
                 store(&mut out.vs, vs);
