@@ -337,7 +337,7 @@ fn write_plots(rows: &[Row], dir: &Path) -> std::io::Result<()> {
         }));
     }
     let plot = Plot {
-        title: "coupler bench: error against wall time, all cases (each case's Pareto front emphasised and named; bench-<case>.png names every series)".into(),
+        title: "coupler bench: error against wall time, all cases (Pareto fronts emphasised; bench-<case>.png names every series)".into(),
         x_label: "wall time per run [s]".into(),
         y_label: "error (the case's metric, see bench.csv)".into(),
         log_x: true,
