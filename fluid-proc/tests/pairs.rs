@@ -120,6 +120,16 @@ fn the_pair_passes_give_the_same_bits_on_one_and_two_threads() {
     }
 }
 
+/// Constant-α Monaghan viscosity without conductivity (the lanes' Π_ij).
+fn viscous_only(s: &mut Scheme) {
+    s.viscosity = Viscosity {
+        alpha: 1.0,
+        beta: 2.0,
+        switch: ViscositySwitch::None,
+        conductivity: 0.0,
+    };
+}
+
 /// Positions, velocities and accelerations after three RK4 steps.
 fn three_steps(setup: &FluidSetup, scalar: bool) -> Vec<Vec<[u64; 3]>> {
     let mut solver = Solver::new(setup).unwrap();
@@ -156,12 +166,7 @@ fn the_eight_lane_loops_give_the_bits_of_the_scalar_loops() {
         }),
         moving_tank(|s| s.kernel = KernelKind::WendlandC2),
         // Viscosity without conductivity (Π_ij in the lanes), fluid pairs and walls.
-        moving_tank(|s| {
-            s.viscosity.alpha = 1.0;
-            s.viscosity.beta = 2.0;
-            s.viscosity.conductivity = 0.0;
-            s.viscosity.switch = ViscositySwitch::None;
-        }),
+        moving_tank(viscous_only),
     ] {
         assert!(
             three_steps(&setup, false) == three_steps(&setup, true),
@@ -219,12 +224,12 @@ fn one_sweep_gives_the_bits_of_the_two_passes() {
         },
         conductivity: 0.5,
     };
-    let mut viscous_only = viscous.clone();
-    viscous_only.scheme.viscosity.conductivity = 0.0;
+    let mut viscous_periodic = viscous.clone();
+    viscous_periodic.scheme.viscosity.conductivity = 0.0;
     for setup in [
         periodic,
         viscous,
-        viscous_only,
+        viscous_periodic,
         moving_tank(|_| {}),
         moving_tank(|s| {
             s.viscosity.alpha = 1.0;
@@ -232,12 +237,7 @@ fn one_sweep_gives_the_bits_of_the_two_passes() {
             s.viscosity.conductivity = 0.5;
         }),
         // Viscosity without conductivity: Π_ij with the pair terms, eight lanes.
-        moving_tank(|s| {
-            s.viscosity.alpha = 1.0;
-            s.viscosity.beta = 2.0;
-            s.viscosity.conductivity = 0.0;
-            s.viscosity.switch = ViscositySwitch::None;
-        }),
+        moving_tank(viscous_only),
     ] {
         assert!(
             rates_after_three_steps(&setup, false) == rates_after_three_steps(&setup, true),

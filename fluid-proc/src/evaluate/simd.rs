@@ -527,6 +527,20 @@ mod x86 {
         }
     }
 
+    /// x_ij (i at `b`) and r² of eight slots `idx` of `soa`, as the scalar loops compute them.
+    #[inline(always)]
+    unsafe fn separation(b: [__m512d; 3], idx: __m256i, soa: &Soa) -> ([__m512d; 3], __m512d) {
+        let gather = |p: *const f64| _mm512_i32gather_pd::<8>(idx, p);
+        let dx = _mm512_sub_pd(b[0], gather(soa.x.as_ptr()));
+        let dy = _mm512_sub_pd(b[1], gather(soa.y.as_ptr()));
+        let dz = _mm512_sub_pd(b[2], gather(soa.z.as_ptr()));
+        let r2 = _mm512_add_pd(
+            _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
+            _mm512_mul_pd(dz, dz),
+        );
+        ([dx, dy, dz], r2)
+    }
+
     #[target_feature(enable = "avx512f,avx512vl")]
     pub(super) unsafe fn shepard(
         kc: &KConst,
@@ -536,21 +550,14 @@ mod x86 {
         out: *mut f64,
     ) {
         let set = |v: f64| _mm512_set1_pd(v);
-        let (bx, by, bz) = (set(xi[0]), set(xi[1]), set(xi[2]));
+        let b = [set(xi[0]), set(xi[1]), set(xi[2])];
         let (s, inv_h) = (set(kc.s), set(kc.inv_h));
         let n = list.len();
         let mut k = 0usize;
         while k < n {
             let m = lanes(n - k);
             let idx = _mm256_maskz_loadu_epi32(m, list.as_ptr().add(k) as *const i32);
-            let gather = |p: *const f64| _mm512_i32gather_pd::<8>(idx, p);
-            let dx = _mm512_sub_pd(bx, gather(soa.x.as_ptr()));
-            let dy = _mm512_sub_pd(by, gather(soa.y.as_ptr()));
-            let dz = _mm512_sub_pd(bz, gather(soa.z.as_ptr()));
-            let r2 = _mm512_add_pd(
-                _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
-                _mm512_mul_pd(dz, dz),
-            );
+            let (_, r2) = separation(b, idx, soa);
             let q = _mm512_mul_pd(_mm512_sqrt_pd(r2), inv_h);
             let (f, _) = shape(kc, q);
             _mm512_mask_storeu_pd(out.add(k), m, _mm512_mul_pd(s, f));
@@ -573,7 +580,7 @@ mod x86 {
         (kc, xi, vi, fo, list, soa, out): Query,
     ) {
         let set = |v: f64| _mm512_set1_pd(v);
-        let (bx, by, bz) = (set(xi[0]), set(xi[1]), set(xi[2]));
+        let b = [set(xi[0]), set(xi[1]), set(xi[2])];
         let (bvx, bvy, bvz) = (set(vi[0]), set(vi[1]), set(vi[2]));
         let (zero, one, tiny) = (set(0.0), set(1.0), set(1e-300));
         let (s, g, h, inv_h) = (set(kc.s), set(kc.g), set(kc.h), set(kc.inv_h));
@@ -585,13 +592,7 @@ mod x86 {
             // stored.
             let idx = _mm256_maskz_loadu_epi32(m, list.as_ptr().add(k) as *const i32);
             let gather = |p: *const f64| _mm512_i32gather_pd::<8>(idx, p);
-            let dx = _mm512_sub_pd(bx, gather(soa.x.as_ptr()));
-            let dy = _mm512_sub_pd(by, gather(soa.y.as_ptr()));
-            let dz = _mm512_sub_pd(bz, gather(soa.z.as_ptr()));
-            let r2 = _mm512_add_pd(
-                _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
-                _mm512_mul_pd(dz, dz),
-            );
+            let ([dx, dy, dz], r2) = separation(b, idx, soa);
             let inv_r = _mm512_div_pd(one, _mm512_sqrt_pd(_mm512_max_pd(r2, tiny)));
             let q = _mm512_mul_pd(_mm512_mul_pd(r2, inv_r), inv_h);
             let (f, fp) = shape(kc, q);
