@@ -20,7 +20,7 @@ use crate::ghosts::{self, Ghost, MirrorScratch};
 use crate::grid::Grid;
 use crate::kernel::SUPPORT;
 use crate::physics::Physics;
-use crate::setup::ViscositySwitch;
+use crate::setup::{Viscosity, ViscositySwitch};
 use crate::state::{Eval, Stage};
 use crate::walls::{self, WallValues};
 use rayon::prelude::*;
@@ -296,7 +296,7 @@ pub fn evaluate(
         prepare(phys, pool, ws, stage, SUPPORT * h, h);
         if pairs::fused(phys) && !ws.unfused {
             // ρ is the state's: p, c, P and α first (the same check of ρ), one sweep for
-            // both sums, then the density pass's values with its sums (same p, c, P).
+            // both sums, then the values the density pass takes from its sums.
             ws.dens.clear();
             ws.dens.extend(stage.rho.iter().map(|&rho| DensOut {
                 rho,
@@ -307,7 +307,7 @@ pub fn evaluate(
             finish_density(phys, pool, ws, stage, out)?;
             fill_records(phys, pool, ws, stage, out);
             pairs::both(phys, pool, ws, stage, &PairCtx::of(phys));
-            finish_density(phys, pool, ws, stage, out)?;
+            finish_sums(phys, pool, ws, stage, out);
             finish_force(phys, pool, ws, stage, out);
             return Ok(());
         }
@@ -811,8 +811,6 @@ fn finish_density(
             let e = e_of[i];
             let p = phys.pressure(d.rho, e);
             let c = (phys.kappa * (phys.kappa - 1.0) * e.max(0.0)).sqrt();
-            let div_v = -d.div_sum / d.rho;
-            let curl_v = d.curl / d.rho;
             p_out[o] = p;
             nd[o] = d.nd;
             nn[o] = d.nn;
@@ -820,19 +818,7 @@ fn finish_density(
             drho[o] = if phys.summation { 0.0 } else { d.div_sum };
             c_out[o] = c;
             pt[o] = p / (d.omega * d.rho * d.rho);
-            let (a, dadt) = match visc.switch {
-                ViscositySwitch::None => (visc.alpha, 0.0),
-                ViscositySwitch::Balsara => {
-                    let f = div_v.abs() / (div_v.abs() + curl_v + 1e-4 * c / d.h + 1e-300);
-                    (visc.alpha * f, 0.0)
-                }
-                ViscositySwitch::MorrisMonaghan { alpha_min, decay } => {
-                    let a = alpha_of[i];
-                    let tau = d.h / (decay * c).max(1e-300);
-                    let source = (-div_v).max(0.0) * (visc.alpha - a);
-                    (a, -(a - alpha_min) / tau + source)
-                }
-            };
+            let (a, dadt) = switch(visc, &d, c, alpha_of[i]);
             al[o] = a;
             dal[o] = dadt;
         }
@@ -883,6 +869,73 @@ fn finish_density(
         ),
     }
     Ok(())
+}
+
+/// α_i and dα_i/dt of the viscosity switch for particle i: its density-pass values `d`, sound
+/// speed `c` and integrated α `alpha_i` (the time-dependent switch).
+#[inline(always)]
+fn switch(visc: Viscosity, d: &DensOut, c: f64, alpha_i: f64) -> (f64, f64) {
+    let div_v = -d.div_sum / d.rho;
+    match visc.switch {
+        ViscositySwitch::None => (visc.alpha, 0.0),
+        ViscositySwitch::Balsara => {
+            let curl_v = d.curl / d.rho;
+            let f = div_v.abs() / (div_v.abs() + curl_v + 1e-4 * c / d.h + 1e-300);
+            (visc.alpha * f, 0.0)
+        }
+        ViscositySwitch::MorrisMonaghan { alpha_min, decay } => {
+            let tau = d.h / (decay * c).max(1e-300);
+            let source = (-div_v).max(0.0) * (visc.alpha - alpha_i);
+            (alpha_i, -(alpha_i - alpha_min) / tau + source)
+        }
+    }
+}
+
+/// After the one sweep ([`pairs::both`]), the values [`finish_density`] takes from the sums
+/// (number density, neighbours, dρ/dt, dα/dt); the rest it already had from the state.
+fn finish_sums(
+    phys: &Physics,
+    pool: Option<&rayon::ThreadPool>,
+    ws: &Workspace,
+    stage: &Stage,
+    out: &mut Eval,
+) {
+    let (visc, dens, c, alpha) = (phys.viscosity, &ws.dens, &ws.c, &stage.alpha);
+    let set = |i: usize, (nd, nn, drho, dal): (&mut f64, &mut u32, &mut f64, &mut f64)| {
+        let d = &dens[i];
+        *nd = d.nd;
+        *nn = d.nn;
+        *drho = d.div_sum;
+        *dal = switch(visc, d, c[i], alpha[i]).1;
+    };
+    let cols = (
+        &mut out.number_density,
+        &mut out.neighbours,
+        &mut out.drhodt,
+        &mut out.dalphadt,
+    );
+    match pool {
+        Some(p) if dens.len() >= PARALLEL_MIN => p.install(|| {
+            (
+                cols.0.par_iter_mut(),
+                cols.1.par_iter_mut(),
+                cols.2.par_iter_mut(),
+                cols.3.par_iter_mut(),
+            )
+                .into_par_iter()
+                .with_min_len(512)
+                .enumerate()
+                .for_each(|(i, t)| set(i, t))
+        }),
+        _ => cols
+            .0
+            .iter_mut()
+            .zip(cols.1.iter_mut())
+            .zip(cols.2.iter_mut())
+            .zip(cols.3.iter_mut())
+            .enumerate()
+            .for_each(|(i, (((a, b), c), d))| set(i, (a, b, c, d))),
+    }
 }
 
 /// The density-dependent fields of the records (after [`finish_density`]).

@@ -820,6 +820,7 @@ fn both_with<const VISC: bool, const COND: bool>(
                         later_within(grid_a, fast, soa_f, xi, rad, rl2, s, list);
                         let (mut dn, mut fo) = (DAcc::own(mi, w0), FAcc::start(me.c));
                         if COND {
+                            // Conductivity: the scalar per-pair code on the pair terms.
                             simd::terms(fast, false, true, None, &kc, xi, vi, list, soa_f, tm);
                             for (e, &t) in list.iter().enumerate() {
                                 let t = t as usize;
@@ -832,9 +833,18 @@ fn both_with<const VISC: bool, const COND: bool>(
                                     fo.fluid_pair::<VISC, COND>(other.force(), ctx, me, rec, p);
                                 }
                             }
+                            let side = &sl.slot;
+                            simd::terms(fast, false, true, None, &kc, xi, vi, side, soa_w, tm);
+                            for (e, &t) in side.iter().enumerate() {
+                                dn.side_pair::<false>(tm, e);
+                                let p = tm.pair(e);
+                                if p.r2 != 0.0 {
+                                    fo.side_pair::<VISC, COND>(ctx, me, &recs_w[t as usize], p);
+                                }
+                            }
                         } else {
-                            // Inviscid: the force terms come with the pair terms (the same
-                            // operations as `FAcc::fluid_pair`, the sums in the same order).
+                            // The force terms (and Π_ij) come with the pair terms: the
+                            // operations of `FAcc::fluid_pair`/`side_pair`, the sums in order.
                             let mut own = simd::ForceOwn {
                                 pterm: me.pterm,
                                 c: me.c,
@@ -866,16 +876,6 @@ fn both_with<const VISC: bool, const COND: bool>(
                                 if tm.r2[e] != 0.0 {
                                     fo.side_terms(tm, e);
                                 }
-                            }
-                            part[o].add_own(&dn, &fo);
-                            continue;
-                        }
-                        simd::terms(fast, false, true, None, &kc, xi, vi, &sl.slot, soa_w, tm);
-                        for (e, &t) in sl.slot.iter().enumerate() {
-                            dn.side_pair::<false>(tm, e);
-                            let p = tm.pair(e);
-                            if p.r2 != 0.0 {
-                                fo.side_pair::<VISC, COND>(ctx, me, &recs_w[t as usize], p);
                             }
                         }
                         part[o].add_own(&dn, &fo);
