@@ -16,7 +16,7 @@
 //! total is the sum of the blocks' partials in block order. The same positions give the same
 //! bits on any number of threads.
 
-use super::simd::{self, Soa, Terms};
+use super::simd::{self, Rows, Soa, Terms};
 use super::*;
 
 thread_local! {
@@ -58,7 +58,7 @@ struct UAcc {
 impl UAcc {
     /// j's density terms of a fluid pair: those of [`DAcc::fluid_pair`].
     #[inline(always)]
-    fn fluid_density(&mut self, tm: &Terms, e: usize, mi: f64) {
+    fn fluid_density(&mut self, tm: &Rows, e: usize, mi: f64) {
         let (w, f) = (tm.w[e], tm.f[e]);
         self.nd += w;
         self.nn += 1;
@@ -377,7 +377,7 @@ impl DAcc {
     /// The density terms of a fluid pair, entry `e` of `tm`: i's (mass `mi`) into `self`,
     /// j's into `other`.
     #[inline(always)]
-    fn fluid_pair<const CURL: bool>(&mut self, other: &mut DAcc, tm: &Terms, e: usize, mi: f64) {
+    fn fluid_pair<const CURL: bool>(&mut self, other: &mut DAcc, tm: &Rows, e: usize, mi: f64) {
         let (w, f) = (tm.w[e], tm.f[e]);
         let vd = f * tm.vd[e];
         let mj = tm.m[e];
@@ -401,7 +401,7 @@ impl DAcc {
     /// i's density terms of a fluid pair without the summed ρ (the one sweep's part of
     /// [`DAcc::fluid_pair`]: continuity, no curl).
     #[inline(always)]
-    fn fluid_half(&mut self, tm: &Terms, e: usize) {
+    fn fluid_half(&mut self, tm: &Rows, e: usize) {
         let (w, f) = (tm.w[e], tm.f[e]);
         self.nd += w;
         self.nn += 1;
@@ -410,7 +410,7 @@ impl DAcc {
 
     /// The density terms of a wall or image, entry `e` of `tm`: on i alone.
     #[inline(always)]
-    fn side_pair<const CURL: bool>(&mut self, tm: &Terms, e: usize) {
+    fn side_pair<const CURL: bool>(&mut self, tm: &Rows, e: usize) {
         let (w, f) = (tm.w[e], tm.f[e]);
         let mf = tm.m[e] * f;
         self.rho += tm.m[e] * w;
@@ -462,7 +462,7 @@ struct Pair {
     inv_r: f64,
 }
 
-impl Terms {
+impl Rows<'_> {
     /// Entry `e` (computed with `geo`).
     #[inline(always)]
     fn pair(&self, e: usize) -> Pair {
@@ -582,7 +582,7 @@ impl FAcc {
 
     /// [`FAcc::fluid_pair`] of an inviscid pair from its terms, entry `e` of `tm`.
     #[inline(always)]
-    fn fluid_terms(&mut self, other: FView, tm: &Terms, e: usize) {
+    fn fluid_terms(&mut self, other: FView, tm: &Rows, e: usize) {
         for c in 0..3 {
             self.acc[c] -= tm.fi[c][e];
             other.acc[c] += tm.fj[c][e];
@@ -600,7 +600,7 @@ impl FAcc {
 
     /// [`FAcc::side_pair`] of an inviscid wall or image from its terms, entry `e` of `tm`.
     #[inline(always)]
-    fn side_terms(&mut self, tm: &Terms, e: usize) {
+    fn side_terms(&mut self, tm: &Rows, e: usize) {
         for c in 0..3 {
             self.acc[c] -= tm.fi[c][e];
         }
@@ -723,17 +723,21 @@ fn density_with<const CURL: bool>(
                     let (xi, mi, vi) = (recs_f[s].x, recs_f[s].m, recs_f[s].v);
                     later_within(grid_a, fast, soa_f, xi, rad, rl2, s, &mut hl.slot);
                     let mut own = DAcc::own(mi, w0);
-                    simd::terms(fast, CURL, false, None, &kc, xi, vi, &hl.slot, soa_f, tm);
+                    let tr = simd::terms(
+                        fast, CURL, false, None, &kc, xi, vi, &hl.slot, soa_f, &mut *tm,
+                    );
                     hl.geo.clear();
                     for (e, &t) in hl.slot.iter().enumerate() {
-                        hl.geo.push([tm.f[e], tm.inv_r[e]]);
-                        own.fluid_pair::<CURL>(&mut part[t as usize - start], tm, e, mi);
+                        hl.geo.push([tr.f[e], tr.inv_r[e]]);
+                        own.fluid_pair::<CURL>(&mut part[t as usize - start], &tr, e, mi);
                     }
-                    simd::terms(fast, CURL, false, None, &kc, xi, vi, &sl.slot, soa_w, tm);
+                    let tr = simd::terms(
+                        fast, CURL, false, None, &kc, xi, vi, &sl.slot, soa_w, &mut *tm,
+                    );
                     sl.geo.clear();
                     for e in 0..sl.slot.len() {
-                        sl.geo.push([tm.f[e], tm.inv_r[e]]);
-                        own.side_pair::<CURL>(tm, e);
+                        sl.geo.push([tr.f[e], tr.inv_r[e]]);
+                        own.side_pair::<CURL>(&tr, e);
                     }
                     part[o].add(&own);
                 }
@@ -821,23 +825,27 @@ fn both_with<const VISC: bool, const COND: bool>(
                         let (mut dn, mut fo) = (DAcc::own(mi, w0), FAcc::start(me.c));
                         if COND {
                             // Conductivity: the scalar per-pair code on the pair terms.
-                            simd::terms(fast, false, true, None, &kc, xi, vi, list, soa_f, tm);
+                            let tr = simd::terms(
+                                fast, false, true, None, &kc, xi, vi, list, soa_f, &mut *tm,
+                            );
                             for (e, &t) in list.iter().enumerate() {
                                 let t = t as usize;
                                 let other = &mut part[t - start];
-                                dn.fluid_half(tm, e);
-                                other.fluid_density(tm, e, mi);
-                                let p = tm.pair(e);
+                                dn.fluid_half(&tr, e);
+                                other.fluid_density(&tr, e, mi);
+                                let p = tr.pair(e);
                                 if p.r2 != 0.0 {
                                     let rec = &recs_f[t];
                                     fo.fluid_pair::<VISC, COND>(other.force(), ctx, me, rec, p);
                                 }
                             }
                             let side = &sl.slot;
-                            simd::terms(fast, false, true, None, &kc, xi, vi, side, soa_w, tm);
+                            let tr = simd::terms(
+                                fast, false, true, None, &kc, xi, vi, side, soa_w, &mut *tm,
+                            );
                             for (e, &t) in side.iter().enumerate() {
-                                dn.side_pair::<false>(tm, e);
-                                let p = tm.pair(e);
+                                dn.side_pair::<false>(&tr, e);
+                                let p = tr.pair(e);
                                 if p.r2 != 0.0 {
                                     fo.side_pair::<VISC, COND>(ctx, me, &recs_w[t as usize], p);
                                 }
@@ -859,22 +867,44 @@ fn both_with<const VISC: bool, const COND: bool>(
                                     beta_ratio: ctx.beta_ratio,
                                 }),
                             };
-                            simd::terms(fast, false, true, Some(own), &kc, xi, vi, list, soa_f, tm);
+                            let tr = simd::terms(
+                                fast,
+                                false,
+                                true,
+                                Some(own),
+                                &kc,
+                                xi,
+                                vi,
+                                list,
+                                soa_f,
+                                &mut *tm,
+                            );
                             for (e, &t) in list.iter().enumerate() {
                                 let other = &mut part[t as usize - start];
-                                dn.fluid_half(tm, e);
-                                other.fluid_density(tm, e, mi);
-                                if tm.r2[e] != 0.0 {
-                                    fo.fluid_terms(other.force(), tm, e);
+                                dn.fluid_half(&tr, e);
+                                other.fluid_density(&tr, e, mi);
+                                if tr.r2[e] != 0.0 {
+                                    fo.fluid_terms(other.force(), &tr, e);
                                 }
                             }
                             own.side = true;
                             let side = &sl.slot;
-                            simd::terms(fast, false, true, Some(own), &kc, xi, vi, side, soa_w, tm);
+                            let tr = simd::terms(
+                                fast,
+                                false,
+                                true,
+                                Some(own),
+                                &kc,
+                                xi,
+                                vi,
+                                side,
+                                soa_w,
+                                &mut *tm,
+                            );
                             for e in 0..side.len() {
-                                dn.side_pair::<false>(tm, e);
-                                if tm.r2[e] != 0.0 {
-                                    fo.side_terms(tm, e);
+                                dn.side_pair::<false>(&tr, e);
+                                if tr.r2[e] != 0.0 {
+                                    fo.side_terms(&tr, e);
                                 }
                             }
                         }

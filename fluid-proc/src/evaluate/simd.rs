@@ -205,6 +205,54 @@ impl Terms {
     }
 }
 
+/// The first `n` entries of [`Terms`]' arrays as slices of length `n` (those not filled:
+/// empty), for the loops that add them up: one length known for the whole list, so the
+/// entries are read without a bound check or a reloaded pointer each.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Rows<'a> {
+    pub w: &'a [f64],
+    pub f: &'a [f64],
+    pub inv_r: &'a [f64],
+    pub m: &'a [f64],
+    pub vd: &'a [f64],
+    pub cr: [&'a [f64]; 3],
+    pub d: [&'a [f64]; 3],
+    pub r2: &'a [f64],
+    pub fi: [&'a [f64]; 3],
+    pub fj: [&'a [f64]; 3],
+    pub ei: &'a [f64],
+    pub ej: &'a [f64],
+    pub vs: &'a [f64],
+}
+
+impl Terms {
+    /// The rows of a list of `n` entries whose terms were computed with these flags.
+    pub fn rows<'a>(&'a self, n: usize, curl: bool, geo: bool, force: bool) -> Rows<'a> {
+        fn cut(v: &[f64], n: usize, on: bool) -> &[f64] {
+            &v[..if on { n } else { 0 }]
+        }
+        let cut3 = |v: &'a [Vec<f64>; 3], on: bool| {
+            [cut(&v[0], n, on), cut(&v[1], n, on), cut(&v[2], n, on)]
+        };
+        let cut = |v: &'a [f64], on: bool| cut(v, n, on);
+        Rows {
+            w: &self.w[..n],
+            f: &self.f[..n],
+            inv_r: &self.inv_r[..n],
+            m: &self.m[..n],
+            vd: &self.vd[..n],
+            cr: cut3(&self.cr, curl),
+            d: cut3(&self.d, geo),
+            r2: cut(&self.r2, geo),
+            fi: cut3(&self.fi, force),
+            fj: cut3(&self.fj, force),
+            ei: cut(&self.ei, force),
+            ej: cut(&self.ej, force),
+            vs: cut(&self.vs, force),
+        }
+    }
+}
+
 /// Kernel shapes f(q) of `kernel.rs` (`Kernel::shape_d`), written out in the eight-lane loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum Shape {
@@ -333,10 +381,28 @@ pub(super) fn shepard(
 
 /// The pair terms of `i` (at `xi`, moving at `vi`) with each slot of `list` (records `soa`);
 /// `curl`: v_ij × x_ij too, `geo`: x_ij and r² too, `force`: the inviscid force terms too
-/// (with `geo`; `soa` then holds P and c).
+/// (with `geo`; `soa` then holds P and c). Returns the rows of `out` filled.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(super) fn terms(
+pub(super) fn terms<'t>(
+    fast: bool,
+    curl: bool,
+    geo: bool,
+    force: Option<ForceOwn>,
+    kc: &KConst,
+    xi: [f64; 3],
+    vi: [f64; 3],
+    list: &[u32],
+    soa: &Soa,
+    out: &'t mut Terms,
+) -> Rows<'t> {
+    fill(fast, curl, geo, force, kc, xi, vi, list, soa, out);
+    out.rows(list.len(), curl, geo, force.is_some())
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn fill(
     fast: bool,
     curl: bool,
     geo: bool,
@@ -570,6 +636,156 @@ mod x86 {
     pub(super) const FLUID: u8 = 1;
     pub(super) const SIDE: u8 = 2;
 
+    /// The pair terms of eight lanes, as the scalar loops compute them (the fields a
+    /// combination of flags does not ask for are zero and optimised away).
+    #[derive(Clone, Copy)]
+    struct Lane {
+        w: __m512d,
+        f: __m512d,
+        inv_r: __m512d,
+        mj: __m512d,
+        vd: __m512d,
+        cr: [__m512d; 3],
+        d: [__m512d; 3],
+        r2: __m512d,
+        fi: [__m512d; 3],
+        fj: [__m512d; 3],
+        ei: __m512d,
+        ej: __m512d,
+        vs: __m512d,
+    }
+
+    /// Lanes `idx` of `soa` against i at `b` moving at `bv`.
+    #[inline(always)]
+    unsafe fn lane<const CURL: bool, const FORCE: u8, const VISC: bool>(
+        kc: &KConst,
+        b: [__m512d; 3],
+        bv: [__m512d; 3],
+        fo: &ForceOwn,
+        idx: __m256i,
+        soa: &Soa,
+    ) -> Lane {
+        let set = |v: f64| _mm512_set1_pd(v);
+        let (zero, one, tiny) = (set(0.0), set(1.0), set(1e-300));
+        let (s, g, h, inv_h) = (set(kc.s), set(kc.g), set(kc.h), set(kc.inv_h));
+        let gather = |p: *const f64| _mm512_i32gather_pd::<8>(idx, p);
+        let ([dx, dy, dz], r2) = separation(b, idx, soa);
+        let inv_r = _mm512_div_pd(one, _mm512_sqrt_pd(_mm512_max_pd(r2, tiny)));
+        let q = _mm512_mul_pd(_mm512_mul_pd(r2, inv_r), inv_h);
+        let (f, fp) = shape(kc, q);
+        let dvx = _mm512_sub_pd(bv[0], gather(soa.vx.as_ptr()));
+        let dvy = _mm512_sub_pd(bv[1], gather(soa.vy.as_ptr()));
+        let dvz = _mm512_sub_pd(bv[2], gather(soa.vz.as_ptr()));
+        let vd = _mm512_add_pd(
+            _mm512_add_pd(_mm512_mul_pd(dvx, dx), _mm512_mul_pd(dvy, dy)),
+            _mm512_mul_pd(dvz, dz),
+        );
+        let mj = gather(soa.m.as_ptr());
+        let fk = _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(g, fp), h), inv_r);
+        let mut out = Lane {
+            w: _mm512_mul_pd(s, f),
+            f: fk,
+            inv_r,
+            mj,
+            vd,
+            cr: [zero; 3],
+            d: [dx, dy, dz],
+            r2,
+            fi: [zero; 3],
+            fj: [zero; 3],
+            ei: zero,
+            ej: zero,
+            vs: zero,
+        };
+        if CURL {
+            out.cr = [
+                _mm512_sub_pd(_mm512_mul_pd(dvy, dz), _mm512_mul_pd(dvz, dy)),
+                _mm512_sub_pd(_mm512_mul_pd(dvz, dx), _mm512_mul_pd(dvx, dz)),
+                _mm512_sub_pd(_mm512_mul_pd(dvx, dy), _mm512_mul_pd(dvy, dx)),
+            ];
+        }
+        if FORCE != NONE {
+            // The scalar loop's operations lane by lane: (P_i + P_j + Π_ij), then B or S, …
+            let half = set(0.5);
+            let cj = gather(soa.c.as_ptr());
+            let pv = if VISC {
+                // `Rec::viscosity`: Π_ij where v_ij·x_ij < 0, +0 elsewhere (and for NaN).
+                let v = fo.visc.unwrap_or(super::ViscOwn {
+                    alpha: 0.0,
+                    rho: 0.0,
+                    h: 0.0,
+                    beta_ratio: 0.0,
+                });
+                let (ai, aj) = (set(v.alpha), gather(soa.alpha.as_ptr()));
+                let mean = _mm512_mul_pd(half, _mm512_add_pd(ai, aj));
+                let aij = if FORCE == SIDE {
+                    let wall = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(aj, zero);
+                    _mm512_mask_blend_pd(wall, mean, ai)
+                } else {
+                    mean
+                };
+                let hb = set(v.h);
+                let cb = _mm512_mul_pd(half, _mm512_add_pd(set(fo.c), cj));
+                let rhob = _mm512_mul_pd(half, _mm512_add_pd(set(v.rho), gather(soa.rho.as_ptr())));
+                let mu = _mm512_div_pd(
+                    _mm512_mul_pd(hb, vd),
+                    _mm512_add_pd(r2, _mm512_mul_pd(_mm512_mul_pd(set(0.01), hb), hb)),
+                );
+                // −α_ij by its sign bit, as the scalar negation.
+                let neg = _mm512_castsi512_pd(_mm512_xor_si512(
+                    _mm512_castpd_si512(aij),
+                    _mm512_set1_epi64(i64::MIN),
+                ));
+                let num = _mm512_add_pd(
+                    _mm512_mul_pd(_mm512_mul_pd(neg, cb), mu),
+                    _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(set(v.beta_ratio), aij), mu), mu),
+                );
+                let approaching = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(vd, zero);
+                _mm512_maskz_mov_pd(approaching, _mm512_div_pd(num, rhob))
+            } else {
+                zero
+            };
+            let pt = _mm512_add_pd(_mm512_add_pd(set(fo.pterm), gather(soa.pt.as_ptr())), pv);
+            let d = [dx, dy, dz];
+            if FORCE == FLUID {
+                let b = _mm512_mul_pd(pt, fk);
+                let (bi, bj) = (_mm512_mul_pd(mj, b), _mm512_mul_pd(set(fo.m), b));
+                for c in 0..3 {
+                    out.fi[c] = _mm512_mul_pd(bi, d[c]);
+                    out.fj[c] = _mm512_mul_pd(bj, d[c]);
+                }
+                out.ei = _mm512_mul_pd(_mm512_mul_pd(half, bi), vd);
+                out.ej = _mm512_mul_pd(_mm512_mul_pd(half, bj), vd);
+            } else {
+                let sc = _mm512_mul_pd(_mm512_mul_pd(mj, pt), fk);
+                for c in 0..3 {
+                    out.fi[c] = _mm512_mul_pd(sc, d[c]);
+                }
+                let vid = _mm512_add_pd(
+                    _mm512_add_pd(
+                        _mm512_mul_pd(set(fo.v[0]), dx),
+                        _mm512_mul_pd(set(fo.v[1]), dy),
+                    ),
+                    _mm512_mul_pd(set(fo.v[2]), dz),
+                );
+                let wall = _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(gather(soa.conducts.as_ptr()), zero);
+                out.ei = _mm512_mask_blend_pd(
+                    wall,
+                    _mm512_mul_pd(_mm512_mul_pd(half, sc), vd),
+                    _mm512_mul_pd(sc, vid),
+                );
+            }
+            // min(w, 0) gives 0 for a NaN w, as f64::min; a zero's sign cannot reach vs
+            // (c_i + c_j ≥ 0 minus ±0).
+            let w = _mm512_min_pd(_mm512_mul_pd(vd, inv_r), zero);
+            out.vs = _mm512_sub_pd(
+                _mm512_add_pd(set(fo.c), cj),
+                _mm512_mul_pd(set(fo.beta_sig), w),
+            );
+        }
+        out
+    }
+
     #[target_feature(enable = "avx512f,avx512vl")]
     pub(super) unsafe fn terms<
         const CURL: bool,
@@ -581,9 +797,7 @@ mod x86 {
     ) {
         let set = |v: f64| _mm512_set1_pd(v);
         let b = [set(xi[0]), set(xi[1]), set(xi[2])];
-        let (bvx, bvy, bvz) = (set(vi[0]), set(vi[1]), set(vi[2]));
-        let (zero, one, tiny) = (set(0.0), set(1.0), set(1e-300));
-        let (s, g, h, inv_h) = (set(kc.s), set(kc.g), set(kc.h), set(kc.inv_h));
+        let bv = [set(vi[0]), set(vi[1]), set(vi[2])];
         let n = list.len();
         let mut k = 0usize;
         while k < n {
@@ -591,135 +805,39 @@ mod x86 {
             // Lanes past the end gather slot 0 (present: the list is not empty) and are not
             // stored.
             let idx = _mm256_maskz_loadu_epi32(m, list.as_ptr().add(k) as *const i32);
-            let gather = |p: *const f64| _mm512_i32gather_pd::<8>(idx, p);
-            let ([dx, dy, dz], r2) = separation(b, idx, soa);
-            let inv_r = _mm512_div_pd(one, _mm512_sqrt_pd(_mm512_max_pd(r2, tiny)));
-            let q = _mm512_mul_pd(_mm512_mul_pd(r2, inv_r), inv_h);
-            let (f, fp) = shape(kc, q);
-            let dvx = _mm512_sub_pd(bvx, gather(soa.vx.as_ptr()));
-            let dvy = _mm512_sub_pd(bvy, gather(soa.vy.as_ptr()));
-            let dvz = _mm512_sub_pd(bvz, gather(soa.vz.as_ptr()));
-            let vd = _mm512_add_pd(
-                _mm512_add_pd(_mm512_mul_pd(dvx, dx), _mm512_mul_pd(dvy, dy)),
-                _mm512_mul_pd(dvz, dz),
-            );
+            let l = lane::<CURL, FORCE, VISC>(kc, b, bv, &fo, idx, soa);
             let store = |dst: &mut Vec<f64>, v: __m512d| {
                 _mm512_mask_storeu_pd(dst.as_mut_ptr().add(k), m, v)
             };
-            store(&mut out.w, _mm512_mul_pd(s, f));
-            let mj = gather(soa.m.as_ptr());
-            let fk = _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(g, fp), h), inv_r);
-            store(&mut out.inv_r, inv_r);
-            store(&mut out.m, mj);
-            store(&mut out.vd, vd);
+            store(&mut out.w, l.w);
+            store(&mut out.inv_r, l.inv_r);
+            store(&mut out.m, l.mj);
+            store(&mut out.vd, l.vd);
             if CURL {
-                let [c0, c1, c2] = &mut out.cr;
-                store(
-                    c0,
-                    _mm512_sub_pd(_mm512_mul_pd(dvy, dz), _mm512_mul_pd(dvz, dy)),
-                );
-                store(
-                    c1,
-                    _mm512_sub_pd(_mm512_mul_pd(dvz, dx), _mm512_mul_pd(dvx, dz)),
-                );
-                store(
-                    c2,
-                    _mm512_sub_pd(_mm512_mul_pd(dvx, dy), _mm512_mul_pd(dvy, dx)),
-                );
+                for (dst, v) in out.cr.iter_mut().zip(l.cr) {
+                    store(dst, v);
+                }
             }
             if GEO {
-                let [d0, d1, d2] = &mut out.d;
-                store(d0, dx);
-                store(d1, dy);
-                store(d2, dz);
-                store(&mut out.r2, r2);
+                for (dst, v) in out.d.iter_mut().zip(l.d) {
+                    store(dst, v);
+                }
+                store(&mut out.r2, l.r2);
             }
             if FORCE != NONE {
-                // The scalar loop's operations lane by lane: (P_i + P_j + Π_ij), then B or S, …
-                let half = set(0.5);
-                let cj = gather(soa.c.as_ptr());
-                let pv = if VISC {
-                    // `Rec::viscosity`: Π_ij where v_ij·x_ij < 0, +0 elsewhere (and for NaN).
-                    let v = fo.visc.unwrap_or(super::ViscOwn {
-                        alpha: 0.0,
-                        rho: 0.0,
-                        h: 0.0,
-                        beta_ratio: 0.0,
-                    });
-                    let (ai, aj) = (set(v.alpha), gather(soa.alpha.as_ptr()));
-                    let mean = _mm512_mul_pd(half, _mm512_add_pd(ai, aj));
-                    let aij = if FORCE == SIDE {
-                        let wall = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(aj, zero);
-                        _mm512_mask_blend_pd(wall, mean, ai)
-                    } else {
-                        mean
-                    };
-                    let hb = set(v.h);
-                    let cb = _mm512_mul_pd(half, _mm512_add_pd(set(fo.c), cj));
-                    let rhob =
-                        _mm512_mul_pd(half, _mm512_add_pd(set(v.rho), gather(soa.rho.as_ptr())));
-                    let mu = _mm512_div_pd(
-                        _mm512_mul_pd(hb, vd),
-                        _mm512_add_pd(r2, _mm512_mul_pd(_mm512_mul_pd(set(0.01), hb), hb)),
-                    );
-                    // −α_ij by its sign bit, as the scalar negation.
-                    let neg = _mm512_castsi512_pd(_mm512_xor_si512(
-                        _mm512_castpd_si512(aij),
-                        _mm512_set1_epi64(i64::MIN),
-                    ));
-                    let num = _mm512_add_pd(
-                        _mm512_mul_pd(_mm512_mul_pd(neg, cb), mu),
-                        _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(set(v.beta_ratio), aij), mu), mu),
-                    );
-                    let approaching = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(vd, zero);
-                    _mm512_maskz_mov_pd(approaching, _mm512_div_pd(num, rhob))
-                } else {
-                    zero
-                };
-                let pt = _mm512_add_pd(_mm512_add_pd(set(fo.pterm), gather(soa.pt.as_ptr())), pv);
-                if FORCE == FLUID {
-                    let b = _mm512_mul_pd(pt, fk);
-                    let (bi, bj) = (_mm512_mul_pd(mj, b), _mm512_mul_pd(set(fo.m), b));
-                    let [i0, i1, i2] = &mut out.fi;
-                    let [j0, j1, j2] = &mut out.fj;
-                    for (dst_i, dst_j, d) in [(i0, j0, dx), (i1, j1, dy), (i2, j2, dz)] {
-                        store(dst_i, _mm512_mul_pd(bi, d));
-                        store(dst_j, _mm512_mul_pd(bj, d));
-                    }
-                    store(&mut out.ei, _mm512_mul_pd(_mm512_mul_pd(half, bi), vd));
-                    store(&mut out.ej, _mm512_mul_pd(_mm512_mul_pd(half, bj), vd));
-                } else {
-                    let sc = _mm512_mul_pd(_mm512_mul_pd(mj, pt), fk);
-                    let [i0, i1, i2] = &mut out.fi;
-                    for (dst, d) in [(i0, dx), (i1, dy), (i2, dz)] {
-                        store(dst, _mm512_mul_pd(sc, d));
-                    }
-                    let vid = _mm512_add_pd(
-                        _mm512_add_pd(
-                            _mm512_mul_pd(set(fo.v[0]), dx),
-                            _mm512_mul_pd(set(fo.v[1]), dy),
-                        ),
-                        _mm512_mul_pd(set(fo.v[2]), dz),
-                    );
-                    let wall =
-                        _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(gather(soa.conducts.as_ptr()), zero);
-                    let e = _mm512_mask_blend_pd(
-                        wall,
-                        _mm512_mul_pd(_mm512_mul_pd(half, sc), vd),
-                        _mm512_mul_pd(sc, vid),
-                    );
-                    store(&mut out.ei, e);
+                for (dst, v) in out.fi.iter_mut().zip(l.fi) {
+                    store(dst, v);
                 }
-                // min(w, 0) gives 0 for a NaN w, as f64::min; a zero's sign cannot reach vs
-                // (c_i + c_j ≥ 0 minus ±0).
-                let w = _mm512_min_pd(_mm512_mul_pd(vd, inv_r), zero);
-                let vs = _mm512_sub_pd(
-                    _mm512_add_pd(set(fo.c), cj),
-                    _mm512_mul_pd(set(fo.beta_sig), w),
-                );
-                store(&mut out.vs, vs);
+                if FORCE == FLUID {
+                    for (dst, v) in out.fj.iter_mut().zip(l.fj) {
+                        store(dst, v);
+                    }
+                    store(&mut out.ej, l.ej);
+                }
+                store(&mut out.ei, l.ei);
+                store(&mut out.vs, l.vs);
             }
-            store(&mut out.f, fk);
+            store(&mut out.f, l.f);
             k += 8;
         }
     }
