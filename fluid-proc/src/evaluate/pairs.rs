@@ -16,7 +16,7 @@
 //! total is the sum of the blocks' partials in block order. The same positions give the same
 //! bits on any number of threads.
 
-use super::simd::{self, Rows, Soa, Terms};
+use super::simd::{self, Rows, Soa, Terms, UAcc};
 use super::*;
 
 thread_local! {
@@ -44,24 +44,13 @@ struct FAcc {
 
 /// The partial sums of a particle in the one sweep ([`both`]): those of [`DAcc`] the sweep's
 /// schemes use (no summed ρ, no curl) and [`FAcc`]'s, in one cache line.
-#[derive(Debug, Clone, Copy, Default)]
-#[repr(align(64))]
-struct UAcc {
-    nd: f64,
-    div: f64,
-    acc: [f64; 3],
-    dedt: f64,
-    vsig: f64,
-    nn: u32,
-}
-
 impl UAcc {
     /// j's density terms of a fluid pair: those of [`DAcc::fluid_pair`].
     #[inline(always)]
     fn fluid_density(&mut self, tm: &Rows, e: usize, mi: f64) {
         let (w, f) = (tm.w[e], tm.f[e]);
         self.nd += w;
-        self.nn += 1;
+        self.nn += 1.0;
         self.div += mi * (f * tm.vd[e]);
     }
 
@@ -78,7 +67,7 @@ impl UAcc {
     /// Adds i's own sums after its pairs.
     fn add_own(&mut self, d: &DAcc, f: &FAcc) {
         self.nd += d.nd;
-        self.nn += d.nn;
+        self.nn += d.nn as f64;
         self.div += d.div;
         for c in 0..3 {
             self.acc[c] += f.acc[c];
@@ -99,7 +88,7 @@ impl UAcc {
             DAcc {
                 nd: self.nd,
                 div: self.div,
-                nn: self.nn,
+                nn: self.nn as u32,
                 ..DAcc::default()
             },
             FAcc {
@@ -108,6 +97,44 @@ impl UAcc {
                 vsig: self.vsig,
             },
         )
+    }
+}
+
+/// i's own sums in eight lanes, `first` in lane 0. Entry e of a list (the fluid list, then the
+/// walls and images, each from 0) goes to lane e mod 8, as the eight-lane loops add them, and
+/// [`tree`] adds the lanes up in one fixed order: the same bits with and without the lanes.
+fn lanes8<T: Copy + Default>(first: T) -> [T; 8] {
+    let mut l = [T::default(); 8];
+    l[0] = first;
+    l
+}
+
+/// The sum of eight lanes, ((0 + 4) + (2 + 6)) + ((1 + 5) + (3 + 7)).
+fn tree<T: Copy>(l: &[T; 8], add: impl Fn(&mut T, &T)) -> T {
+    let pair = |a: T, b: &T| {
+        let mut s = a;
+        add(&mut s, b);
+        s
+    };
+    let p = [0, 1, 2, 3].map(|k| pair(l[k], &l[k + 4]));
+    pair(pair(p[0], &p[2]), &pair(p[1], &p[3]))
+}
+
+impl simd::Own8 {
+    /// The lanes as [`DAcc`]s and [`FAcc`]s, `count` entries (with i itself) in lane 0.
+    fn split(&self, count: u32) -> ([DAcc; 8], [FAcc; 8]) {
+        let d = std::array::from_fn(|l| DAcc {
+            nd: self.nd[l],
+            div: self.div[l],
+            nn: if l == 0 { count } else { 0 },
+            ..DAcc::default()
+        });
+        let f = std::array::from_fn(|l| FAcc {
+            acc: [self.acc[0][l], self.acc[1][l], self.acc[2][l]],
+            dedt: self.dedt[l],
+            vsig: self.vsig[l],
+        });
+        (d, f)
     }
 }
 
@@ -722,14 +749,14 @@ fn density_with<const CURL: bool>(
                     let s = start + o;
                     let (xi, mi, vi) = (recs_f[s].x, recs_f[s].m, recs_f[s].v);
                     later_within(grid_a, fast, soa_f, xi, rad, rl2, s, &mut hl.slot);
-                    let mut own = DAcc::own(mi, w0);
+                    let mut own = lanes8(DAcc::own(mi, w0));
                     let tr = simd::terms(
                         fast, CURL, false, None, &kc, xi, vi, &hl.slot, soa_f, &mut *tm,
                     );
                     hl.geo.clear();
                     for (e, &t) in hl.slot.iter().enumerate() {
                         hl.geo.push([tr.f[e], tr.inv_r[e]]);
-                        own.fluid_pair::<CURL>(&mut part[t as usize - start], &tr, e, mi);
+                        own[e & 7].fluid_pair::<CURL>(&mut part[t as usize - start], &tr, e, mi);
                     }
                     let tr = simd::terms(
                         fast, CURL, false, None, &kc, xi, vi, &sl.slot, soa_w, &mut *tm,
@@ -737,9 +764,9 @@ fn density_with<const CURL: bool>(
                     sl.geo.clear();
                     for e in 0..sl.slot.len() {
                         sl.geo.push([tr.f[e], tr.inv_r[e]]);
-                        own.side_pair::<CURL>(&tr, e);
+                        own[e & 7].side_pair::<CURL>(&tr, e);
                     }
-                    part[o].add(&own);
+                    part[o].add(&tree(&own, DAcc::add));
                 }
             })
         },
@@ -822,7 +849,9 @@ fn both_with<const VISC: bool, const COND: bool>(
                         let me = &recs_f[s];
                         let (xi, vi, mi) = (me.x, me.v, me.m);
                         later_within(grid_a, fast, soa_f, xi, rad, rl2, s, list);
-                        let (mut dn, mut fo) = (DAcc::own(mi, w0), FAcc::start(me.c));
+                        let (dn, fo) = (DAcc::own(mi, w0), FAcc::start(me.c));
+                        let (mut dn, mut fo) = (lanes8(dn), lanes8(fo));
+                        let side = &sl.slot;
                         if COND {
                             // Conductivity: the scalar per-pair code on the pair terms.
                             let tr = simd::terms(
@@ -831,23 +860,24 @@ fn both_with<const VISC: bool, const COND: bool>(
                             for (e, &t) in list.iter().enumerate() {
                                 let t = t as usize;
                                 let other = &mut part[t - start];
-                                dn.fluid_half(&tr, e);
+                                dn[e & 7].fluid_half(&tr, e);
                                 other.fluid_density(&tr, e, mi);
                                 let p = tr.pair(e);
                                 if p.r2 != 0.0 {
                                     let rec = &recs_f[t];
-                                    fo.fluid_pair::<VISC, COND>(other.force(), ctx, me, rec, p);
+                                    let f = &mut fo[e & 7];
+                                    f.fluid_pair::<VISC, COND>(other.force(), ctx, me, rec, p);
                                 }
                             }
-                            let side = &sl.slot;
                             let tr = simd::terms(
                                 fast, false, true, None, &kc, xi, vi, side, soa_w, &mut *tm,
                             );
                             for (e, &t) in side.iter().enumerate() {
-                                dn.side_pair::<false>(&tr, e);
+                                dn[e & 7].side_pair::<false>(&tr, e);
                                 let p = tr.pair(e);
                                 if p.r2 != 0.0 {
-                                    fo.side_pair::<VISC, COND>(ctx, me, &recs_w[t as usize], p);
+                                    let rec = &recs_w[t as usize];
+                                    fo[e & 7].side_pair::<VISC, COND>(ctx, me, rec, p);
                                 }
                             }
                         } else {
@@ -867,48 +897,64 @@ fn both_with<const VISC: bool, const COND: bool>(
                                     beta_ratio: ctx.beta_ratio,
                                 }),
                             };
-                            let tr = simd::terms(
-                                fast,
-                                false,
-                                true,
-                                Some(own),
-                                &kc,
-                                xi,
-                                vi,
-                                list,
-                                soa_f,
-                                &mut *tm,
-                            );
-                            for (e, &t) in list.iter().enumerate() {
-                                let other = &mut part[t as usize - start];
-                                dn.fluid_half(&tr, e);
-                                other.fluid_density(&tr, e, mi);
-                                if tr.r2[e] != 0.0 {
-                                    fo.fluid_terms(other.force(), &tr, e);
+                            let mut o8 = simd::Own8::default();
+                            o8.nd[0] = dn[0].nd;
+                            o8.vsig[0] = fo[0].vsig;
+                            let lanes = simd::sweep(
+                                fast, own, &kc, xi, vi, list, soa_f, &mut o8, part, start,
+                            ) && {
+                                own.side = true;
+                                simd::sweep(
+                                    fast, own, &kc, xi, vi, side, soa_w, &mut o8, part, start,
+                                )
+                            };
+                            if lanes {
+                                let count = 1 + (list.len() + side.len()) as u32;
+                                (dn, fo) = o8.split(count);
+                            } else {
+                                own.side = false;
+                                let tr = simd::terms(
+                                    fast,
+                                    false,
+                                    true,
+                                    Some(own),
+                                    &kc,
+                                    xi,
+                                    vi,
+                                    list,
+                                    soa_f,
+                                    &mut *tm,
+                                );
+                                for (e, &t) in list.iter().enumerate() {
+                                    let other = &mut part[t as usize - start];
+                                    dn[e & 7].fluid_half(&tr, e);
+                                    other.fluid_density(&tr, e, mi);
+                                    if tr.r2[e] != 0.0 {
+                                        fo[e & 7].fluid_terms(other.force(), &tr, e);
+                                    }
                                 }
-                            }
-                            own.side = true;
-                            let side = &sl.slot;
-                            let tr = simd::terms(
-                                fast,
-                                false,
-                                true,
-                                Some(own),
-                                &kc,
-                                xi,
-                                vi,
-                                side,
-                                soa_w,
-                                &mut *tm,
-                            );
-                            for e in 0..side.len() {
-                                dn.side_pair::<false>(&tr, e);
-                                if tr.r2[e] != 0.0 {
-                                    fo.side_terms(&tr, e);
+                                own.side = true;
+                                let tr = simd::terms(
+                                    fast,
+                                    false,
+                                    true,
+                                    Some(own),
+                                    &kc,
+                                    xi,
+                                    vi,
+                                    side,
+                                    soa_w,
+                                    &mut *tm,
+                                );
+                                for e in 0..side.len() {
+                                    dn[e & 7].side_pair::<false>(&tr, e);
+                                    if tr.r2[e] != 0.0 {
+                                        fo[e & 7].side_terms(&tr, e);
+                                    }
                                 }
                             }
                         }
-                        part[o].add_own(&dn, &fo);
+                        part[o].add_own(&tree(&dn, DAcc::add), &tree(&fo, FAcc::add));
                     }
                 })
             })
@@ -1005,7 +1051,7 @@ fn force_with<const VISC: bool, const COND: bool>(
         |start, half, side, part| {
             for (o, (hl, sl)) in half.iter().zip(side.iter()).enumerate() {
                 let me = &recs_f[start + o];
-                let mut acc = FAcc::start(me.c);
+                let mut acc = lanes8(FAcc::start(me.c));
                 let pair = |rec: &Rec, [f, inv_r]: [f64; 2]| {
                     let (d, r2, vr) = rec.approach(me.x, me.v);
                     Pair {
@@ -1016,22 +1062,22 @@ fn force_with<const VISC: bool, const COND: bool>(
                         inv_r,
                     }
                 };
-                for (&t, &geo) in hl.slot.iter().zip(&hl.geo) {
+                for (e, (&t, &geo)) in hl.slot.iter().zip(&hl.geo).enumerate() {
                     let t = t as usize;
                     let p = pair(&recs_f[t], geo);
                     if p.r2 != 0.0 {
                         let other = (&mut part[t - start]).into();
-                        acc.fluid_pair::<VISC, COND>(other, ctx, me, &recs_f[t], p);
+                        acc[e & 7].fluid_pair::<VISC, COND>(other, ctx, me, &recs_f[t], p);
                     }
                 }
-                for (&t, &geo) in sl.slot.iter().zip(&sl.geo) {
+                for (e, (&t, &geo)) in sl.slot.iter().zip(&sl.geo).enumerate() {
                     let rec = &recs_w[t as usize];
                     let p = pair(rec, geo);
                     if p.r2 != 0.0 {
-                        acc.side_pair::<VISC, COND>(ctx, me, rec, p);
+                        acc[e & 7].side_pair::<VISC, COND>(ctx, me, rec, p);
                     }
                 }
-                part[o].add(&acc);
+                part[o].add(&tree(&acc, FAcc::add));
             }
         },
     );

@@ -253,6 +253,72 @@ impl Terms {
     }
 }
 
+/// A fluid particle's partial sums in the one sweep, one cache line in the order of the eight
+/// lanes' rows: number density, ∇·v sum, acceleration, de/dt, signal velocity, neighbours.
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(64))]
+pub(super) struct UAcc {
+    pub nd: f64,
+    pub div: f64,
+    pub acc: [f64; 3],
+    pub dedt: f64,
+    pub vsig: f64,
+    pub nn: f64,
+}
+
+/// i's own sums of the one sweep in eight lanes: entry e of a list (the fluid list, then the
+/// walls and images, each from 0) in lane e mod 8.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Own8 {
+    pub nd: [f64; 8],
+    pub div: [f64; 8],
+    pub acc: [[f64; 8]; 3],
+    pub dedt: [f64; 8],
+    pub vsig: [f64; 8],
+}
+
+/// The one sweep's sums of i (at `xi`, moving at `vi`) with `list` (records `soa`) in eight
+/// lanes, where the CPU has them: i's into `own`, and for a fluid list (`fo.side` false) j's
+/// halves into `part[t − start]`, one slot t after another. False where it has not (the caller
+/// then adds up [`terms`] in its scalar loop, to the same bits).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(super) fn sweep(
+    fast: bool,
+    fo: ForceOwn,
+    kc: &KConst,
+    xi: [f64; 3],
+    vi: [f64; 3],
+    list: &[u32],
+    soa: &Soa,
+    own: &mut Own8,
+    part: &mut [UAcc],
+    start: usize,
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if fast && kc.shape != Shape::Wendland1 {
+        if list.is_empty() {
+            return true;
+        }
+        let q = (kc, xi, vi, fo, list, soa);
+        // SAFETY: as in `scan`; every slot of `list` indexes the arrays of `soa`, and `sweep`
+        // checks each fluid slot against `part` before it writes there.
+        unsafe {
+            use x86::{FLUID, SIDE};
+            match (fo.side, fo.visc.is_some()) {
+                (false, false) => x86::sweep::<FLUID, false>(q, own, part, start),
+                (false, true) => x86::sweep::<FLUID, true>(q, own, part, start),
+                (true, false) => x86::sweep::<SIDE, false>(q, own, part, start),
+                (true, true) => x86::sweep::<SIDE, true>(q, own, part, start),
+            }
+        }
+        return true;
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (fast, fo, kc, xi, vi, list, soa, own, part, start);
+    false
+}
+
 /// Kernel shapes f(q) of `kernel.rs` (`Kernel::shape_d`), written out in the eight-lane loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum Shape {
@@ -503,7 +569,7 @@ fn fill(
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{ForceOwn, KConst, Shape, Soa, Terms};
+    use super::{ForceOwn, KConst, Own8, Shape, Soa, Terms, UAcc};
     use std::arch::x86_64::*;
 
     /// Lanes of the last, partial group of eight.
@@ -839,6 +905,115 @@ mod x86 {
             }
             store(&mut out.f, l.f);
             k += 8;
+        }
+    }
+
+    /// Rows `r[k]` of the 8×8 matrix whose columns are `c`: r[k][f] = c[f][k].
+    #[inline(always)]
+    unsafe fn transpose(c: [__m512d; 8]) -> [__m512d; 8] {
+        let a = [
+            _mm512_unpacklo_pd(c[0], c[1]),
+            _mm512_unpackhi_pd(c[0], c[1]),
+            _mm512_unpacklo_pd(c[2], c[3]),
+            _mm512_unpackhi_pd(c[2], c[3]),
+            _mm512_unpacklo_pd(c[4], c[5]),
+            _mm512_unpackhi_pd(c[4], c[5]),
+            _mm512_unpacklo_pd(c[6], c[7]),
+            _mm512_unpackhi_pd(c[6], c[7]),
+        ];
+        // b[0]: lanes 0 and 4 of columns 0–3, b[1]: lanes 2, 6, b[2]: 1, 5, b[3]: 3, 7; b[4..]
+        // the same of columns 4–7.
+        let b = [
+            _mm512_shuffle_f64x2::<0x88>(a[0], a[2]),
+            _mm512_shuffle_f64x2::<0xDD>(a[0], a[2]),
+            _mm512_shuffle_f64x2::<0x88>(a[1], a[3]),
+            _mm512_shuffle_f64x2::<0xDD>(a[1], a[3]),
+            _mm512_shuffle_f64x2::<0x88>(a[4], a[6]),
+            _mm512_shuffle_f64x2::<0xDD>(a[4], a[6]),
+            _mm512_shuffle_f64x2::<0x88>(a[5], a[7]),
+            _mm512_shuffle_f64x2::<0xDD>(a[5], a[7]),
+        ];
+        [
+            _mm512_shuffle_f64x2::<0x88>(b[0], b[4]),
+            _mm512_shuffle_f64x2::<0x88>(b[2], b[6]),
+            _mm512_shuffle_f64x2::<0x88>(b[1], b[5]),
+            _mm512_shuffle_f64x2::<0x88>(b[3], b[7]),
+            _mm512_shuffle_f64x2::<0xDD>(b[0], b[4]),
+            _mm512_shuffle_f64x2::<0xDD>(b[2], b[6]),
+            _mm512_shuffle_f64x2::<0xDD>(b[1], b[5]),
+            _mm512_shuffle_f64x2::<0xDD>(b[3], b[7]),
+        ]
+    }
+
+    /// The arguments of [`sweep`]: constants, i's position, velocity and force values, the
+    /// list, the records.
+    pub(super) type SweepQuery<'a> = (&'a KConst, [f64; 3], [f64; 3], ForceOwn, &'a [u32], &'a Soa);
+
+    /// [`super::sweep`] of a non-empty list: the scalar loops' sums lane by lane — i's of
+    /// entry e in lane e mod 8, j's (FLUID) one slot after another as their rows.
+    #[target_feature(enable = "avx512f,avx512vl")]
+    pub(super) unsafe fn sweep<const FORCE: u8, const VISC: bool>(
+        (kc, xi, vi, fo, list, soa): SweepQuery,
+        own: &mut Own8,
+        part: &mut [UAcc],
+        start: usize,
+    ) {
+        let set = |v: f64| _mm512_set1_pd(v);
+        let (zero, one) = (set(0.0), set(1.0));
+        let b = [set(xi[0]), set(xi[1]), set(xi[2])];
+        let bv = [set(vi[0]), set(vi[1]), set(vi[2])];
+        let mi = set(fo.m);
+        let ld = |a: &[f64; 8]| _mm512_loadu_pd(a.as_ptr());
+        let (mut nd, mut div, mut de, mut vs) =
+            (ld(&own.nd), ld(&own.div), ld(&own.dedt), ld(&own.vsig));
+        let mut acc = [ld(&own.acc[0]), ld(&own.acc[1]), ld(&own.acc[2])];
+        let n = list.len();
+        let mut k = 0usize;
+        while k < n {
+            let m = lanes(n - k);
+            let idx = _mm256_maskz_loadu_epi32(m, list.as_ptr().add(k) as *const i32);
+            let l = lane::<false, FORCE, VISC>(kc, b, bv, &fo, idx, soa);
+            // The force terms where r² ≠ 0 (`!=`: true for a NaN too).
+            let nz = _mm512_mask_cmp_pd_mask::<_CMP_NEQ_UQ>(m, l.r2, zero);
+            nd = _mm512_mask_add_pd(nd, m, nd, l.w);
+            // `DAcc::fluid_half`: m_j (F v_ij·x_ij); `DAcc::side_pair`: (m_j F) v_ij·x_ij.
+            let dv = if FORCE == FLUID {
+                _mm512_mul_pd(l.mj, _mm512_mul_pd(l.f, l.vd))
+            } else {
+                _mm512_mul_pd(_mm512_mul_pd(l.mj, l.f), l.vd)
+            };
+            div = _mm512_mask_add_pd(div, m, div, dv);
+            for c in 0..3 {
+                acc[c] = _mm512_mask_sub_pd(acc[c], nz, acc[c], l.fi[c]);
+            }
+            de = _mm512_mask_add_pd(de, nz, de, l.ei);
+            // `if vs > v_sig { v_sig = vs }`: MAX(vs, v_sig) is vs where vs > v_sig, else v_sig.
+            vs = _mm512_mask_max_pd(vs, nz, l.vs, vs);
+            if FORCE == FLUID {
+                // j's halves (`UAcc::fluid_density`, `FAcc::fluid_terms`) as rows of UAcc.
+                let dj = _mm512_mul_pd(mi, _mm512_mul_pd(l.f, l.vd));
+                let rows = transpose([l.w, dj, l.fj[0], l.fj[1], l.fj[2], l.ej, l.vs, one]);
+                for (j, row) in rows.iter().enumerate().take((n - k).min(8)) {
+                    let t = *list.get_unchecked(k + j) as usize - start;
+                    assert!(t < part.len(), "pair slot outside the block's window");
+                    let p = part.as_mut_ptr().add(t) as *mut f64;
+                    let cur = _mm512_load_pd(p);
+                    let sum = _mm512_add_pd(cur, *row);
+                    // Lane 6 (v_sig) the maximum, the rest sums; r² = 0: density terms only.
+                    let new = _mm512_mask_blend_pd(0x40, sum, _mm512_max_pd(*row, cur));
+                    let keep = if nz >> j & 1 == 1 { 0xFF } else { 0x83 };
+                    _mm512_mask_store_pd(p, keep, new);
+                }
+            }
+            k += 8;
+        }
+        let st = |a: &mut [f64; 8], v: __m512d| _mm512_storeu_pd(a.as_mut_ptr(), v);
+        st(&mut own.nd, nd);
+        st(&mut own.div, div);
+        st(&mut own.dedt, de);
+        st(&mut own.vsig, vs);
+        for c in 0..3 {
+            st(&mut own.acc[c], acc[c]);
         }
     }
 }
