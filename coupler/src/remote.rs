@@ -22,6 +22,8 @@ pub struct ProcessLauncher {
     prefix: RunPrefix,
     run_id: u64,
     step_timeout: Duration,
+    /// The CPU the coupler's thread and the fluid share, and the thread's CPU set before.
+    co_located: Option<(usize, libc::cpu_set_t)>,
 }
 
 impl ProcessLauncher {
@@ -36,6 +38,7 @@ impl ProcessLauncher {
             prefix,
             run_id,
             step_timeout: Duration::from_secs_f64(step_timeout_seconds.clamp(0.1, 86_400.0)),
+            co_located: None,
         }
     }
 
@@ -66,6 +69,16 @@ impl ProcessLauncher {
             // Own process group: a Ctrl-C at the terminal reaches only the coupler, which then
             // stops the participants in order.
             .process_group(0);
+        if let (Some((_, before)), false) = (self.co_located, role == Role::Fluid) {
+            // A child inherits the spawning thread's CPU set: only the fluid keeps the one CPU.
+            // SAFETY: sched_setaffinity is a plain system call, safe between fork and exec.
+            unsafe {
+                cmd.pre_exec(move || {
+                    affinity::set(&before);
+                    Ok(())
+                });
+            }
+        }
         let child = cmd.spawn().map_err(|e| RunError::Link {
             role,
             step: 0,
@@ -146,7 +159,29 @@ impl crate::run::Launcher for ProcessLauncher {
         }
     }
 
+    fn co_locate(&mut self) -> Option<String> {
+        let before = affinity::get()?;
+        let allowed = affinity::count(&before);
+        if allowed < 2 || self.co_located.is_some() {
+            return None;
+        }
+        // Threads started later inherit the set: start rayon's global pool on all CPUs first.
+        let _ = rayon::current_num_threads();
+        let cpu = affinity::current_cpu().filter(|&c| affinity::has(&before, c))?;
+        if !affinity::set(&affinity::only(cpu)) {
+            return None;
+        }
+        self.co_located = Some((cpu, before));
+        Some(format!(
+            "processes: the coupler and fluid-proc share CPU {cpu} (a serial fluid and the coupler take turns every step: a hand-over is a switch on one CPU, not the wake-up of an idle one); the structure process keeps the other {} CPU(s) (run.co_locate)",
+            allowed - 1
+        ))
+    }
+
     fn finish(&mut self) {
+        if let Some((_, before)) = self.co_located.take() {
+            affinity::set(&before);
+        }
         if let Err(e) = cleanup_prefix(&self.prefix) {
             eprintln!(
                 "coupler: shared memory of run {} not fully removed: {e}",
@@ -382,5 +417,52 @@ impl Endpoint for Remote {
 impl Drop for Remote {
     fn drop(&mut self) {
         self.reap(Duration::from_millis(100));
+    }
+}
+
+/// The CPU set of the calling thread (Linux `sched_*affinity`).
+mod affinity {
+    use libc::{cpu_set_t, CPU_COUNT, CPU_ISSET, CPU_SET, CPU_SETSIZE, CPU_ZERO};
+    use std::mem::{size_of, zeroed};
+
+    pub fn get() -> Option<cpu_set_t> {
+        // SAFETY: a zeroed cpu_set_t is valid; the call writes at most its size.
+        unsafe {
+            let mut set: cpu_set_t = zeroed();
+            (libc::sched_getaffinity(0, size_of::<cpu_set_t>(), &mut set) == 0).then_some(set)
+        }
+    }
+
+    /// Sets the calling thread's CPU set; false if refused.
+    pub fn set(set: &cpu_set_t) -> bool {
+        // SAFETY: reads the set only.
+        unsafe { libc::sched_setaffinity(0, size_of::<cpu_set_t>(), set) == 0 }
+    }
+
+    pub fn count(set: &cpu_set_t) -> usize {
+        // SAFETY: reads the set only.
+        unsafe { CPU_COUNT(set) as usize }
+    }
+
+    pub fn has(set: &cpu_set_t, cpu: usize) -> bool {
+        // SAFETY: the index is checked against the set's size.
+        cpu < CPU_SETSIZE as usize && unsafe { CPU_ISSET(cpu, set) }
+    }
+
+    pub fn only(cpu: usize) -> cpu_set_t {
+        // SAFETY: as in `get`; `cpu` is below CPU_SETSIZE (checked by `has`).
+        unsafe {
+            let mut set: cpu_set_t = zeroed();
+            CPU_ZERO(&mut set);
+            CPU_SET(cpu, &mut set);
+            set
+        }
+    }
+
+    /// The CPU the calling thread runs on now.
+    pub fn current_cpu() -> Option<usize> {
+        // SAFETY: no arguments.
+        let c = unsafe { libc::sched_getcpu() };
+        (c >= 0).then_some(c as usize)
     }
 }

@@ -108,6 +108,11 @@ pub trait Launcher {
         model: &str,
         command: Option<&str>,
     ) -> Result<Box<dyn Endpoint>, RunError>;
+    /// Before the fluid is launched: run it on the coupler's CPU if the launcher can (see
+    /// `run.co_locate`); a line for the run plan if it does.
+    fn co_locate(&mut self) -> Option<String> {
+        None
+    }
     /// Called at the very end (clean or not): remove shared memory etc.
     fn finish(&mut self) {}
 }
@@ -267,6 +272,13 @@ fn run_inner(
     let mut plan = Vec::new();
 
     // Participants: structure first (its mesh is authoritative for the contact search).
+    let fluid_serial = match built.fluid.scheme.threads {
+        0 => built.fluid.particles.len() < fluid::solver::AUTO_SERIAL_BELOW,
+        t => t == 1,
+    };
+    if scene.run.co_locate && fluid_serial {
+        plan.extend(launcher.co_locate());
+    }
     session.endpoints.push(launcher.fluid()?);
     let structure_command = opts
         .structure_command

@@ -62,6 +62,11 @@ pub struct Run {
     pub history_every: u64,
     /// Steps between ParaView frames (0: none besides the first and last).
     pub vtk_every: u64,
+    /// Three processes with a serial fluid: run `fluid-proc` on the coupler's CPU. The two
+    /// take turns every step, so a hand-over is a switch on one CPU instead of waking an idle
+    /// one (tens of µs on a virtual machine); the structure keeps the other CPUs. No effect on
+    /// the results.
+    pub co_locate: bool,
 }
 
 impl Default for Run {
@@ -71,6 +76,7 @@ impl Default for Run {
             dt: 1.0e-6,
             history_every: 10,
             vtk_every: 500,
+            co_locate: true,
         }
     }
 }
