@@ -558,7 +558,9 @@ fn run_inner(
             }
         }
         let tx = Instant::now();
-        for (i, ep) in session.endpoints.iter_mut().enumerate() {
+        // The structure first: a fluid on the coupler's CPU (run.co_locate) may take the CPU
+        // as soon as it is told, and the structure would then wait for it.
+        for (i, ep) in session.endpoints.iter_mut().enumerate().rev() {
             ep.start_step(&inputs[i])?;
         }
         for (i, ep) in session.endpoints.iter_mut().enumerate() {
