@@ -138,6 +138,14 @@ impl simd::Own8 {
     }
 }
 
+/// `f` with the signature that ties the rows it returns to the terms it is lent.
+fn lend<F>(f: F) -> F
+where
+    F: for<'a> Fn(simd::ForceOwn, &[u32], &Soa, &'a mut Terms) -> Rows<'a>,
+{
+    f
+}
+
 /// The force sums of the other particle of a pair, wherever they are kept.
 struct FView<'a> {
     acc: &'a mut [f64; 3],
@@ -912,19 +920,23 @@ fn both_with<const VISC: bool, const COND: bool>(
                                 let count = 1 + (list.len() + side.len()) as u32;
                                 (dn, fo) = o8.split(count);
                             } else {
+                                // The scalar loops on the stored terms.
+                                let terms = lend(|own, list, soa, tm| {
+                                    simd::terms(
+                                        fast,
+                                        false,
+                                        true,
+                                        Some(own),
+                                        &kc,
+                                        xi,
+                                        vi,
+                                        list,
+                                        soa,
+                                        tm,
+                                    )
+                                });
                                 own.side = false;
-                                let tr = simd::terms(
-                                    fast,
-                                    false,
-                                    true,
-                                    Some(own),
-                                    &kc,
-                                    xi,
-                                    vi,
-                                    list,
-                                    soa_f,
-                                    &mut *tm,
-                                );
+                                let tr = terms(own, list, soa_f, &mut *tm);
                                 for (e, &t) in list.iter().enumerate() {
                                     let other = &mut part[t as usize - start];
                                     dn[e & 7].fluid_half(&tr, e);
@@ -934,18 +946,7 @@ fn both_with<const VISC: bool, const COND: bool>(
                                     }
                                 }
                                 own.side = true;
-                                let tr = simd::terms(
-                                    fast,
-                                    false,
-                                    true,
-                                    Some(own),
-                                    &kc,
-                                    xi,
-                                    vi,
-                                    side,
-                                    soa_w,
-                                    &mut *tm,
-                                );
+                                let tr = terms(own, side, soa_w, &mut *tm);
                                 for e in 0..side.len() {
                                     dn[e & 7].side_pair::<false>(&tr, e);
                                     if tr.r2[e] != 0.0 {

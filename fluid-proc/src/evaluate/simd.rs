@@ -462,27 +462,10 @@ pub(super) fn terms<'t>(
     soa: &Soa,
     out: &'t mut Terms,
 ) -> Rows<'t> {
-    fill(fast, curl, geo, force, kc, xi, vi, list, soa, out);
-    out.rows(list.len(), curl, geo, force.is_some())
-}
-
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn fill(
-    fast: bool,
-    curl: bool,
-    geo: bool,
-    force: Option<ForceOwn>,
-    kc: &KConst,
-    xi: [f64; 3],
-    vi: [f64; 3],
-    list: &[u32],
-    soa: &Soa,
-    out: &mut Terms,
-) {
-    out.size(list.len(), curl, geo, force.is_some());
+    let n = list.len();
+    out.size(n, curl, geo, force.is_some());
     if list.is_empty() {
-        return;
+        return out.rows(0, curl, geo, force.is_some());
     }
     #[cfg(target_arch = "x86_64")]
     if fast && kc.shape != Shape::Wendland1 {
@@ -497,7 +480,7 @@ fn fill(
                 side: false,
                 visc: None,
             });
-            let q = (kc, xi, vi, fo, list, soa, out);
+            let q = (kc, xi, vi, fo, list, soa, &mut *out);
             use x86::{FLUID, NONE, SIDE};
             match (curl, geo, force.map(|f| (f.side, f.visc.is_some()))) {
                 (true, _, _) => x86::terms::<true, false, NONE, false>(q),
@@ -509,7 +492,7 @@ fn fill(
                 (false, true, Some((true, true))) => x86::terms::<false, true, SIDE, true>(q),
             }
         }
-        return;
+        return out.rows(n, curl, geo, force.is_some());
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = fast; // only the x86-64 build has the eight-lane loops
@@ -565,6 +548,7 @@ fn fill(
             out.vs[k] = fo.c + soa.c[t] - fo.beta_sig * w.min(0.0);
         }
     }
+    out.rows(n, curl, geo, force.is_some())
 }
 
 #[cfg(target_arch = "x86_64")]
