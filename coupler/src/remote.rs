@@ -466,3 +466,33 @@ mod affinity {
         (c >= 0).then_some(c as usize)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::run::Launcher;
+
+    #[test]
+    fn co_locating_pins_the_thread_to_one_cpu_and_finish_gives_its_set_back() {
+        let before = affinity::get().expect("the thread's CPU set");
+        let n = affinity::count(&before);
+        let mut l = ProcessLauncher::new(10.0);
+        let line = l.co_locate();
+        if n < 2 {
+            assert!(line.is_none(), "one CPU: nothing to share");
+            return;
+        }
+        let line = line.expect("two or more CPUs: the fluid shares the coupler's");
+        let pinned = affinity::get().unwrap();
+        assert_eq!(affinity::count(&pinned), 1);
+        let cpu = l.co_located.unwrap().0;
+        assert!(affinity::has(&pinned, cpu) && affinity::has(&before, cpu));
+        assert!(line.contains(&format!("CPU {cpu}")), "{line}");
+        assert!(l.co_locate().is_none(), "a second call changes nothing");
+        l.finish();
+        let after = affinity::get().unwrap();
+        assert_eq!(affinity::count(&after), n);
+        assert!((0..libc::CPU_SETSIZE as usize)
+            .all(|c| affinity::has(&after, c) == affinity::has(&before, c)));
+    }
+}

@@ -428,7 +428,28 @@ pub fn jitter(c: &Config) -> Outcome {
         &c.integrator
     })
     .unwrap_or(Integrator::Rk4);
-    let mut setup = fv::paper_tank(integ);
+    // `kernel` and the override `h_dx=<h/dx>` (default the paper's cubic spline at 1.2 dx).
+    let k = match c.kernel.as_str() {
+        "-" => Ok(KernelKind::CubicSpline),
+        name => kernel(name),
+    };
+    let h_dx = c
+        .overrides
+        .iter()
+        .find_map(|o| o.strip_prefix("h_dx=").map(|v| v.parse::<f64>()))
+        .unwrap_or(Ok(1.2));
+    let (k, h_dx) = match (k, h_dx) {
+        (Ok(k), Ok(h)) if (1.0..=4.0).contains(&h) => (k, h),
+        (Err(e), _) => return Outcome::failed("failed", e, metric),
+        _ => {
+            return Outcome::failed(
+                "failed",
+                "override h_dx: allowed a number in [1, 4]".to_string(),
+                metric,
+            )
+        }
+    };
+    let mut setup = fv::rest_tank(integ, k, h_dx);
     let dx = 4.501e-3;
     let mut state = 0x9e37_79b9_7f4a_7c15u64;
     let n = 6usize;

@@ -28,6 +28,8 @@ pub const AXES: &[(&str, &str)] = &[
     ("penalty", "paper scene, penalty constant ε over four decades at dt = 1 µs"),
     ("jitter", "rest tank, lattice jittered by ±a·dx per axis"),
     ("clump", "rest tank, lattice pairs pulled together by a·dx"),
+    ("jitter-wendland", "as jitter, Wendland C2 at h = 2 dx (its transverse lattice mode is neutral)"),
+    ("clump-wendland", "as clump, Wendland C2 at h = 2 dx"),
     ("long-run", "closed tank at rest (tube.enabled=false), three processes, number of steps"),
     ("film-thickness", "paper scene, film thickness 50 µm × f"),
     ("film-young", "paper scene, Young's modulus 3 GPa × f"),
@@ -159,6 +161,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
     let steps = if quick { 100 } else { 3000 };
     let geo =
         |lo: f64, f: f64, n: usize| (0..n).map(|i| lo * f.powi(i as i32)).collect::<Vec<f64>>();
+    let wendland = axis.ends_with("-wendland");
     match axis {
         "pressure-ratio" => AxisPlan {
             unit: "× 100 kPa",
@@ -262,7 +265,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                 paper("penalty", steps, vec![format!("contact.penalty={eps:e}")])
             }),
         },
-        "jitter" => AxisPlan {
+        "jitter" | "jitter-wendland" => AxisPlan {
             unit: "× dx",
             direction: "up",
             values: if quick {
@@ -272,13 +275,13 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
             },
             bisect: 0,
             make: Box::new(move |a| {
-                let mut c = Config::new("jitter", "stress", "jitter");
+                let mut c = rest_tank(wendland, "jitter");
                 c.param = a.max(1e-12);
                 c.steps = if quick { 200 } else { 5000 };
                 c
             }),
         },
-        "clump" => AxisPlan {
+        "clump" | "clump-wendland" => AxisPlan {
             unit: "× dx",
             direction: "up",
             values: if quick {
@@ -288,7 +291,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
             },
             bisect: 0,
             make: Box::new(move |a| {
-                let mut c = Config::new("jitter", "stress", "clump");
+                let mut c = rest_tank(wendland, "clump");
                 c.param = -a;
                 c.steps = if quick { 200 } else { 5000 };
                 c
@@ -635,6 +638,18 @@ pub fn run_axis(o: &StressOptions, axis: &str) -> AxisResult {
 }
 
 /// The solvers' predicted limit along an axis, from what the runs reported.
+/// The rest-tank trial of the `jitter`/`clump` axes (label `label`): the paper's cubic spline at
+/// h = 1.2 dx, or (`wendland`, the `-wendland` axes) Wendland C2 at h = 2 dx.
+fn rest_tank(wendland: bool, label: &str) -> Config {
+    let mut c = Config::new("jitter", "stress", label);
+    if wendland {
+        c.label = format!("{label} wendland-c2 h=2dx");
+        c.kernel = "wendland-c2".into();
+        c.overrides.push("h_dx=2".into());
+    }
+    c
+}
+
 fn predicted(axis: &str, trials: &[Trial]) -> (Option<f64>, String) {
     let first = |key: &str| {
         trials
@@ -694,8 +709,12 @@ fn predicted(axis: &str, trials: &[Trial]) -> (Option<f64>, String) {
                 ),
             )
         }
-        "jitter" => (Some(0.5), "a jitter of ±0.5 dx lets two particles coincide".into()),
-        "clump" => (Some(1.0), "pulled together by 1 dx two particles coincide".into()),
+        "jitter" | "jitter-wendland" => {
+            (Some(0.5), "a jitter of ±0.5 dx lets two particles coincide".into())
+        }
+        "clump" | "clump-wendland" => {
+            (Some(1.0), "pulled together by 1 dx two particles coincide".into())
+        }
         "pressure-ratio" => (
             None,
             format!(

@@ -57,6 +57,12 @@ impl SchemeChoice {
 /// The paper's tank at rest (SPEC §5): 6×6×6 particles at dx = 4.501 mm in the 27.01 mm cube,
 /// h = 1.2 dx, 3 wall layers, 100 kPa, 293.15 K, air; e0 = p/((κ − 1) ρ0).
 pub fn paper_tank(integrator: Integrator) -> FluidSetup {
+    rest_tank(integrator, KernelKind::CubicSpline, 1.2)
+}
+
+/// The paper's tank with another kernel and h = `h_dx`·dx: as many wall layers as the
+/// support needs (3 for the paper's 1.2 dx, whose third lies beyond it).
+pub fn rest_tank(integrator: Integrator, kernel: KernelKind, h_dx: f64) -> FluidSetup {
     let dx = 4.501e-3;
     let n = 6;
     let edge = n as f64 * dx;
@@ -79,7 +85,8 @@ pub fn paper_tank(integrator: Integrator) -> FluidSetup {
             internal_energy: e0,
         })
         .collect();
-    let walls = box_walls(min, max, dx, 3, &[])
+    let layers = ((2.0 * h_dx).ceil() as u32).max(3);
+    let walls = box_walls(min, max, dx, layers, &[])
         .into_iter()
         .map(|w| WallParticle {
             position: w.position,
@@ -96,7 +103,10 @@ pub fn paper_tank(integrator: Integrator) -> FluidSetup {
             kappa,
             gas_constant: r_gas,
         },
-        scheme: SchemeChoice::Paper.scheme(1.2 * dx, integrator),
+        scheme: Scheme {
+            kernel,
+            ..SchemeChoice::Paper.scheme(h_dx * dx, integrator)
+        },
         particles,
         walls,
         periodic: [None; 3],
