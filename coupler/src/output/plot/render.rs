@@ -45,7 +45,7 @@ const SHAPES: [Shape; 4] = [
 /// Colour of emphasised series (a Pareto front): stands apart from every palette colour.
 pub const EMPHASIS: Rgb = [20, 20, 20];
 const WHITE: Rgb = [255, 255, 255];
-const TEXT: Rgb = [34, 34, 34];
+pub(super) const TEXT: Rgb = [34, 34, 34];
 const FRAME: Rgb = [68, 68, 68];
 const GRID: Rgb = [225, 225, 225];
 const GRID_MINOR: Rgb = [242, 242, 242];
@@ -384,9 +384,13 @@ pub fn render(plot: &Plot, width: u32, height: u32) -> io::Result<Image> {
     // Title, axis labels.
     let mid_x = (area.x0 + area.x1) / 2;
     if !plot.title.is_empty() {
-        let tw = i64::from(font::text_width(&plot.title, title_scale));
+        // A title too long for the double size is drawn at the labels' size.
+        let fits =
+            |sc: u32| i64::from(font::text_width(&plot.title, sc)) <= i64::from(width) - 2 * pad;
+        let sc = if fits(title_scale) { title_scale } else { s };
+        let tw = i64::from(font::text_width(&plot.title, sc));
         let tx = (mid_x - tw / 2).clamp(pad, (i64::from(width) - tw - pad).max(pad));
-        canvas.text(tx, pad, &plot.title, title_scale, TEXT, false);
+        canvas.text(tx, pad, &plot.title, sc, TEXT, false);
     }
     if !plot.x_label.is_empty() {
         let tw = i64::from(font::text_width(&plot.x_label, s));

@@ -141,3 +141,22 @@ fn png_file_decodes_to_the_rendered_image() {
     assert!(!dir.join("tiny.png").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_title_too_long_for_the_double_size_stays_inside_the_image() {
+    let mut plot = base();
+    plot.series
+        .push(Series::line("a", vec![(0.0, 0.0), (1.0, 1.0)]));
+    // 100 characters: 1600 px at the title's double size, 800 px at the labels' size.
+    plot.title = "t".repeat(50) + &"w".repeat(50);
+    let img = render(&plot, 1000, 650).unwrap();
+    let [_, y0, _, _] = img.plot_area;
+    // The title's band (above the axes): its rightmost text pixel leaves the right margin.
+    let right = (0..y0)
+        .flat_map(|y| (0..img.width).map(move |x| (x, y)))
+        .filter(|&(x, y)| img.pixel(x, y) == render::TEXT)
+        .map(|(x, _)| x)
+        .max()
+        .expect("the title is drawn");
+    assert!(right < 1000 - 12, "title reaches x = {right}");
+}
