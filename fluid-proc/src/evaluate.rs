@@ -220,6 +220,10 @@ pub struct Workspace {
     /// The density and force sums in two passes even where one sweep serves (`pairs::fused`:
     /// the reference the sweep is tested against, the same bits).
     pub unfused: bool,
+    /// Every fluid particle's walls searched afresh at every evaluation instead of filtered
+    /// from the candidates kept while it moves less than a skin (the reference the kept
+    /// candidates are tested against: the same bits).
+    pub fresh_walls: bool,
 }
 
 /// Fixed h and not told to gather: the pair passes.

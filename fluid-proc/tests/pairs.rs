@@ -3,6 +3,7 @@
 //! another order, so equal to round-off — and their bits on one and two threads.
 
 mod common;
+use fluid::evaluate::Workspace;
 use fluid::setup::*;
 use fluid::solver::Solver;
 use fluid::verification::{paper_tank, SchemeChoice};
@@ -176,11 +177,12 @@ fn the_eight_lane_loops_give_the_bits_of_the_scalar_loops() {
     }
 }
 
-/// Everything an evaluation returns after three RK4 steps, as bits.
-fn rates_after_three_steps(setup: &FluidSetup, unfused: bool) -> Vec<Vec<u64>> {
+/// Everything an evaluation returns after `steps` steps, as bits (`set`: the workspace's
+/// switches).
+fn rates_after(setup: &FluidSetup, steps: usize, set: impl Fn(&mut Workspace)) -> Vec<Vec<u64>> {
     let mut solver = Solver::new(setup).unwrap();
-    solver.ws.unfused = unfused;
-    for _ in 0..3 {
+    set(&mut solver.ws);
+    for _ in 0..steps {
         solver.advance(&[], &[]).unwrap();
     }
     let (c, e) = (&solver.run.cur, &solver.run.eval);
@@ -204,6 +206,27 @@ fn rates_after_three_steps(setup: &FluidSetup, unfused: bool) -> Vec<Vec<u64>> {
     out.push(e.neighbours.iter().map(|&n| n as u64).collect());
     out.push(vec![e.dt_stable.to_bits()]);
     out
+}
+
+#[test]
+fn kept_wall_candidates_give_the_bits_of_fresh_searches() {
+    // Forty RK4 steps of the stirred tank (up to ≈50 m/s: 2 mm, past the 0.2 h skin): the
+    // walls filtered from kept candidates, and refreshed as particles move out of the skin,
+    // against every evaluation searching its walls afresh; one sweep and two passes.
+    for setup in [moving_tank(|_| {}), moving_tank(viscous_only)] {
+        for unfused in [false, true] {
+            let kept = rates_after(&setup, 40, |w| w.unfused = unfused);
+            let fresh = rates_after(&setup, 40, |w| {
+                w.unfused = unfused;
+                w.fresh_walls = true;
+            });
+            assert!(
+                kept == fresh,
+                "{}: kept wall candidates changed the bits",
+                setup.scene
+            );
+        }
+    }
 }
 
 #[test]
@@ -240,7 +263,7 @@ fn one_sweep_gives_the_bits_of_the_two_passes() {
         moving_tank(viscous_only),
     ] {
         assert!(
-            rates_after_three_steps(&setup, false) == rates_after_three_steps(&setup, true),
+            rates_after(&setup, 3, |_| {}) == rates_after(&setup, 3, |w| w.unfused = true),
             "{}: one sweep and two passes differ",
             setup.scene
         );

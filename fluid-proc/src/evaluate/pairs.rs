@@ -195,7 +195,32 @@ pub(super) struct PairWork {
     fpart: Vec<Vec<FAcc>>,
     /// Both passes' partial sums in one sweep ([`both`]).
     upart: Vec<Vec<UAcc>>,
+    /// Walls alone: per fluid particle (by index), the walls within the support and a skin of
+    /// where it was when they were found ([`Near`]), for this (cell size bits, number of
+    /// walls, support bits).
+    near: Vec<Near>,
+    near_key: Option<(u64, usize, u64)>,
 }
+
+/// The walls (slots of `grid_w`, ascending) within the support plus [`SKIN`] of `at`.
+#[derive(Debug, Clone)]
+struct Near {
+    at: [f64; 3],
+    cand: Vec<u32>,
+}
+
+impl Default for Near {
+    fn default() -> Near {
+        Near {
+            at: [f64::NAN; 3],
+            cand: Vec::new(),
+        }
+    }
+}
+
+/// The skin of the kept wall candidates, in h: a particle that moved less than this since its
+/// walls were found has every wall now within its support among them.
+const SKIN: f64 = 0.2;
 
 /// Block size and forward window for `n` fluid slots of `grid`, query radius `radius`.
 fn blocks(grid: &Grid, n: usize, radius: f64) -> (usize, usize) {
@@ -293,13 +318,61 @@ pub(super) fn prepare(
     let order_w = &grid_w.order;
     let walls = !phys.wall_used.is_empty();
     let kc = simd::KConst::new(&phys.kernel, &phys.kernel.at(h));
+    // Walls alone (their grid kept): each particle's walls within its support and a skin are
+    // kept while it stays within the skin of where they were found (the RK4 stages and the
+    // next steps), and its side list is those within the support — a fresh scan's list in the
+    // same (slot) order, since the scan too meets the walls in slot order.
+    let keep = ws.ghosts.is_empty() && !ws.fresh_walls;
+    if keep {
+        let key = (cell.to_bits(), phys.wall_used.len(), rad.to_bits());
+        if pw.near_key != Some(key) || pw.near.len() != n {
+            pw.near.clear();
+            pw.near.resize_with(n, Near::default);
+            pw.near_key = Some(key);
+        }
+        let skin = SKIN * h;
+        // Found within rad + 1.01 skin: a margin over the rounding of the moved distance.
+        let (far, skin2) = (rad + 1.01 * skin, skin * skin);
+        let refresh = |i: usize, nb: &mut Near| {
+            let xi = stage.x[i];
+            let d = [xi[0] - nb.at[0], xi[1] - nb.at[1], xi[2] - nb.at[2]];
+            if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= skin2 {
+                return; // NaN (never found) fails the test too
+            }
+            nb.at = xi;
+            let mut c = 0;
+            grid_w.for_each_row_within(xi, far, |r| {
+                c = simd::scan(fast, xi, r, soa_w, far * far, &mut nb.cand, c)
+            });
+        };
+        match pool {
+            Some(p) if n >= PARALLEL_MIN => p.install(|| {
+                pw.near
+                    .par_iter_mut()
+                    .with_min_len(64)
+                    .enumerate()
+                    .for_each(|(i, nb)| refresh(i, nb))
+            }),
+            _ => pw
+                .near
+                .iter_mut()
+                .enumerate()
+                .for_each(|(i, nb)| refresh(i, nb)),
+        }
+    }
+    let near = &pw.near;
     let side_of = |s: usize, sl: &mut Nbrs| {
-        let xi = stage.x[grid_a.order[s] as usize];
-        sl.slot.clear();
-        let mut c = 0;
-        grid_w.for_each_row_within(xi, rad, |r| {
-            c = simd::scan(fast, xi, r, soa_w, rl2, &mut sl.slot, c)
-        });
+        let i = grid_a.order[s] as usize;
+        let xi = stage.x[i];
+        if keep {
+            simd::filter(fast, xi, &near[i].cand, soa_w, rl2, &mut sl.slot);
+        } else {
+            sl.slot.clear();
+            let mut c = 0;
+            grid_w.for_each_row_within(xi, rad, |r| {
+                c = simd::scan(fast, xi, r, soa_w, rl2, &mut sl.slot, c)
+            });
+        }
         if walls {
             simd::shepard(fast, &kc, xi, &sl.slot, soa_w, &mut sl.w);
         }

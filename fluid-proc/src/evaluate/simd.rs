@@ -414,6 +414,36 @@ pub(super) fn scan(
     n + k
 }
 
+/// The slots of `list` closer to `xi` than √`rl2` (r² < rl2, computed as [`scan`] does), in
+/// order, into `out`.
+#[inline(always)]
+pub(super) fn filter(
+    fast: bool,
+    xi: [f64; 3],
+    list: &[u32],
+    soa: &Soa,
+    rl2: f64,
+    out: &mut Vec<u32>,
+) {
+    out.clear();
+    out.reserve(list.len());
+    #[cfg(target_arch = "x86_64")]
+    if fast {
+        // SAFETY: as in `scan`; every slot of `list` indexes the arrays of `soa`, at most
+        // `list.len()` slots are stored, within the capacity, and `set_len` covers those.
+        unsafe {
+            let k = x86::filter(xi, list, soa, rl2, out.as_mut_ptr());
+            out.set_len(k);
+        }
+        return;
+    }
+    out.extend(list.iter().copied().filter(|&t| {
+        let t = t as usize;
+        let d = [xi[0] - soa.x[t], xi[1] - soa.y[t], xi[2] - soa.z[t]];
+        d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < rl2
+    }));
+}
+
 /// The kernel W(r) of `xi` and each slot of `list` as [`Kernel::w_at`] computes it (r = √r²:
 /// the weights of the walls' Shepard sums), into `out`.
 #[inline(always)]
@@ -598,6 +628,34 @@ mod x86 {
             _mm256_mask_compressstoreu_epi32(out.add(k) as *mut i32, near, idx);
             k += near.count_ones() as usize;
             s += 8;
+        }
+        k
+    }
+
+    #[target_feature(enable = "avx512f,avx512vl")]
+    pub(super) unsafe fn filter(
+        xi: [f64; 3],
+        list: &[u32],
+        soa: &Soa,
+        rl2: f64,
+        out: *mut u32,
+    ) -> usize {
+        let b = [
+            _mm512_set1_pd(xi[0]),
+            _mm512_set1_pd(xi[1]),
+            _mm512_set1_pd(xi[2]),
+        ];
+        let lim = _mm512_set1_pd(rl2);
+        let n = list.len();
+        let (mut k, mut e) = (0usize, 0usize);
+        while e < n {
+            let m = lanes(n - e);
+            let idx = _mm256_maskz_loadu_epi32(m, list.as_ptr().add(e) as *const i32);
+            let (_, r2) = separation(b, idx, soa);
+            let near = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(m, r2, lim);
+            _mm256_mask_compressstoreu_epi32(out.add(k) as *mut i32, near, idx);
+            k += near.count_ones() as usize;
+            e += 8;
         }
         k
     }
