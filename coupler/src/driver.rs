@@ -81,7 +81,9 @@ pub trait Endpoint {
 pub struct InProcess<P: Participant> {
     participant: P,
     report_box: Option<Aabb>,
-    step_started: Option<Instant>,
+    /// Seconds the last `start_step` took (its advance): in one process the participants
+    /// advance one after the other, so each one's compute is timed on its own.
+    advanced: Option<f64>,
 }
 
 impl<P: Participant> InProcess<P> {
@@ -89,7 +91,7 @@ impl<P: Participant> InProcess<P> {
         InProcess {
             participant,
             report_box: None,
-            step_started: None,
+            advanced: None,
         }
     }
 
@@ -144,17 +146,14 @@ impl<P: Participant> Endpoint for InProcess<P> {
         self.participant
             .advance(input)
             .map_err(|e| self.error(input.step, e))?;
-        self.step_started = Some(t0);
+        self.advanced = Some(t0.elapsed().as_secs_f64());
         Ok(())
     }
 
     fn finish_step(&mut self, step: u64, out: &mut StateReport) -> Result<(), RunError> {
+        let t0 = Instant::now();
         self.participant.report(self.report_box.as_ref(), out);
-        out.compute_seconds = self
-            .step_started
-            .take()
-            .map(|t| t.elapsed().as_secs_f64())
-            .unwrap_or(0.0);
+        out.compute_seconds = self.advanced.take().unwrap_or(0.0) + t0.elapsed().as_secs_f64();
         check_report_step(self.role(), &self.solver(), step, out)
     }
 

@@ -62,6 +62,14 @@ fn three_processes_equal_in_process_bit_for_bit() {
     let (sa, sb) = (summary(&a), summary(&b));
     assert_eq!(sa["mode"], "processes");
     assert_eq!(sb["mode"], "in-process");
+    // In one process the participants advance one after the other: their compute times add
+    // up to no more than the loop's.
+    let t = &sb["timing"];
+    let f = |k: &str| t[k].as_f64().unwrap_or_else(|| panic!("timing.{k}"));
+    assert!(
+        f("fluid_seconds") + f("structure_seconds") <= f("loop_seconds"),
+        "in-process compute times overlap: {t}"
+    );
     for key in [
         "state_hash",
         "mass_final",
