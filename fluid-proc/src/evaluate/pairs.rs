@@ -345,20 +345,7 @@ pub(super) fn prepare(
                 c = simd::scan(fast, xi, r, soa_w, far * far, &mut nb.cand, c)
             });
         };
-        match pool {
-            Some(p) if n >= PARALLEL_MIN => p.install(|| {
-                pw.near
-                    .par_iter_mut()
-                    .with_min_len(64)
-                    .enumerate()
-                    .for_each(|(i, nb)| refresh(i, nb))
-            }),
-            _ => pw
-                .near
-                .iter_mut()
-                .enumerate()
-                .for_each(|(i, nb)| refresh(i, nb)),
-        }
+        for_each(pool, &mut pw.near, refresh);
     }
     let near = &pw.near;
     let side_of = |s: usize, sl: &mut Nbrs| {
@@ -377,20 +364,7 @@ pub(super) fn prepare(
             simd::shepard(fast, &kc, xi, &sl.slot, soa_w, &mut sl.w);
         }
     };
-    match pool {
-        Some(p) if n >= PARALLEL_MIN => p.install(|| {
-            pw.side
-                .par_iter_mut()
-                .with_min_len(64)
-                .enumerate()
-                .for_each(|(s, sl)| side_of(s, sl))
-        }),
-        _ => pw
-            .side
-            .iter_mut()
-            .enumerate()
-            .for_each(|(s, sl)| side_of(s, sl)),
-    }
+    for_each(pool, &mut pw.side, side_of);
     // The walls' Shepard sums from the same pairs, transposed: fluid slots in order, which is
     // the order a wall's own search would meet them in (same sums, same bits).
     if walls {
