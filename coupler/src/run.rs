@@ -272,11 +272,7 @@ fn run_inner(
     let mut plan = Vec::new();
 
     // Participants: structure first (its mesh is authoritative for the contact search).
-    let fluid_serial = match built.fluid.scheme.threads {
-        0 => built.fluid.particles.len() < fluid::solver::AUTO_SERIAL_BELOW,
-        t => t == 1,
-    };
-    if scene.run.co_locate && fluid_serial {
+    if scene.run.co_locate && fluid::solver::runs_serially(&built.fluid) {
         plan.extend(launcher.co_locate());
     }
     session.endpoints.push(launcher.fluid()?);

@@ -75,13 +75,22 @@ pub struct Solver {
 /// scene (216 fluid, 784 walls) 1.20 per RK4 step. The results are the same bits either way.
 pub const AUTO_SERIAL_BELOW: usize = 500;
 
+/// True if a setup runs its physics on one thread: `threads = 1`, or automatic (0) below
+/// [`AUTO_SERIAL_BELOW`] fluid particles.
+pub fn runs_serially(setup: &FluidSetup) -> bool {
+    match setup.scheme.threads {
+        0 => setup.particles.len() < AUTO_SERIAL_BELOW,
+        t => t == 1,
+    }
+}
+
 impl Solver {
     /// Builds the solver from a validated setup and evaluates the initial state.
     pub fn new(setup: &FluidSetup) -> Result<Solver, String> {
         let mut phys = Physics::new(setup);
         let n = setup.particles.len();
         let threads = match setup.scheme.threads {
-            0 if n < AUTO_SERIAL_BELOW => {
+            0 if runs_serially(setup) => {
                 phys.plan.push(format!(
                     "threads: automatic → 1 ({n} fluid particles, below {AUTO_SERIAL_BELOW}: a second thread costs more than it gains)"
                 ));
