@@ -37,7 +37,7 @@ pub fn build(scene: &Scene) -> Result<Built, String> {
     let tank = tank_box(d.edge);
     let n = scene.tank.particles_per_edge as usize;
     let positions = cubic_lattice(tank.min, [n, n, n], d.dx);
-    let particles: Vec<ParticleInit> = positions
+    let mut particles: Vec<ParticleInit> = positions
         .iter()
         .map(|&position| ParticleInit {
             position,
@@ -47,6 +47,36 @@ pub fn build(scene: &Scene) -> Result<Built, String> {
             internal_energy: d.internal_energy,
         })
         .collect();
+    let mesh = if scene.tube.enabled {
+        Some(tube_mesh(scene)?)
+    } else {
+        None
+    };
+    let tube_volume = mesh.as_ref().map_or(0.0, |mesh| {
+        let ring = ring_nodes(mesh);
+        membrane::mesh::enclosed_volume(&mesh.positions, &mesh.triangles, Some(&ring)).abs()
+    });
+    let tube_gas = scene.tube.enabled && scene.tube.gas_pressure > 0.0;
+    if tube_gas {
+        let sites = tube_lattice(&tank, n, d.dx, scene.tube.radius, scene.tube.length);
+        if sites.is_empty() {
+            return Err(format!(
+                "tube.gas_pressure = {} Pa: no site of the tank's lattice (dx = {:.4e} m) lies inside the tube at least dx/2 from its film (radius {} m, length {} m); raise tank.particles_per_edge or set tube.gas_pressure = 0",
+                scene.tube.gas_pressure, d.dx, scene.tube.radius, scene.tube.length
+            ));
+        }
+        // The tank's temperature, so the same internal energy per mass; the tube's gas mass
+        // (its enclosed volume at the tube's pressure) shared equally among the sites.
+        let density = scene.tube.gas_pressure / (scene.gas.gas_constant * scene.gas.temperature);
+        let mass = density * tube_volume / sites.len() as f64;
+        particles.extend(sites.into_iter().map(|position| ParticleInit {
+            position,
+            velocity: [0.0; 3],
+            mass,
+            density,
+            internal_energy: d.internal_energy,
+        }));
+    }
     let holes = if scene.tube.enabled {
         vec![WallHole {
             axis: 2,
@@ -69,11 +99,6 @@ pub fn build(scene: &Scene) -> Result<Built, String> {
             })
             .collect();
 
-    let mesh = if scene.tube.enabled {
-        Some(tube_mesh(scene)?)
-    } else {
-        None
-    };
     let s = &scene.sph;
     let scheme = Scheme {
         kernel: match s.kernel.as_str() {
@@ -115,6 +140,11 @@ pub fn build(scene: &Scene) -> Result<Built, String> {
         } else {
             MembraneBoundary::None
         },
+        formulation: if s.formulation == "multiphase" {
+            Formulation::Multiphase
+        } else {
+            Formulation::Standard
+        },
         threads: s.threads,
     };
     let tracked = tracked_particles(&positions, &tank);
@@ -150,11 +180,8 @@ pub fn build(scene: &Scene) -> Result<Built, String> {
         openings: holes.clone(),
     };
     let v0 = scene.tank.volume;
-    let (structure, tube_volume) = match mesh {
+    let structure = match mesh {
         Some(mesh) => {
-            let ring = ring_nodes(&mesh);
-            let volume =
-                membrane::mesh::enclosed_volume(&mesh.positions, &mesh.triangles, Some(&ring));
             let f = &scene.film;
             let load = match scene.structure.pressure_load.as_deref() {
                 Some("constant") => PressureLoad::Constant {
@@ -184,21 +211,63 @@ pub fn build(scene: &Scene) -> Result<Built, String> {
                 wrinkling: f.wrinkling,
                 options: scene.structure.options.clone(),
             };
-            (Some(setup), volume.abs())
+            Some(setup)
         }
-        None => (None, 0.0),
+        None => None,
     };
-    let p0 = scene.gas.pressure;
-    let ratio = v0 / (v0 + tube_volume);
+    let (p_adiabatic, p_isothermal) = estimates(
+        scene.gas.pressure,
+        v0,
+        if tube_gas {
+            scene.tube.gas_pressure
+        } else {
+            0.0
+        },
+        tube_volume,
+        scene.gas.kappa,
+    );
     Ok(Built {
         derived: d,
         fluid,
         structure,
         tank,
         tube_volume,
-        p_adiabatic: p0 * ratio.powf(scene.gas.kappa),
-        p_isothermal: p0 * ratio,
+        p_adiabatic,
+        p_isothermal,
     })
+}
+
+/// Closed-form pressures after the tank's gas (p0, v0) has filled the tube (p1, v1) [Pa]:
+/// - adiabatic: both gases change reversibly until their pressures are equal,
+///   p0 (v0/v0')^κ = p1 (v1/v1')^κ = p with v0' + v1' = v0 + v1, so
+///   p = ((p0^(1/κ) v0 + p1^(1/κ) v1)/(v0 + v1))^κ;
+/// - isothermal (the equilibrium of a free expansion, SPEC §5): p = (p0 v0 + p1 v1)/(v0 + v1).
+///
+/// An evacuated tube (p1 = 0) gives p0 (v0/(v0 + v1))^κ and p0 v0/(v0 + v1).
+pub fn estimates(p0: f64, v0: f64, p1: f64, v1: f64, kappa: f64) -> (f64, f64) {
+    let v = v0 + v1;
+    if p1 == 0.0 {
+        let ratio = v0 / v;
+        return (p0 * ratio.powf(kappa), p0 * ratio);
+    }
+    let k = 1.0 / kappa;
+    (
+        ((p0.powf(k) * v0 + p1.powf(k) * v1) / v).powf(kappa),
+        (p0 * v0 + p1 * v1) / v,
+    )
+}
+
+/// The tank's lattice continued through the outlet into the tube (axis z, open end at z = 0):
+/// the sites at least dx/2 from the cylinder wall and from the far end, in lattice order.
+fn tube_lattice(tank: &Aabb, n: usize, dx: f64, radius: f64, length: f64) -> Vec<[f64; 3]> {
+    let layers = (length / dx).floor() as usize + 1;
+    let reach = radius - 0.5 * dx;
+    cubic_lattice([tank.min[0], tank.min[1], 0.0], [n, n, layers], dx)
+        .into_iter()
+        .filter(|p| {
+            reach > 0.0 && p[0] * p[0] + p[1] * p[1] <= reach * reach && p[2] <= length - 0.5 * dx
+        })
+        .collect()
 }
 
 /// The tube mesh: generated from the scene, or read from `tube.mesh_file`.

@@ -238,6 +238,29 @@ pub fn run(
     summary
 }
 
+/// The plan's lines about gas in the tube (`tube.gas_pressure`), with a warning where the
+/// standard formulation meets particles of very different masses.
+fn tube_gas_plan(scene: &Scene, built: &Built) -> Vec<String> {
+    let n_tank = (scene.tank.particles_per_edge as usize).pow(3);
+    let tube = &built.fluid.particles[n_tank.min(built.fluid.particles.len())..];
+    let Some(first) = tube.first() else {
+        return Vec::new();
+    };
+    let ratio = built.derived.particle_mass / first.mass;
+    let mut lines = vec![format!(
+        "gas in the tube: {} particles at {} Pa ({:.3e} kg each, {ratio:.3} times lighter than the tank's)",
+        tube.len(),
+        scene.tube.gas_pressure,
+        first.mass
+    )];
+    if scene.sph.formulation == "standard" && ratio > 2.0 {
+        lines.push(format!(
+            "WARNING: sph.formulation = \"standard\" weighs neighbours by mass: beside particles {ratio:.3} times heavier a tube particle's density and energy rates are that much too large (measured: negative within a few steps from 10:1); set sph.formulation = \"multiphase\""
+        ));
+    }
+    lines
+}
+
 #[derive(Default)]
 struct Session {
     endpoints: Vec<Box<dyn Endpoint>>,
@@ -270,6 +293,7 @@ fn run_inner(
     let steps = opts.steps.unwrap_or(scene.run.steps);
     let dt = scene.run.dt;
     let mut plan = Vec::new();
+    plan.extend(tube_gas_plan(scene, &built));
 
     // Participants: structure first (its mesh is authoritative for the contact search).
     if scene.run.co_locate && fluid::solver::runs_serially(&built.fluid) {
@@ -318,6 +342,10 @@ fn run_inner(
         ),
         None => None,
     };
+    if let Some(c) = contact.as_mut() {
+        let masses: Vec<f64> = built.fluid.particles.iter().map(|p| p.mass).collect();
+        c.set_particle_masses(&masses);
+    }
     let domain = match &mesh {
         Some(m) => Some(
             GasDomain::new(built.tank, &m.triangles, &build::ring_nodes(m))

@@ -139,6 +139,11 @@ pub struct TubeSection {
     pub segments_along: u32,
     /// Optional mesh file (.msh or .obj) replacing the generated tube.
     pub mesh_file: Option<String>,
+    /// Pressure of the gas initially in the tube [Pa], at the tank's temperature; 0 (default):
+    /// the tube is evacuated. Its particles sit on the tank's lattice continued into the tube,
+    /// at least dx/2 from the film, with the tube's gas mass shared among them (lighter than
+    /// the tank's by about the pressure ratio).
+    pub gas_pressure: f64,
 }
 
 impl Default for TubeSection {
@@ -151,6 +156,7 @@ impl Default for TubeSection {
             segments_around: 20,
             segments_along: 24,
             mesh_file: None,
+            gas_pressure: 0.0,
         }
     }
 }
@@ -196,6 +202,9 @@ pub struct SphSection {
     pub energy_equation: bool,
     pub courant: f64,
     pub membrane_boundary: String,
+    /// "standard" (the paper's mass-weighted sums) or "multiphase" (volume-weighted, for gases
+    /// of very different densities on one lattice: `tube.gas_pressure`).
+    pub formulation: String,
     /// Threads for the fluid physics (0: automatic, all cores from `fluid::solver::
     /// AUTO_SERIAL_BELOW` = 500 fluid particles and serial below; 1: serial; results identical).
     pub threads: u32,
@@ -216,6 +225,7 @@ impl Default for SphSection {
             energy_equation: true,
             courant: 0.3,
             membrane_boundary: "none".into(),
+            formulation: "standard".into(),
             threads: 0,
             max_substeps: 16,
         }
@@ -520,6 +530,24 @@ impl Scene {
                 20000.0,
                 "",
             )?;
+            range(
+                "tube",
+                "gas_pressure",
+                tb.gas_pressure,
+                0.0,
+                self.gas.pressure,
+                " Pa (0: evacuated; at most gas.pressure, the tank's)",
+            )?;
+            if tb.gas_pressure > 0.0 && tb.mesh_file.is_some() {
+                return Err(err(
+                    "tube",
+                    "gas_pressure",
+                    format!(
+                        "{} Pa needs the generated tube: the gas is placed in its cylinder, and tube.mesh_file replaces it; set tube.gas_pressure = 0 or drop tube.mesh_file",
+                        tb.gas_pressure
+                    ),
+                ));
+            }
             let f = &self.film;
             open_low("film", "young", f.young, 0.0, 1e13, " Pa")?;
             range("film", "poisson", f.poisson, 0.0, 0.499, "")?;
@@ -562,6 +590,26 @@ impl Scene {
             &s.membrane_boundary,
             &["none", "mirror"],
         )?;
+        choice(
+            "sph",
+            "formulation",
+            &s.formulation,
+            &["standard", "multiphase"],
+        )?;
+        if s.formulation == "multiphase"
+            && (s.smoothing != "fixed"
+                || s.density != "continuity"
+                || s.viscosity_switch == "balsara")
+        {
+            return Err(err(
+                "sph",
+                "formulation",
+                format!(
+                    "\"multiphase\" needs smoothing = \"fixed\", density = \"continuity\" and a viscosity_switch other than \"balsara\" (have {:?}, {:?}, {:?}): its volume-weighted sums exist for the fixed-h continuity scheme",
+                    s.smoothing, s.density, s.viscosity_switch
+                ),
+            ));
+        }
         range("sph", "threads", s.threads as f64, 0.0, 256.0, "")?;
         range(
             "sph",
@@ -847,6 +895,68 @@ mod tests {
         assert!(m.contains("to 0.01 m"), "{m}");
         let src = "name = \"x\"\n[contact]\npenetration_budget = 0.02\n";
         assert!(Scene::parse(src, "s.toml").is_err());
+    }
+
+    #[test]
+    fn tube_gas_and_formulation_are_checked_against_their_neighbours() {
+        let src = "name = \"x\"\n[gas]\npressure = 1.0e5\n[tube]\ngas_pressure = 2.0e5\n";
+        let m = Scene::parse(src, "s.toml").unwrap_err().to_string();
+        assert!(m.starts_with("s.toml:5: key 'tube.gas_pressure': value 200000 is out of range; allowed 0 to 100000 Pa"), "{m}");
+        let src = "name = \"x\"\n[tube]\ngas_pressure = 1.0e3\nmesh_file = \"t.obj\"\n";
+        let m = Scene::parse(src, "s.toml").unwrap_err().to_string();
+        assert!(
+            m.contains("'tube.gas_pressure'") && m.contains("tube.mesh_file"),
+            "{m}"
+        );
+        let src = "name = \"x\"\n[sph]\nformulation = \"multiphase\"\ndensity = \"summation\"\nsmoothing = \"variable\"\n";
+        let m = Scene::parse(src, "s.toml").unwrap_err().to_string();
+        assert!(
+            m.starts_with("s.toml:3: key 'sph.formulation'") && m.contains("fixed"),
+            "{m}"
+        );
+        let src = "name = \"x\"\n[sph]\nformulation = \"volume\"\n";
+        let m = Scene::parse(src, "s.toml").unwrap_err().to_string();
+        assert!(m.contains("standard") && m.contains("multiphase"), "{m}");
+    }
+
+    /// Gas in the tube: lattice sites inside the cylinder at least dx/2 from the film, sharing
+    /// the tube's gas mass p_t V_t/(R T); the estimates reduce to the evacuated ones at p_t = 0
+    /// and to p0 at p_t = p0.
+    #[test]
+    fn tube_gas_fills_the_cylinder_with_its_mass() {
+        let mut scene = Scene::default_scene();
+        let n_tank = 216;
+        let empty = crate::build::build(&scene).unwrap();
+        assert_eq!(empty.fluid.particles.len(), n_tank);
+        scene.tube.gas_pressure = 1e3;
+        let b = crate::build::build(&scene).unwrap();
+        let tube = &b.fluid.particles[n_tank..];
+        assert!(!tube.is_empty());
+        let (r, l, dx) = (scene.tube.radius, scene.tube.length, b.derived.dx);
+        for p in tube {
+            let [x, y, z] = p.position;
+            assert!(
+                (x * x + y * y).sqrt() <= r - 0.5 * dx + 1e-12 && z > 0.0 && z <= l - 0.5 * dx,
+                "{p:?}"
+            );
+        }
+        let g = &scene.gas;
+        let mass: f64 = tube.iter().map(|p| p.mass).sum();
+        let expect = 1e3 / (g.gas_constant * g.temperature) * b.tube_volume;
+        assert!((mass - expect).abs() < 1e-12 * expect, "{mass} vs {expect}");
+        assert!(tube
+            .iter()
+            .all(|p| p.internal_energy == b.derived.internal_energy));
+        assert_eq!(
+            (empty.p_adiabatic, empty.p_isothermal),
+            crate::build::estimates(g.pressure, scene.tank.volume, 0.0, b.tube_volume, g.kappa)
+        );
+        let (pa, pi) = crate::build::estimates(1e5, 2e-5, 1e5, 1.8e-5, 1.4);
+        assert!(
+            (pa - 1e5).abs() < 1e-9 && (pi - 1e5).abs() < 1e-9,
+            "{pa} {pi}"
+        );
+        assert!(b.p_isothermal > empty.p_isothermal && b.p_adiabatic > empty.p_adiabatic);
     }
 
     #[test]

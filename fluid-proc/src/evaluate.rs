@@ -61,6 +61,8 @@ pub struct Rec {
     pub e: f64,
     /// 1 for fluid and images, 0 for walls (no heat conduction into walls).
     pub conducts: f64,
+    /// m/ρ: a neighbour's weight in the multiphase formulation's sums (walls: V_w).
+    pub vol: f64,
 }
 
 impl Rec {
@@ -70,6 +72,8 @@ impl Rec {
         self.rho = rho;
         self.p = p;
         self.pterm = p / (rho * rho);
+        // An inactive wall (no fluid in reach) has ρ = 0 and mass 0: weight 0, not 0/0.
+        self.vol = if rho > 0.0 { self.m / rho } else { 0.0 };
         self.c = (kappa * p.max(0.0) / rho).sqrt();
         self.alpha = -1.0;
         self.e = 0.0;
@@ -88,9 +92,44 @@ impl Rec {
         self.rho = stage.rho[i];
         self.p = out.p[i];
         self.pterm = pterm[i];
+        self.vol = self.m / self.rho;
         self.c = ws_c[i];
         self.alpha = alpha[i];
         self.e = stage.e[i];
+    }
+
+    /// The pressure part of a pair's B/F: P_i + P_j = p_i/ρ_i² + p_j/ρ_j² (standard), or
+    /// (multiphase, Hu & Adams 2006, J. Comput. Phys. 213) (V_i² + V_j²) p̃_ij/(m_i m_j) with
+    /// V = m/ρ and the inter-particle pressure p̃_ij = (ρ_j p_i + ρ_i p_j)/(ρ_i + ρ_j).
+    ///
+    /// Both are 2p/ρ² for two equal particles. Across a density ratio the second takes the
+    /// lighter particle's pressure at their interface (p̃ ≈ p_i + p_j ρ_i/ρ_j for ρ_i ≪ ρ_j), so
+    /// a light particle is pushed by a pressure of its own size, and heavy gas around a light
+    /// particle is not held off by its own pressure as P_i + P_j would (a light particle caught
+    /// in the tank's gas is compressed, not shot through it).
+    #[inline(always)]
+    fn pressure_pair(&self, other: &Rec, multiphase: bool) -> f64 {
+        if multiphase {
+            let pt = (other.rho * self.p + self.rho * other.p) / (self.rho + other.rho);
+            (self.vol * self.vol + other.vol * other.vol) * pt / (self.m * other.m)
+        } else {
+            self.pterm + other.pterm
+        }
+    }
+
+    /// This particle's share of a multiphase pair's pressure work, V_i² p_i/(V_i² p_i + V_j² p_j)
+    /// (½ for two equal particles or two at p = 0).
+    #[inline(always)]
+    fn work_share(&self, other: &Rec) -> f64 {
+        let (a, b) = (
+            self.vol * self.vol * self.p,
+            other.vol * other.vol * other.p,
+        );
+        if a + b > 0.0 {
+            a / (a + b)
+        } else {
+            0.5
+        }
     }
 
     /// The viscosity coefficient α_ij of a pair of particle i (α_i) and this neighbour: the
@@ -228,7 +267,8 @@ pub struct Workspace {
 
 /// Fixed h and not told to gather: the pair passes.
 fn pairs_on(phys: &Physics, ws: &Workspace) -> bool {
-    phys.fixed_h.is_some() && !ws.gather
+    // The multiphase formulation exists in the one sweep only (the test switches yield).
+    phys.fixed_h.is_some() && (!ws.gather || phys.multiphase)
 }
 
 impl Workspace {
@@ -295,10 +335,10 @@ pub fn evaluate(
     // guess is the last evaluation's h, a few per cent off at most: 1.1 keeps the lists at
     // 1.1³ ≈ 1.33 supports (1.3 gave 2.2, and the improved box 28 % more CPU time); a particle
     // that needs more retries the pass with grow × 1.5.
-    if let (Some(h), false) = (phys.fixed_h, ws.gather) {
+    if let (Some(h), true) = (phys.fixed_h, pairs_on(phys, ws)) {
         // Fixed h: cells of h, each fluid pair evaluated once.
         prepare(phys, pool, ws, stage, SUPPORT * h, h);
-        if pairs::fused(phys) && !ws.unfused {
+        if pairs::fused(phys) && (!ws.unfused || phys.multiphase) {
             // ρ is the state's: p, c, P and α first (the same check of ρ), one sweep for
             // both sums, then the values the density pass takes from its sums.
             ws.dens.clear();
@@ -783,7 +823,10 @@ fn finish_density(
     if let Some(i) = first_bad {
         let d = ws.dens[i];
         return Err(if !positive(d.rho) {
-            format!("density of particle {i} is {:e} (must be > 0)", d.rho)
+            format!(
+                "density of particle {i} is {:e} (must be > 0; at {:?}, velocity {:?})",
+                d.rho, stage.x[i], stage.v[i]
+            )
         } else {
             format!("grad-h factor Ω of particle {i} is {:e}", d.omega)
         });
@@ -977,6 +1020,8 @@ struct PairCtx {
     beta_ratio: f64,
     beta_sig: f64,
     cond: f64,
+    /// Volume-weighted sums ([`Formulation::Multiphase`]).
+    multiphase: bool,
 }
 
 impl PairCtx {
@@ -988,6 +1033,7 @@ impl PairCtx {
             beta_ratio: if visc_on { visc.beta / visc.alpha } else { 0.0 },
             beta_sig: if visc_on { visc.beta.max(1.0) } else { 2.0 },
             cond: visc.conductivity,
+            multiphase: phys.multiphase,
         }
     }
 }
@@ -1143,6 +1189,7 @@ fn finish_force(
 ) {
     // Per particle: the rates and its stable step (CFL with the signal velocity, force
     // criterion); the smallest over all (a minimum: the same for any grouping).
+    let drhodt = &out.drhodt;
     let step = |i: usize, acc: &mut [f64; 3], dedt: &mut f64, vsig: &mut f64| -> f64 {
         let f = ws.force[i];
         *acc = f.acc;
@@ -1160,7 +1207,26 @@ fn finish_force(
         } else {
             f64::INFINITY
         };
-        dt_cfl.min(dt_force)
+        let dt = dt_cfl.min(dt_force);
+        if !phys.multiphase {
+            return dt;
+        }
+        // Volume-weighted sums let a light particle beside heavy ones expand or cool at rates
+        // neither its signal velocity nor its acceleration bounds: keep the relative change of
+        // ρ and e within the Courant number per step.
+        let rate = |q: f64, dq: f64| {
+            if dq != 0.0 {
+                phys.courant * q.abs() / dq.abs()
+            } else {
+                f64::INFINITY
+            }
+        };
+        dt.min(rate(stage.rho[i], drhodt[i]))
+            .min(if phys.energy_equation {
+                rate(stage.e[i], f.dedt)
+            } else {
+                f64::INFINITY
+            })
     };
     let (acc, dedt, vsig) = (&mut out.acc, &mut out.dedt, &mut out.vsig);
     out.dt_stable = match pool {

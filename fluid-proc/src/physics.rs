@@ -22,6 +22,8 @@ pub struct Physics {
     pub energy_equation: bool,
     pub courant: f64,
     pub mirror: bool,
+    /// Volume-weighted pair sums ([`Formulation::Multiphase`]).
+    pub multiphase: bool,
     pub mass: Vec<f64>,
     pub walls: Vec<WallParticle>,
     /// V_w = m_w/ρ_w: the wall particle's share of volume (fixed; its effective mass in the
@@ -165,6 +167,19 @@ impl Physics {
         if s.periodic.iter().any(|p| p.is_some()) {
             plan.push("periodic boundaries by image particles".into());
         }
+        let multiphase = s.scheme.formulation == Formulation::Multiphase;
+        if multiphase {
+            let (lo, hi) = s
+                .particles
+                .iter()
+                .fold((f64::INFINITY, 0.0f64), |(lo, hi), p| {
+                    (lo.min(p.mass), hi.max(p.mass))
+                });
+            plan.push(format!(
+                "multiphase formulation: neighbours weighted by volume m/ρ (particle masses {lo:.3e}–{hi:.3e} kg, ratio {:.3e}); scalar pair loop",
+                hi / lo
+            ));
+        }
         Physics {
             dim,
             kernel,
@@ -178,6 +193,7 @@ impl Physics {
             energy_equation: s.scheme.energy_equation,
             courant: s.scheme.courant,
             mirror,
+            multiphase,
             mass,
             walls: s.walls.clone(),
             wall_volume,

@@ -74,6 +74,23 @@ pub enum MembraneBoundary {
     Mirror,
 }
 
+/// How the pair sums weigh a neighbour (fixed h, continuity density).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Formulation {
+    /// The paper's (SPEC §1): dρ_i/dt = Σ m_j v_ij·∇W, a_i = −Σ m_j (p_i/ρ_i² + p_j/ρ_j² + Π_ij)∇W,
+    /// de_i/dt = ½ Σ m_j (p_i/ρ_i² + p_j/ρ_j² + Π_ij) v_ij·∇W. A neighbour counts by its mass, so
+    /// a light particle beside heavy ones (gases of very different densities on one lattice)
+    /// gets a density and energy rate too large by their mass ratio.
+    #[default]
+    Standard,
+    /// Volume-weighted (Colagrossi & Landrini 2003, J. Comput. Phys. 191): dρ_i/dt =
+    /// ρ_i Σ V_j v_ij·∇W with V_j = m_j/ρ_j, a_i = −Σ m_j ((p_i + p_j)/(ρ_i ρ_j) + Π_ij)∇W,
+    /// de_i/dt = Σ m_j (p_i/(ρ_i ρ_j) + ½Π_ij) v_ij·∇W. A neighbour counts by its volume, so
+    /// the rates stay bounded across any mass ratio; momentum and total energy are conserved
+    /// pair by pair as in the standard form. Fixed h with continuity density only.
+    Multiphase,
+}
+
 /// Numerical scheme.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Scheme {
@@ -87,6 +104,8 @@ pub struct Scheme {
     /// Courant number for the CFL check (signal velocity) and sub-cycling.
     pub courant: f64,
     pub membrane_boundary: MembraneBoundary,
+    /// Weighting of the pair sums (standard: the paper's).
+    pub formulation: Formulation,
     /// Number of rayon threads for the physics (0: rayon's default; 1: serial). Results are
     /// identical for any value.
     pub threads: u32,

@@ -66,6 +66,14 @@ pub struct Solver {
     tmp_eval: Eval,
     sum: Stage,
     x_prev: Vec<[f64; 3]>,
+    /// The state at the start of the step (taken again with more sub-steps if it fails).
+    saved: Stage,
+    saved_eval: Eval,
+    /// Coupling steps taken again with more sub-steps so far.
+    pub retried_steps: u64,
+    /// Tests: attempts of a step to fail after their first sub-step.
+    #[cfg(test)]
+    inject_failures: u32,
 }
 
 /// With `threads = 0` (automatic) a scene with fewer fluid particles than this runs serially:
@@ -155,6 +163,11 @@ impl Solver {
             tmp_eval: Eval::default(),
             sum: Stage::default(),
             x_prev: Vec::with_capacity(n),
+            saved: Stage::default(),
+            saved_eval: Eval::default(),
+            retried_steps: 0,
+            #[cfg(test)]
+            inject_failures: 0,
         };
         s.run.substeps = s.substeps_for(&[], &[]).unwrap_or(u32::MAX);
         Ok(s)
@@ -221,8 +234,7 @@ impl Solver {
     pub fn advance(&mut self, ids: &[u32], forces: &[[f64; 3]]) -> Result<(), String> {
         // The sub-step count is chosen at the pre-kick state with the penalty acceleration
         // included (as if it acted over the step): a conservative bound on the step.
-        let nsub = self.substeps_for(ids, forces)?;
-        self.run.substeps = nsub;
+        let mut nsub = self.substeps_for(ids, forces)?;
         if self.kick(ids, forces) {
             evaluate(
                 &self.phys,
@@ -233,6 +245,40 @@ impl Solver {
             )
             .map_err(|m| format!("after the penalty kick: {m}"))?;
         }
+        // A step whose rates outgrow the step within it (a stage or sub-step with ρ ≤ 0, e < 0,
+        // a NaN or a particle out of the domain) is taken again from its start with twice the
+        // sub-steps, up to max_substeps: a function of the state alone (same bits every run),
+        // and a step that succeeds the first time is untouched.
+        self.saved.copy_from(&self.run.cur);
+        self.saved_eval.copy_from(&self.run.eval);
+        let reflections = self.run.wall_reflections;
+        let first = nsub;
+        loop {
+            match self.substeps(nsub) {
+                Ok(()) => break,
+                Err(_) if nsub < self.max_substeps => {
+                    self.run.cur.copy_from(&self.saved);
+                    self.run.eval.copy_from(&self.saved_eval);
+                    self.run.wall_reflections = reflections;
+                    nsub = (2 * nsub).min(self.max_substeps);
+                    self.retried_steps += 1;
+                }
+                Err(m) if nsub > first => {
+                    return Err(format!(
+                        "{m} (the step was taken again with up to {nsub} sub-steps = max_substeps)"
+                    ))
+                }
+                Err(m) => return Err(m),
+            }
+        }
+        self.run.substeps = nsub;
+        self.run.step += 1;
+        self.run.time = self.run.step as f64 * self.dt;
+        Ok(())
+    }
+
+    /// `nsub` equal sub-steps of the coupling step from the current state.
+    fn substeps(&mut self, nsub: u32) -> Result<(), String> {
         let dt = self.dt / nsub as f64;
         for _ in 0..nsub {
             self.x_prev.clear();
@@ -256,9 +302,12 @@ impl Solver {
             }
             self.wrap_periodic();
             self.check()?;
+            #[cfg(test)]
+            if self.inject_failures > 0 {
+                self.inject_failures -= 1;
+                return Err("injected failure".into());
+            }
         }
-        self.run.step += 1;
-        self.run.time = self.run.step as f64 * self.dt;
         Ok(())
     }
 
@@ -472,5 +521,51 @@ impl Solver {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::verification::scenes::paper_tank;
+
+    fn bits(s: &Solver) -> Vec<u64> {
+        let c = &s.run.cur;
+        c.x.iter()
+            .chain(&c.v)
+            .flat_map(|p| p.map(f64::to_bits))
+            .chain(c.e.iter().chain(&c.rho).map(|v| v.to_bits()))
+            .collect()
+    }
+
+    /// A step that fails (here: two injected failures, each after a sub-step has changed the
+    /// state) is taken again from its start with twice the sub-steps each time: the result is
+    /// bit for bit that of the step taken with four times the sub-steps in the first place, and
+    /// a failure with max_substeps already reached is reported.
+    #[test]
+    fn a_failed_step_is_taken_again_from_its_start_with_more_sub_steps() {
+        let mut setup = paper_tank(Integrator::Rk4);
+        // Sub-steps shorter than the stable step, so several of them (and a kick to stir).
+        setup.dt = 2e-6;
+        setup.max_substeps = 64;
+        let mut a = Solver::new(&setup).unwrap();
+        let mut b = Solver::new(&setup).unwrap();
+        let n0 = a.substeps_for(&[], &[]).unwrap();
+        a.inject_failures = 2;
+        a.advance(&[], &[]).unwrap();
+        assert_eq!((a.retried_steps, a.run.substeps), (2, 4 * n0));
+        b.substeps(4 * n0).unwrap();
+        assert_eq!(
+            bits(&a),
+            bits(&b),
+            "the retried step is not the step with 4×{n0} sub-steps"
+        );
+        assert_eq!(a.run.wall_reflections, b.run.wall_reflections);
+
+        let mut c = Solver::new(&setup).unwrap();
+        c.max_substeps = n0;
+        c.inject_failures = 1;
+        let e = c.advance(&[], &[]).unwrap_err();
+        assert!(e.contains("injected failure"), "{e}");
     }
 }

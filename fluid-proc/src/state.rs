@@ -63,6 +63,33 @@ pub struct Eval {
 }
 
 impl Eval {
+    /// Copies `other` into `self` without reallocating once the sizes match.
+    pub fn copy_from(&mut self, other: &Eval) {
+        // Destructured: a new field cannot be forgotten here.
+        let Eval {
+            acc,
+            dedt,
+            drhodt,
+            dalphadt,
+            p,
+            number_density,
+            neighbours,
+            omega,
+            dt_stable,
+            vsig,
+        } = other;
+        self.acc.clone_from(acc);
+        self.dedt.clone_from(dedt);
+        self.drhodt.clone_from(drhodt);
+        self.dalphadt.clone_from(dalphadt);
+        self.p.clone_from(p);
+        self.number_density.clone_from(number_density);
+        self.neighbours.clone_from(neighbours);
+        self.omega.clone_from(omega);
+        self.dt_stable = *dt_stable;
+        self.vsig.clone_from(vsig);
+    }
+
     pub fn resize(&mut self, n: usize) {
         self.acc.resize(n, [0.0; 3]);
         self.dedt.resize(n, 0.0);

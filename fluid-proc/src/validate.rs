@@ -33,6 +33,16 @@ pub fn validate(s: &FluidSetup) -> Result<(), String> {
         }
         _ => {}
     }
+    if sc.formulation == Formulation::Multiphase
+        && (!matches!(sc.smoothing, SmoothingLength::Fixed { .. })
+            || sc.density != DensityMode::Continuity
+            || matches!(sc.viscosity.switch, ViscositySwitch::Balsara))
+    {
+        return Err(format!(
+            "scheme.formulation = Multiphase needs fixed h, continuity density and no Balsara switch (have {:?}, {:?}, {:?})",
+            sc.smoothing, sc.density, sc.viscosity.switch
+        ));
+    }
     if !(sc.courant > 0.0 && sc.courant <= 1.0) {
         return Err(format!(
             "scheme.courant = {} is out of range (0, 1]",

@@ -3,7 +3,7 @@
 //! evaluation, for the paper scheme and for the improved one (grad-h, viscosity, conductivity).
 
 mod common;
-use fluid::setup::Integrator;
+use fluid::setup::{FluidSetup, Formulation, Integrator, Viscosity, ViscositySwitch};
 use fluid::solver::Solver;
 use fluid::verification::SchemeChoice;
 
@@ -13,7 +13,11 @@ fn check_rates(choice: SchemeChoice) {
     for (i, p) in setup.particles.iter_mut().enumerate() {
         p.internal_energy *= 1.0 + 0.2 * ((i * 7919 % 101) as f64 / 101.0 - 0.5);
     }
-    let s = Solver::new(&setup).unwrap();
+    check_setup(&format!("{choice:?}"), &setup);
+}
+
+fn check_setup(choice: &str, setup: &FluidSetup) {
+    let s = Solver::new(setup).unwrap();
     let ev = &s.run.eval;
     let c = &s.run.cur;
     let (mut p, mut pscale, mut de, mut escale) = ([0.0f64; 3], 0.0f64, 0.0f64, 0.0f64);
@@ -35,13 +39,13 @@ fn check_rates(choice: SchemeChoice) {
     for k in 0..3 {
         assert!(
             p[k].abs() < 1e-13 * pscale,
-            "{choice:?}: Σ m a[{k}] = {:e} of {pscale:e}",
+            "{choice}: Σ m a[{k}] = {:e} of {pscale:e}",
             p[k]
         );
     }
     assert!(
         de.abs() < 1e-13 * escale,
-        "{choice:?}: dE/dt = {de:e} of {escale:e}"
+        "{choice}: dE/dt = {de:e} of {escale:e}"
     );
 }
 
@@ -53,6 +57,30 @@ fn rates_conserve_momentum_and_energy_paper_scheme() {
 #[test]
 fn rates_conserve_momentum_and_energy_improved_scheme() {
     check_rates(SchemeChoice::Improved);
+}
+
+/// The multiphase formulation across a mass ratio of 1000 (every other particle of a plane
+/// 1000 times lighter at the same temperature, so 1000 times lower pressure), with Monaghan's
+/// viscosity: its pairs conserve momentum and energy as the standard ones do.
+#[test]
+fn rates_conserve_momentum_and_energy_multiphase_across_a_mass_ratio() {
+    let mut setup = common::periodic_box(6, SchemeChoice::Paper, Integrator::Rk4);
+    setup.scheme.formulation = Formulation::Multiphase;
+    setup.scheme.viscosity = Viscosity {
+        alpha: 1.0,
+        beta: 2.0,
+        switch: ViscositySwitch::None,
+        conductivity: 0.0,
+    };
+    let z0 = setup.particles[0].position[2];
+    for (i, p) in setup.particles.iter_mut().enumerate() {
+        p.internal_energy *= 1.0 + 0.2 * ((i * 7919 % 101) as f64 / 101.0 - 0.5);
+        if (p.position[2] - z0) > 1e-9 && i % 2 == 0 {
+            p.mass *= 1e-3;
+            p.density *= 1e-3;
+        }
+    }
+    check_setup("multiphase", &setup);
 }
 
 #[test]

@@ -192,3 +192,93 @@ fn a_run_writes_every_promised_output() {
         assert_eq!(&bytes[1..4], b"PNG", "plots/{f} is not a PNG");
     }
 }
+
+/// Gas in the tube at a tenth of the tank's pressure (`tube.gas_pressure`): with the
+/// multiphase formulation the run is sound and the same bits as processes and in-process;
+/// with the paper's standard formulation the plan warns and the guard stops the run with a
+/// named particle and quantity, summary.json written.
+#[test]
+fn gas_in_the_tube_needs_the_multiphase_formulation() {
+    let _w = Watchdog::new(
+        "gas_in_the_tube_needs_the_multiphase_formulation",
+        Duration::from_secs(180),
+    );
+    let d = scratch_dir("tube-gas");
+    let out = run_coupler(&["scene"]);
+    assert!(out.status.success());
+    let paper = String::from_utf8(out.stdout).unwrap();
+    let with = |formulation: &str| {
+        let mut text = String::new();
+        for line in paper.lines() {
+            let key = line.split('=').next().unwrap_or("").trim();
+            text.push_str(match key {
+                "gas_pressure" => "gas_pressure = 1.0e4",
+                "formulation" => formulation,
+                _ => line,
+            });
+            text.push('\n');
+        }
+        text
+    };
+    let run = |name: &str, text: &str, extra: &[&str]| {
+        let scene = d.join(format!("{name}.toml"));
+        std::fs::write(&scene, text).unwrap();
+        let dir = d.join(name);
+        let mut args = vec![
+            "run",
+            scene.to_str().unwrap(),
+            "--steps",
+            "300",
+            "--no-visual",
+            "--out",
+            dir.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let out = run_coupler(&args);
+        (out, summary(&dir))
+    };
+    let multiphase = with("formulation = \"multiphase\"");
+    let (out, a) = run("multiphase", &multiphase, &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(a["status"], "ok", "{a}");
+    assert_eq!(a["fluid_particles"], 360);
+    assert_eq!(a["leaked_particles"], 0);
+    assert_eq!(a["mass_initial"], a["mass_final"]);
+    assert!(a["energy_drift"].as_f64().unwrap().abs() < 1e-2, "{a}");
+    let plan = a["plan"].to_string();
+    assert!(plan.contains("gas in the tube: 144 particles"), "{plan}");
+    assert!(plan.contains("multiphase formulation"), "{plan}");
+    let (out, b) = run("multiphase-in-process", &multiphase, &["--in-process"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for key in [
+        "state_hash",
+        "energy_final",
+        "max_penetration",
+        "mean_pressure_final",
+    ] {
+        assert_eq!(a[key], b[key], "{key} differs between the two modes");
+    }
+
+    let (_, s) = run("standard", &with("formulation = \"standard\""), &[]);
+    assert_eq!(s["status"], "unstable", "{s}");
+    let m = s["message"].as_str().unwrap();
+    assert!(
+        m.contains("particle") && (m.contains("density") || m.contains("energy")),
+        "{m}"
+    );
+    assert!(
+        s["plan"]
+            .to_string()
+            .contains("WARNING: sph.formulation = \\\"standard\\\""),
+        "{}",
+        s["plan"]
+    );
+}

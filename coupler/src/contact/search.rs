@@ -62,6 +62,9 @@ pub struct ContactSearch {
     /// Hold the particles the guard saw go through the membrane (see
     /// [`ContactSearch::set_hold_crossed`]); off by default.
     hold_crossed: bool,
+    /// Per particle id: m_i/m_max, the factor of its penalty (empty: all particles weigh the
+    /// same, ε for every one; see [`ContactSearch::set_particle_masses`]).
+    penalty_scale: Vec<f64>,
 }
 
 /// Below this many reported particles the search runs on the calling thread (waking a thread
@@ -122,7 +125,31 @@ impl ContactSearch {
             crossed_ids: Vec::new(),
             results: Vec::new(),
             hold_crossed: false,
+            penalty_scale: Vec::new(),
         })
+    }
+
+    /// The particles' masses by id: particle i gets the penalty ε m_i/m_max, so that every
+    /// penalty oscillator has the heaviest particle's frequency √(ε/m_max) — the stable step
+    /// the run plan checks holds for all, and a particle is stopped within the same depth per
+    /// unit of approach speed whatever its mass. Without it a particle much lighter than the
+    /// heaviest (the tube's gas at a fraction of the tank's pressure, `tube.gas_pressure`) would
+    /// oscillate at ω Δt ≫ √2 and gain energy at every impact. Equal masses (the paper's): ε
+    /// for every particle, the same bits as without the call.
+    pub fn set_particle_masses(&mut self, masses: &[f64]) {
+        let max = masses.iter().fold(0.0f64, |a, &m| a.max(m));
+        self.penalty_scale.clear();
+        if max > 0.0 && masses.iter().any(|&m| m != max) {
+            self.penalty_scale.extend(masses.iter().map(|&m| m / max));
+        }
+    }
+
+    /// The penalty of particle `id` (see [`ContactSearch::set_particle_masses`]).
+    fn penalty_of(&self, id: u32) -> f64 {
+        match self.penalty_scale.get(id as usize) {
+            Some(&f) => self.params.penalty * f,
+            None => self.params.penalty,
+        }
     }
 
     /// Hold crossed particles: a particle whose path since its previous report went through
@@ -221,7 +248,7 @@ impl ContactSearch {
         {
             let this = &*self;
             let job = |(r, (s, id)): (&mut Option<Contact>, (&[f64; 3], &u32))| {
-                *r = this.resolve(nodes, *s, this.search_reach(*id, *s));
+                *r = this.resolve(nodes, *s, this.search_reach(*id, *s), this.penalty_of(*id));
             };
             if particles.len() >= PARALLEL_MIN {
                 results
@@ -263,7 +290,7 @@ impl ContactSearch {
                 let depth = -dot(sub(s, x[0]), z);
                 let g = -depth - self.params.offset;
                 if self.hold_crossed && g < 0.0 && z != [0.0; 3] {
-                    let eps = self.params.penalty;
+                    let eps = self.penalty_of(ids[i]);
                     let cl = closest_point_on_triangle(s, x[0], x[1], x[2]);
                     let c = Contact {
                         force: penalty_force(eps, g, z),
@@ -403,8 +430,8 @@ impl ContactSearch {
         best
     }
 
-    /// Steps 1–4 for one particle: the contact, if S is penetrating.
-    fn resolve(&self, nodes: &[[f64; 3]], s: [f64; 3], reach: f64) -> Option<Contact> {
+    /// Steps 1–4 for one particle with penalty `eps`: the contact, if S is penetrating.
+    fn resolve(&self, nodes: &[[f64; 3]], s: [f64; 3], reach: f64, eps: f64) -> Option<Contact> {
         let (d2, t, cl) = self.closest_element(nodes, s, reach)?;
         // the paper's "nearest node": the node of the target element nearest to C
         let c = {
@@ -412,7 +439,6 @@ impl ContactSearch {
             let k = (0..3).fold(0, |k, j| if cl.bary[j] > cl.bary[k] { j } else { k });
             tri[k] as usize
         };
-        let eps = self.params.penalty;
         let offset = self.params.offset;
         let tri = self.topo.triangles[t as usize];
         // signed distance s_d (positive on the gas side) and the pseudo-normal of the feature
@@ -613,5 +639,50 @@ mod hold_crossed_tests {
             assert!((r[k] + f[k]).abs() < 1e-12, "{r:?}");
         }
         assert!((out.stats.penalty_energy - 0.5 * 7000.0 * 25e-8).abs() < 1e-15);
+    }
+}
+
+#[cfg(test)]
+mod particle_mass_tests {
+    use super::*;
+    use crate::contact::testmesh::flat_patch;
+
+    /// Forces on two particles 0.1 mm behind a flat patch, with the given masses (None: not
+    /// set).
+    fn forces(masses: Option<&[f64]>) -> Vec<[f64; 3]> {
+        let patch = flat_patch(8, 20e-3, 0.0);
+        let params = ContactParams {
+            penalty: 7000.0,
+            offset: 0.0,
+            max_depth: 1e-3,
+            fallback: FallbackRule::ClosestFeature,
+        };
+        let mut search = ContactSearch::new(&patch.triangles, patch.positions.len(), params)
+            .expect("valid patch");
+        if let Some(m) = masses {
+            search.set_particle_masses(m);
+        }
+        let mut out = ContactForces::default();
+        let xs = [[-1.3e-3, 0.7e-3, -1e-4], [2.1e-3, -0.4e-3, -1e-4]];
+        search
+            .compute(&patch.positions, &xs, &[0, 1], &mut out)
+            .expect("valid input");
+        assert_eq!(out.particle_ids, vec![0, 1]);
+        out.particle_forces
+    }
+
+    /// ε m_i/m_max: equal masses change no bit, a particle 100 times lighter gets a hundredth
+    /// of the force at the same depth (the heaviest's oscillator frequency).
+    #[test]
+    fn the_penalty_follows_the_particle_mass_relative_to_the_heaviest() {
+        let plain = forces(None);
+        assert_eq!(forces(Some(&[1.08e-7, 1.08e-7])), plain);
+        let scaled = forces(Some(&[1.08e-7, 1.08e-9]));
+        assert_eq!(scaled[0], plain[0]);
+        assert!(
+            (scaled[1][2] - 0.01 * plain[1][2]).abs() < 1e-15,
+            "{scaled:?}"
+        );
+        assert!((plain[1][2] - 7000.0 * 1e-4).abs() < 1e-12, "{plain:?}");
     }
 }

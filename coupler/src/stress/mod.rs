@@ -21,6 +21,7 @@ use std::time::Duration;
 /// The axes, in the order they run: (name, what is varied).
 pub const AXES: &[(&str, &str)] = &[
     ("pressure-ratio", "paper scene, tank pressure 100 kPa × r into the evacuated tube (penalty fixed at 7000 N/m: a penetration budget that stiffens it with the particle mass was measured to fail earlier, see the prediction note)"),
+    ("tube-gas", "paper scene with gas in the tube: tank 100 kPa, tube 100 kPa / r at the tank's temperature (tube.gas_pressure, sph.formulation = multiphase: particles on one lattice, the tube's about r times lighter); r = ∞ is the evacuated tube, the paper's scene"),
     ("dt-coupled", "paper scene, coupling dt (both participants sub-cycle; the penalty impulse F(t_n)·dt is given at the start of the step)"),
     ("dt-fluid-cfl", "rest tank alone, dt as a multiple k of the fluid's predicted CFL step (courant 0.3), no sub-cycling"),
     ("dt-membrane", "paper scene, membrane sub-step as a multiple (structure option safety=) of its predicted stable step"),
@@ -179,6 +180,26 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                     "pressure-ratio",
                     steps,
                     vec![format!("gas.pressure={:e}", 1e5 * r)],
+                )
+            }),
+        },
+        "tube-gas" => AxisPlan {
+            unit: "tank : tube pressure",
+            direction: "up",
+            values: if quick {
+                vec![3.0, 30.0, 1000.0]
+            } else {
+                vec![2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 1000.0]
+            },
+            bisect: if quick { 0 } else { 2 },
+            make: Box::new(move |r| {
+                paper(
+                    "tube-gas",
+                    steps,
+                    vec![
+                        format!("tube.gas_pressure={:e}", 1e5 / r),
+                        "sph.formulation=\"multiphase\"".into(),
+                    ],
                 )
             }),
         },
@@ -720,6 +741,10 @@ fn predicted(axis: &str, trials: &[Trial]) -> (Option<f64>, String) {
             format!(
                 "no closed-form limit. c0 does not depend on p; the particle mass (∝ p) lengthens the penalty period and deepens the penetration (details: max_penetration, ≈ tube radius at the limit). Bounding the penetration by stiffening ε with the mass (contact.penetration_budget = {PRESSURE_AXIS_BUDGET} m) was measured to make it worse (stable only to r = 2.28): particles as heavy as the film's nodes, stopped hard, fold the slack end cap into pleats and pass the folded film; the limit is the film (node mass against particle mass), not the penalty step (details: omega_dt_penalty, reduced_mass)"
             ),
+        ),
+        "tube-gas" => (
+            None,
+            "no closed-form limit; the evacuated tube (r = ∞) is the paper's scene and runs. With fixed h the front of the tank's gas, expanding a hundredfold and more into the light gas ahead of it, outgrows its kernel (a particle of ≈ 100 lattice volumes with a support of ≈ 5): rates no sub-step resolves (the guard names the particle; the step is retried with up to max_substeps sub-steps first). Into vacuum the same front flies ballistically".into(),
         ),
         "long-run" => (None, "a conservative scheme has none; measured drift in details (energy_drift, mass_error)".into()),
         "film-thickness" => {

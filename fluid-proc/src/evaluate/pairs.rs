@@ -8,6 +8,10 @@
 //!   ρ_i += m_j W,  ρ_j += m_i W,  (∇·v) and (∇×v) sums likewise (both keep their sign);
 //!   B = P_i F + P_j F + Π_ij F:  a_i −= m_j B x_ij,  a_j += m_i B x_ij,
 //!   de_i += ½ m_j B v_ij·x_ij,  de_j += ½ m_i B v_ij·x_ij  (+ conductivity, antisymmetric).
+//! The multiphase formulation ([`Formulation::Multiphase`], one sweep, scalar per-pair code)
+//! weighs a neighbour by its volume V = m/ρ: div_i += V_j F v_ij·x_ij (dρ_i/dt = ρ_i div_i),
+//! and replaces P_i + P_j in B by Hu & Adams' (V_i² + V_j²) p̃_ij/(m_i m_j) with the
+//! inter-particle pressure p̃_ij = (ρ_j p_i + ρ_i p_j)/(ρ_i + ρ_j) ([`Rec::pressure_pair`]).
 //!
 //! Determinism: fluid particles are taken in their cell-sorted order (slots of the fluid grid)
 //! in fixed blocks of `block` slots — a function of the particle layout only, never of the
@@ -484,10 +488,27 @@ impl DAcc {
     /// [`DAcc::fluid_pair`]: continuity, no curl).
     #[inline(always)]
     fn fluid_half(&mut self, tm: &Rows, e: usize) {
+        self.fluid_half_by(tm, e, tm.m[e]);
+    }
+
+    /// [`DAcc::fluid_half`] with j weighted by `wj` (its mass, or its volume m/ρ in the
+    /// multiphase formulation).
+    #[inline(always)]
+    fn fluid_half_by(&mut self, tm: &Rows, e: usize, wj: f64) {
         let (w, f) = (tm.w[e], tm.f[e]);
         self.nd += w;
         self.nn += 1;
-        self.div += tm.m[e] * (f * tm.vd[e]);
+        self.div += wj * (f * tm.vd[e]);
+    }
+
+    /// The density terms of a wall or image weighted by its volume `vw` (multiphase: no
+    /// summed ρ, no curl).
+    #[inline(always)]
+    fn side_by_volume(&mut self, tm: &Rows, e: usize, vw: f64) {
+        let (w, f) = (tm.w[e], tm.f[e]);
+        self.nd += w;
+        self.nn += 1;
+        self.div += (vw * f) * tm.vd[e];
     }
 
     /// The density terms of a wall or image, entry `e` of `tm`: on i alone.
@@ -517,8 +538,9 @@ impl DAcc {
     }
 
     /// The particle's density-pass values from its total (`rho`: the state's, used unless
-    /// the density is summed).
-    fn out(&self, summation: bool, rho: f64, h: f64, count: usize) -> DensOut {
+    /// the density is summed). `multiphase`: the divergence sum is Σ V_j v_ij·∇W, and
+    /// dρ/dt = ρ_i times it.
+    fn out(&self, summation: bool, multiphase: bool, rho: f64, h: f64, count: usize) -> DensOut {
         let c = self.curl;
         DensOut {
             rho: if summation { self.rho } else { rho },
@@ -526,7 +548,7 @@ impl DAcc {
             omega: 1.0,
             nd: self.nd,
             nn: self.nn.saturating_sub(1),
-            div_sum: self.div,
+            div_sum: if multiphase { rho * self.div } else { self.div },
             curl: (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt(),
             count: count as u32,
             status: 0,
@@ -591,14 +613,25 @@ impl FAcc {
         } else {
             0.0
         };
-        let b = (me.pterm + rec.pterm + pi_visc) * f;
+        let pp = me.pressure_pair(rec, ctx.multiphase);
+        let b = (pp + pi_visc) * f;
         let (bi, bj) = (rec.m * b, mi * b);
         for c in 0..3 {
             self.acc[c] -= bi * d[c];
             other.acc[c] += bj * d[c];
         }
-        self.dedt += 0.5 * bi * vr;
-        *other.dedt += 0.5 * bj * vr;
+        if ctx.multiphase {
+            // The pressure work shared as V_i² p_i : V_j² p_j (each particle's −p dV: a share
+            // that vanishes with the particle's own pressure, so the work never takes more than
+            // a particle's internal energy), the viscous heat in halves.
+            let si = me.work_share(rec);
+            let hv = 0.5 * pi_visc;
+            self.dedt += rec.m * ((si * pp + hv) * f) * vr;
+            *other.dedt += mi * (((1.0 - si) * pp + hv) * f) * vr;
+        } else {
+            self.dedt += 0.5 * bi * vr;
+            *other.dedt += 0.5 * bj * vr;
+        }
         if COND {
             let rhob = 0.5 * (me.rho + rec.rho);
             let vu = ((me.p - rec.p).abs() / rhob).sqrt();
@@ -639,13 +672,26 @@ impl FAcc {
         } else {
             0.0
         };
-        let s = rec.m * (me.pterm + rec.pterm + pi_visc) * f;
+        let s = if ctx.multiphase && rec.conducts == 0.0 {
+            // A wall mirrors i (p̃ = p_i, mass ρ_i V_w): its pressure extrapolated from the gas
+            // around it may be a much denser gas's (the tank's at the outlet), whose push, paid
+            // from i's internal energy (the wall does no work), would exceed a light
+            // particle's.
+            ((me.vol * me.vol + rec.vol * rec.vol) * me.p / me.m + rec.m * pi_visc) * f
+        } else {
+            rec.m * (me.pressure_pair(rec, ctx.multiphase) + pi_visc) * f
+        };
         for c in 0..3 {
             self.acc[c] -= s * d[c];
         }
         if rec.conducts == 0.0 {
             // A fixed wall does no work on the gas (see the gather pass).
             self.dedt += s * (vi[0] * d[0] + vi[1] * d[1] + vi[2] * d[2]);
+        } else if ctx.multiphase {
+            // An image: i's share of the pressure work as for a fluid pair.
+            let si = me.work_share(rec);
+            let pp = me.pressure_pair(rec, true);
+            self.dedt += rec.m * ((si * pp + 0.5 * pi_visc) * f) * vr;
         } else {
             self.dedt += 0.5 * s * vr;
         }
@@ -834,7 +880,7 @@ fn density_with<const CURL: bool>(
         &pw.dpart,
         (block, window),
         DAcc::add,
-        |i, s, t| t.out(phys.summation, stage.rho[i], h, count(s)),
+        |i, s, t| t.out(phys.summation, false, stage.rho[i], h, count(s)),
         &mut ws.dens,
     );
 }
@@ -886,6 +932,7 @@ fn both_with<const VISC: bool, const COND: bool>(
     let (recs_f, recs_w) = (&pw.recs_f, &pw.recs_w);
     let (soa_f, soa_w, fast) = (&pw.soa_f, &pw.soa_w, pw.fast);
     let kc = simd::KConst::new(&k, &a);
+    let mp = ctx.multiphase;
     for_blocks(
         pool,
         stage.len(),
@@ -907,19 +954,25 @@ fn both_with<const VISC: bool, const COND: bool>(
                         let (dn, fo) = (DAcc::own(mi, w0), FAcc::start(me.c));
                         let (mut dn, mut fo) = (lanes8(dn), lanes8(fo));
                         let side = &sl.slot;
-                        if COND {
-                            // Conductivity: the scalar per-pair code on the pair terms.
+                        if COND || mp {
+                            // Conductivity or the multiphase formulation: the scalar per-pair
+                            // code on the pair terms (multiphase: neighbours weighted by m/ρ).
                             let tr = simd::terms(
                                 fast, false, true, None, &kc, xi, vi, list, soa_f, &mut *tm,
                             );
                             for (e, &t) in list.iter().enumerate() {
                                 let t = t as usize;
+                                let rec = &recs_f[t];
                                 let other = &mut part[t - start];
-                                dn[e & 7].fluid_half(&tr, e);
-                                other.fluid_density(&tr, e, mi);
+                                if mp {
+                                    dn[e & 7].fluid_half_by(&tr, e, rec.vol);
+                                    other.fluid_density(&tr, e, me.vol);
+                                } else {
+                                    dn[e & 7].fluid_half(&tr, e);
+                                    other.fluid_density(&tr, e, mi);
+                                }
                                 let p = tr.pair(e);
                                 if p.r2 != 0.0 {
-                                    let rec = &recs_f[t];
                                     let f = &mut fo[e & 7];
                                     f.fluid_pair::<VISC, COND>(other.force(), ctx, me, rec, p);
                                 }
@@ -928,10 +981,14 @@ fn both_with<const VISC: bool, const COND: bool>(
                                 fast, false, true, None, &kc, xi, vi, side, soa_w, &mut *tm,
                             );
                             for (e, &t) in side.iter().enumerate() {
-                                dn[e & 7].side_pair::<false>(&tr, e);
+                                let rec = &recs_w[t as usize];
+                                if mp {
+                                    dn[e & 7].side_by_volume(&tr, e, rec.vol);
+                                } else {
+                                    dn[e & 7].side_pair::<false>(&tr, e);
+                                }
                                 let p = tr.pair(e);
                                 if p.r2 != 0.0 {
-                                    let rec = &recs_w[t as usize];
                                     fo[e & 7].side_pair::<VISC, COND>(ctx, me, rec, p);
                                 }
                             }
@@ -1016,7 +1073,7 @@ fn both_with<const VISC: bool, const COND: bool>(
         &pw.upart,
         bw,
         UAcc::add,
-        |i, _, t| t.split().0.out(false, stage.rho[i], h, 0),
+        |i, _, t| t.split().0.out(false, mp, stage.rho[i], h, 0),
         &mut ws.dens,
     );
     let energy = phys.energy_equation;

@@ -29,6 +29,7 @@ impl SchemeChoice {
                 energy_equation: true,
                 courant: 0.3,
                 membrane_boundary: MembraneBoundary::None,
+                formulation: Formulation::Standard,
                 threads: 1,
             },
             SchemeChoice::Improved => Scheme {
@@ -48,6 +49,7 @@ impl SchemeChoice {
                 energy_equation: true,
                 courant: 0.3,
                 membrane_boundary: MembraneBoundary::None,
+                formulation: Formulation::Standard,
                 threads: 1,
             },
         }

@@ -26,6 +26,12 @@ pub struct SodParams {
     pub scheme: Scheme,
     /// Cross-section of the 3-D duct in right-side spacings (ignored in 1-D).
     pub duct_cells: usize,
+    /// One lattice spacing on both sides, the right's masses 1/8 of the left's (a density
+    /// ratio carried by the masses, as gases of different densities on one lattice); false:
+    /// equal masses, the right's spacing 8× (1-D) or 2× per axis (3-D).
+    pub equal_spacing: bool,
+    /// Right state (ρ, p); Sod's is (0.125, 0.1), the left (1, 1).
+    pub right: [f64; 2],
 }
 
 impl SodParams {
@@ -49,6 +55,8 @@ impl SodParams {
             steps: (n_left as u64 * 5 / 2).max(200),
             scheme,
             duct_cells: 4,
+            equal_spacing: false,
+            right: [0.125, 0.1],
         }
     }
 
@@ -67,7 +75,7 @@ impl SodParams {
     }
 }
 
-fn exact() -> Riemann {
+fn exact(right: [f64; 2]) -> Riemann {
     Riemann::new(
         Primitive {
             rho: 1.0,
@@ -75,17 +83,18 @@ fn exact() -> Riemann {
             p: 1.0,
         },
         Primitive {
-            rho: 0.125,
+            rho: right[0],
             u: 0.0,
-            p: 0.1,
+            p: right[1],
         },
         GAMMA,
     )
 }
 
-/// L1 density error of the solver's state at t (volume-weighted, |x| < 0.4).
-pub fn density_error(s: &Solver, t: f64) -> f64 {
-    let ex = exact();
+/// L1 density error of the solver's state at t (volume-weighted, |x| < 0.4) against the
+/// exact solution with right state `right`.
+pub fn density_error(s: &Solver, t: f64, right: [f64; 2]) -> f64 {
+    let ex = exact(right);
     let c = &s.run.cur;
     let (mut num, mut den) = (0.0, 0.0);
     for i in 0..c.len() {
@@ -99,11 +108,11 @@ pub fn density_error(s: &Solver, t: f64) -> f64 {
     num / den
 }
 
-fn side(x: f64) -> (f64, f64) {
+fn side(x: f64, right: [f64; 2]) -> (f64, f64) {
     if x < 0.0 {
         (1.0, 1.0)
     } else {
-        (0.125, 0.1)
+        (right[0], right[1])
     }
 }
 
@@ -111,7 +120,13 @@ fn side(x: f64) -> (f64, f64) {
 pub fn sod_setup(p: &SodParams, dim: u8) -> FluidSetup {
     let dxl = 0.5 / p.n_left as f64;
     // Equal masses: spacing ratio 8 in 1-D, 2 per axis in 3-D.
-    let ratio = if dim == 1 { 8.0 } else { 2.0 };
+    let ratio = if p.equal_spacing {
+        1.0
+    } else if dim == 1 {
+        8.0
+    } else {
+        2.0
+    };
     let dxr = ratio * dxl;
     let width = if dim == 1 {
         0.0
@@ -122,7 +137,7 @@ pub fn sod_setup(p: &SodParams, dim: u8) -> FluidSetup {
     let mut walls = Vec::new();
     for (x0, x1, dx) in [(-0.5, 0.0, dxl), (0.0, 0.5, dxr)] {
         let nx = ((x1 - x0) / dx).round() as usize;
-        let (rho, pr) = side(0.5 * (x0 + x1));
+        let (rho, pr) = side(0.5 * (x0 + x1), p.right);
         let mass = rho * dx.powi(dim as i32);
         let e = pr / ((GAMMA - 1.0) * rho);
         let nyz = if dim == 1 {
@@ -197,7 +212,11 @@ pub fn sod_run(p: &SodParams, dim: u8) -> Result<(f64, f64, usize), String> {
     let setup = sod_setup(p, dim);
     let n = setup.particles.len();
     let run = run_isolated(&setup, p.steps, |_| true).map_err(|e| e.to_string())?;
-    Ok((density_error(&run.solver, T_END), run.wall_seconds, n))
+    Ok((
+        density_error(&run.solver, T_END, p.right),
+        run.wall_seconds,
+        n,
+    ))
 }
 
 /// 1-D Sod with the given parameters: (L1 density error, wall seconds).

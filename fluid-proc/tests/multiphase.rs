@@ -1,0 +1,54 @@
+//! Gases of very different densities on one lattice: the multiphase formulation
+//! (volume-weighted sums, Hu & Adams' inter-particle pressure) against the exact Riemann
+//! solution, where the paper's mass-weighted sums fail, and the step retry that keeps a step
+//! whose rates outgrow it.
+
+use fluid::setup::*;
+use fluid::verification::sod::{sod_1d_with, SodParams};
+
+/// A 1-D shock tube on one lattice spacing (320 + 320 particles, fixed h = 1.5 dx, continuity
+/// density, Monaghan viscosity α = 1 with the Morris–Monaghan switch), right state `right`.
+fn tube(right: [f64; 2], formulation: Formulation) -> SodParams {
+    let mut p = SodParams::improved(320);
+    p.scheme.smoothing = SmoothingLength::Fixed { h: 1.5 };
+    p.scheme.density = DensityMode::Continuity;
+    p.scheme.viscosity.conductivity = 0.0;
+    p.scheme.formulation = formulation;
+    p.equal_spacing = true;
+    p.right = right;
+    p.steps = 2000;
+    p
+}
+
+/// Sod's tube (density ratio 8 in the masses) and an isothermal-start tube at 1000:1 (density
+/// and pressure), both on one lattice: L1 density errors 0.030 and 0.073 measured (the
+/// equal-mass Sod of the same left resolution: 0.05; the 1000:1 error is that of the
+/// shock and contact smeared over a few left spacings). The standard formulation stops on
+/// both within a few steps (a light particle's density rate is too large by the mass ratio).
+#[test]
+fn multiphase_shock_tubes_on_one_lattice_match_the_exact_solution() {
+    for (right, tol) in [([0.125, 0.1], 0.035), ([1e-3, 1e-3], 0.08)] {
+        let (err, _) = sod_1d_with(&tube(right, Formulation::Multiphase))
+            .unwrap_or_else(|m| panic!("multiphase, right state {right:?}: {m}"));
+        assert!(
+            err < tol,
+            "right state {right:?}: L1 density error {err:e} ≥ {tol}"
+        );
+        let standard = sod_1d_with(&tube(right, Formulation::Standard));
+        assert!(
+            standard.is_err(),
+            "the standard formulation was expected to fail on one lattice: {standard:?}"
+        );
+    }
+}
+
+/// The multiphase formulation needs fixed h and continuity density: refused otherwise, with
+/// the field named.
+#[test]
+fn multiphase_with_summation_density_is_refused() {
+    let mut p = tube([0.125, 0.1], Formulation::Multiphase);
+    p.scheme.density = DensityMode::Summation;
+    let setup = fluid::verification::sod::sod_setup(&p, 1);
+    let e = fluid::validate::validate(&setup).unwrap_err();
+    assert!(e.contains("scheme.formulation"), "{e}");
+}
