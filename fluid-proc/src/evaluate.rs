@@ -61,8 +61,6 @@ pub struct Rec {
     pub e: f64,
     /// 1 for fluid and images, 0 for walls (no heat conduction into walls).
     pub conducts: f64,
-    /// m/ρ: a neighbour's weight in the multiphase formulation's sums (walls: V_w).
-    pub vol: f64,
 }
 
 impl Rec {
@@ -72,8 +70,6 @@ impl Rec {
         self.rho = rho;
         self.p = p;
         self.pterm = p / (rho * rho);
-        // An inactive wall (no fluid in reach) has ρ = 0 and mass 0: weight 0, not 0/0.
-        self.vol = if rho > 0.0 { self.m / rho } else { 0.0 };
         self.c = (kappa * p.max(0.0) / rho).sqrt();
         self.alpha = -1.0;
         self.e = 0.0;
@@ -92,10 +88,21 @@ impl Rec {
         self.rho = stage.rho[i];
         self.p = out.p[i];
         self.pterm = pterm[i];
-        self.vol = self.m / self.rho;
         self.c = ws_c[i];
         self.alpha = alpha[i];
         self.e = stage.e[i];
+    }
+
+    /// m/ρ: a neighbour's weight in the multiphase formulation's sums (walls: V_w, as their
+    /// mass is ρ_w V_w); 0 for an inactive wall (ρ = 0, no fluid in reach), not 0/0. Computed
+    /// where used: a field would cost the standard scheme's records 8 bytes each.
+    #[inline(always)]
+    fn vol(&self) -> f64 {
+        if self.rho > 0.0 {
+            self.m / self.rho
+        } else {
+            0.0
+        }
     }
 
     /// The pressure part of a pair's B/F: P_i + P_j = p_i/ρ_i² + p_j/ρ_j² (standard), or
@@ -111,7 +118,8 @@ impl Rec {
     fn pressure_pair(&self, other: &Rec, multiphase: bool) -> f64 {
         if multiphase {
             let pt = (other.rho * self.p + self.rho * other.p) / (self.rho + other.rho);
-            (self.vol * self.vol + other.vol * other.vol) * pt / (self.m * other.m)
+            let (vi, vj) = (self.vol(), other.vol());
+            (vi * vi + vj * vj) * pt / (self.m * other.m)
         } else {
             self.pterm + other.pterm
         }
@@ -122,8 +130,8 @@ impl Rec {
     #[inline(always)]
     fn work_share(&self, other: &Rec) -> f64 {
         let (a, b) = (
-            self.vol * self.vol * self.p,
-            other.vol * other.vol * other.p,
+            self.vol() * self.vol() * self.p,
+            other.vol() * other.vol() * other.p,
         );
         if a + b > 0.0 {
             a / (a + b)

@@ -677,7 +677,8 @@ impl FAcc {
             // around it may be a much denser gas's (the tank's at the outlet), whose push, paid
             // from i's internal energy (the wall does no work), would exceed a light
             // particle's.
-            ((me.vol * me.vol + rec.vol * rec.vol) * me.p / me.m + rec.m * pi_visc) * f
+            let (vi, vw) = (me.vol(), rec.vol());
+            ((vi * vi + vw * vw) * me.p / me.m + rec.m * pi_visc) * f
         } else {
             rec.m * (me.pressure_pair(rec, ctx.multiphase) + pi_visc) * f
         };
@@ -965,8 +966,8 @@ fn both_with<const VISC: bool, const COND: bool>(
                                 let rec = &recs_f[t];
                                 let other = &mut part[t - start];
                                 if mp {
-                                    dn[e & 7].fluid_half_by(&tr, e, rec.vol);
-                                    other.fluid_density(&tr, e, me.vol);
+                                    dn[e & 7].fluid_half_by(&tr, e, rec.vol());
+                                    other.fluid_density(&tr, e, me.vol());
                                 } else {
                                     dn[e & 7].fluid_half(&tr, e);
                                     other.fluid_density(&tr, e, mi);
@@ -983,7 +984,7 @@ fn both_with<const VISC: bool, const COND: bool>(
                             for (e, &t) in side.iter().enumerate() {
                                 let rec = &recs_w[t as usize];
                                 if mp {
-                                    dn[e & 7].side_by_volume(&tr, e, rec.vol);
+                                    dn[e & 7].side_by_volume(&tr, e, rec.vol());
                                 } else {
                                     dn[e & 7].side_pair::<false>(&tr, e);
                                 }
