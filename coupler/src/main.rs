@@ -359,6 +359,9 @@ fn check_scene(sc: &Scene) -> ExitCode {
                 "tank: edge {:.4e} m, dx {:.4e} m, {} fluid + {} wall particles, ρ0 {:.4} kg/m³, e0 {:.4e} J/kg, c0 {:.1} m/s, m {:.4e} kg",
                 d.edge, d.dx, b.fluid.particles.len(), b.fluid.walls.len(), d.density, d.internal_energy, d.sound_speed, d.particle_mass
             );
+            for line in coupler::run::tube_gas_plan(sc, &b) {
+                println!("{line}");
+            }
             if let Some(st) = &b.structure {
                 println!(
                     "tube: {} nodes, {} triangles, {} fixed; enclosed volume {:.4e} m³",

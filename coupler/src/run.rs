@@ -240,7 +240,7 @@ pub fn run(
 
 /// The plan's lines about gas in the tube (`tube.gas_pressure`), with a warning where the
 /// standard formulation meets particles of very different masses.
-fn tube_gas_plan(scene: &Scene, built: &Built) -> Vec<String> {
+pub fn tube_gas_plan(scene: &Scene, built: &Built) -> Vec<String> {
     let n_tank = (scene.tank.particles_per_edge as usize).pow(3);
     let tube = &built.fluid.particles[n_tank.min(built.fluid.particles.len())..];
     let Some(first) = tube.first() else {
