@@ -599,14 +599,15 @@ impl Scene {
         if s.formulation == "multiphase"
             && (s.smoothing != "fixed"
                 || s.density != "continuity"
-                || s.viscosity_switch == "balsara")
+                || s.viscosity_switch == "balsara"
+                || s.conductivity != 0.0)
         {
             return Err(err(
                 "sph",
                 "formulation",
                 format!(
-                    "\"multiphase\" needs smoothing = \"fixed\", density = \"continuity\" and a viscosity_switch other than \"balsara\" (have {:?}, {:?}, {:?}): its volume-weighted sums exist for the fixed-h continuity scheme",
-                    s.smoothing, s.density, s.viscosity_switch
+                    "\"multiphase\" needs smoothing = \"fixed\", density = \"continuity\", a viscosity_switch other than \"balsara\" and conductivity = 0 (have {:?}, {:?}, {:?}, {}): its volume-weighted sums exist for the fixed-h continuity scheme, and the conduction term still weighs by mass",
+                    s.smoothing, s.density, s.viscosity_switch, s.conductivity
                 ),
             ));
         }
@@ -912,6 +913,12 @@ mod tests {
         let m = Scene::parse(src, "s.toml").unwrap_err().to_string();
         assert!(
             m.starts_with("s.toml:3: key 'sph.formulation'") && m.contains("fixed"),
+            "{m}"
+        );
+        let src = "name = \"x\"\n[sph]\nformulation = \"multiphase\"\nconductivity = 0.5\n";
+        let m = Scene::parse(src, "s.toml").unwrap_err().to_string();
+        assert!(
+            m.contains("'sph.formulation'") && m.contains("conductivity = 0"),
             "{m}"
         );
         let src = "name = \"x\"\n[sph]\nformulation = \"volume\"\n";

@@ -83,11 +83,15 @@ pub enum Formulation {
     /// gets a density and energy rate too large by their mass ratio.
     #[default]
     Standard,
-    /// Volume-weighted (Colagrossi & Landrini 2003, J. Comput. Phys. 191): dρ_i/dt =
-    /// ρ_i Σ V_j v_ij·∇W with V_j = m_j/ρ_j, a_i = −Σ m_j ((p_i + p_j)/(ρ_i ρ_j) + Π_ij)∇W,
-    /// de_i/dt = Σ m_j (p_i/(ρ_i ρ_j) + ½Π_ij) v_ij·∇W. A neighbour counts by its volume, so
-    /// the rates stay bounded across any mass ratio; momentum and total energy are conserved
-    /// pair by pair as in the standard form. Fixed h with continuity density only.
+    /// Volume-weighted, for gases of very different densities on one lattice: dρ_i/dt =
+    /// ρ_i Σ V_j v_ij·∇W with V_j = m_j/ρ_j (Colagrossi & Landrini 2003), and in the momentum
+    /// equation Hu & Adams' (2006) (V_i² + V_j²) p̃_ij/(m_i m_j) in place of p_i/ρ_i² + p_j/ρ_j²,
+    /// with the inter-particle pressure p̃_ij = (ρ_j p_i + ρ_i p_j)/(ρ_i + ρ_j); a pair's pressure
+    /// work is shared as V_i² p_i : V_j² p_j, walls push with the particle's own pressure, and
+    /// the step keeps the relative change of ρ and e within the Courant number. Equal particles
+    /// get the standard terms; across a mass ratio the rates stay bounded and momentum and
+    /// total energy are conserved pair by pair. Fixed h with continuity density, no Balsara
+    /// switch, no conductivity.
     Multiphase,
 }
 

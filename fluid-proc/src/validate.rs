@@ -36,11 +36,12 @@ pub fn validate(s: &FluidSetup) -> Result<(), String> {
     if sc.formulation == Formulation::Multiphase
         && (!matches!(sc.smoothing, SmoothingLength::Fixed { .. })
             || sc.density != DensityMode::Continuity
-            || matches!(sc.viscosity.switch, ViscositySwitch::Balsara))
+            || matches!(sc.viscosity.switch, ViscositySwitch::Balsara)
+            || sc.viscosity.conductivity != 0.0)
     {
         return Err(format!(
-            "scheme.formulation = Multiphase needs fixed h, continuity density and no Balsara switch (have {:?}, {:?}, {:?})",
-            sc.smoothing, sc.density, sc.viscosity.switch
+            "scheme.formulation = Multiphase needs fixed h, continuity density, no Balsara switch and no conductivity (have {:?}, {:?}, {:?}, conductivity {})",
+            sc.smoothing, sc.density, sc.viscosity.switch, sc.viscosity.conductivity
         ));
     }
     if !(sc.courant > 0.0 && sc.courant <= 1.0) {
