@@ -545,7 +545,7 @@ mod tests {
     #[test]
     fn a_failed_step_is_taken_again_from_its_start_with_more_sub_steps() {
         let mut setup = paper_tank(Integrator::Rk4);
-        // Sub-steps shorter than the stable step, so several of them (and a kick to stir).
+        // A coupling step of several sub-steps, and room to double them twice.
         setup.dt = 2e-6;
         setup.max_substeps = 64;
         let mut a = Solver::new(&setup).unwrap();
