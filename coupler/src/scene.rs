@@ -19,6 +19,7 @@ pub const SHIPPED: &[(&str, &str)] = &[
         "free-expansion",
         include_str!("../scenes/free-expansion.toml"),
     ),
+    ("tube-gas", include_str!("../scenes/tube-gas.toml")),
 ];
 
 /// The source of a shipped scene by name.

@@ -153,7 +153,7 @@ fn shipped_scenes_pass_the_check() {
     assert_eq!(status.code(), Some(2));
     assert_eq!(
         stderr,
-        "coupler: no shipped scene 'nosuch'; choose one of paper, improved, paper-inviscid, free-expansion\n"
+        "coupler: no shipped scene 'nosuch'; choose one of paper, improved, paper-inviscid, free-expansion, tube-gas\n"
     );
     let missing = s.path("missing.toml");
     let (status, _, stderr) = CouplerProc::run(
