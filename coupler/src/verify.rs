@@ -63,6 +63,7 @@ pub fn free_expansion(quick: bool, dir: &Path) -> CaseResult {
 pub const CASES: &[&str] = &[
     "sod-1d",
     "sod-3d",
+    "multiphase-tube",
     "rest-box",
     "acoustic",
     "free-expansion",
@@ -82,6 +83,7 @@ pub fn run_case(name: &str, quick: bool, dir: &Path) -> CaseResult {
     match name {
         "sod-1d" => fluid::verification::sod_1d(quick),
         "sod-3d" => fluid::verification::sod_3d(quick),
+        "multiphase-tube" => fluid::verification::multiphase_tube(quick),
         "rest-box" => fluid::verification::rest_box(quick),
         "acoustic" => fluid::verification::acoustic(quick),
         "free-expansion" => free_expansion(quick, dir),

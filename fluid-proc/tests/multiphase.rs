@@ -1,24 +1,9 @@
 //! Gases of very different densities on one lattice: the multiphase formulation
 //! (volume-weighted sums, Hu & Adams' inter-particle pressure) against the exact Riemann
-//! solution, where the paper's mass-weighted sums fail, and the step retry that keeps a step
-//! whose rates outgrow it.
+//! solution, where the paper's mass-weighted sums fail.
 
 use fluid::setup::*;
 use fluid::verification::sod::{sod_1d_with, SodParams};
-
-/// A 1-D shock tube on one lattice spacing (320 + 320 particles, fixed h = 1.5 dx, continuity
-/// density, Monaghan viscosity α = 1 with the Morris–Monaghan switch), right state `right`.
-fn tube(right: [f64; 2], formulation: Formulation) -> SodParams {
-    let mut p = SodParams::improved(320);
-    p.scheme.smoothing = SmoothingLength::Fixed { h: 1.5 };
-    p.scheme.density = DensityMode::Continuity;
-    p.scheme.viscosity.conductivity = 0.0;
-    p.scheme.formulation = formulation;
-    p.equal_spacing = true;
-    p.right = right;
-    p.steps = 2000;
-    p
-}
 
 /// Sod's tube (density ratio 8 in the masses) and an isothermal-start tube at 1000:1 (density
 /// and pressure), both on one lattice: L1 density errors 0.030 and 0.073 measured (the
@@ -27,14 +12,21 @@ fn tube(right: [f64; 2], formulation: Formulation) -> SodParams {
 /// both within a few steps (a light particle's density rate is too large by the mass ratio).
 #[test]
 fn multiphase_shock_tubes_on_one_lattice_match_the_exact_solution() {
-    for (right, tol) in [([0.125, 0.1], 0.035), ([1e-3, 1e-3], 0.08)] {
-        let (err, _) = sod_1d_with(&tube(right, Formulation::Multiphase))
+    let cases = [
+        ([0.125, 0.1], 0.035),
+        (
+            [1e-3, 1e-3],
+            fluid::verification::sod::MULTIPHASE_TUBE_TOLERANCE,
+        ),
+    ];
+    for (right, tol) in cases {
+        let (err, _) = sod_1d_with(&SodParams::one_lattice(right, Formulation::Multiphase))
             .unwrap_or_else(|m| panic!("multiphase, right state {right:?}: {m}"));
         assert!(
             err < tol,
             "right state {right:?}: L1 density error {err:e} ≥ {tol}"
         );
-        let standard = sod_1d_with(&tube(right, Formulation::Standard));
+        let standard = sod_1d_with(&SodParams::one_lattice(right, Formulation::Standard));
         assert!(
             standard.is_err(),
             "the standard formulation was expected to fail on one lattice: {standard:?}"
@@ -46,7 +38,7 @@ fn multiphase_shock_tubes_on_one_lattice_match_the_exact_solution() {
 /// the field named.
 #[test]
 fn multiphase_with_summation_density_is_refused() {
-    let mut p = tube([0.125, 0.1], Formulation::Multiphase);
+    let mut p = SodParams::one_lattice([0.125, 0.1], Formulation::Multiphase);
     p.scheme.density = DensityMode::Summation;
     let setup = fluid::verification::sod::sod_setup(&p, 1);
     let e = fluid::validate::validate(&setup).unwrap_err();

@@ -12,7 +12,9 @@ pub use acoustic::{acoustic, acoustic_with, AcousticParams};
 pub use energy::{energy_conservation, energy_conservation_with};
 pub use rest::{rest_box, rest_box_with, RestParams};
 pub use scenes::{paper_tank, rest_tank, SchemeChoice};
-pub use sod::{sod_1d, sod_1d_convergence, sod_1d_with, sod_3d, sod_3d_with, SodParams};
+pub use sod::{
+    multiphase_tube, sod_1d, sod_1d_convergence, sod_1d_with, sod_3d, sod_3d_with, SodParams,
+};
 
 use crate::setup::FluidSetup;
 use crate::solver::Solver;

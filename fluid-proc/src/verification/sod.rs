@@ -73,6 +73,22 @@ impl SodParams {
         p.steps = (n_left as u64 * 3 / 2).max(120);
         p
     }
+
+    /// A 1-D tube on one lattice spacing (320 + 320 particles, the right's masses ρ_right/ρ_left
+    /// of the left's), fixed h = 1.5 dx, continuity density, Monaghan viscosity α = 1 with the
+    /// Morris–Monaghan switch, no conductivity: gases of very different densities on one
+    /// lattice, for `formulation`.
+    pub fn one_lattice(right: [f64; 2], formulation: Formulation) -> SodParams {
+        let mut p = SodParams::improved(320);
+        p.scheme.smoothing = SmoothingLength::Fixed { h: 1.5 };
+        p.scheme.density = DensityMode::Continuity;
+        p.scheme.viscosity.conductivity = 0.0;
+        p.scheme.formulation = formulation;
+        p.equal_spacing = true;
+        p.right = right;
+        p.steps = 2000;
+        p
+    }
 }
 
 fn exact(right: [f64; 2]) -> Riemann {
@@ -276,6 +292,25 @@ pub fn sod_1d_convergence() -> (Vec<(usize, f64)>, f64) {
         sxx += (p.0 - mx) * (p.0 - mx);
     }
     (out, sxy / sxx)
+}
+
+/// Tolerance of the `multiphase-tube` case (measured 0.073).
+pub const MULTIPHASE_TUBE_TOLERANCE: f64 = 0.08;
+
+/// The `multiphase-tube` case: a shock tube at 1000:1 in density and pressure (the same
+/// temperature both sides, as the tank's gas against the tube's at `tube.gas_pressure`) on one
+/// lattice, 320 + 320 particles of masses 1000:1, multiphase formulation; L1 density error
+/// against the exact Riemann solution (the standard formulation stops within a few steps).
+pub fn multiphase_tube(_quick: bool) -> CaseResult {
+    let name = "multiphase-tube";
+    let p = SodParams::one_lattice([1e-3, 1e-3], Formulation::Multiphase);
+    match sod_run(&p, 1) {
+        Ok((e, w, n)) => CaseResult::new(name, METRIC, e, MULTIPHASE_TUBE_TOLERANCE)
+            .with("wall_seconds", w)
+            .with("particles", n as f64)
+            .with("mass_ratio", 1e3),
+        Err(m) => failed(name, METRIC, MULTIPHASE_TUBE_TOLERANCE, m),
+    }
 }
 
 /// The `sod-3d` case: the duct (4 × 4 right-side spacings across, walls around), compared with
