@@ -129,10 +129,8 @@ impl Rec {
     /// (½ for two equal particles or two at p = 0).
     #[inline(always)]
     fn work_share(&self, other: &Rec) -> f64 {
-        let (a, b) = (
-            self.vol() * self.vol() * self.p,
-            other.vol() * other.vol() * other.p,
-        );
+        let (vi, vj) = (self.vol(), other.vol());
+        let (a, b) = (vi * vi * self.p, vj * vj * other.p);
         if a + b > 0.0 {
             a / (a + b)
         } else {

@@ -581,23 +581,30 @@ impl ContactSearch {
     }
 }
 
+/// The tests' 20 mm flat patch (8 × 8 quads at z = 0) and its search with the paper's ε and
+/// search depth `max_depth`.
+#[cfg(test)]
+fn patch_search(max_depth: f64) -> (protocol::geometry::TriMesh, ContactSearch) {
+    let patch = crate::contact::testmesh::flat_patch(8, 20e-3, 0.0);
+    let params = ContactParams {
+        penalty: 7000.0,
+        offset: 0.0,
+        max_depth,
+        fallback: FallbackRule::ClosestFeature,
+    };
+    let search =
+        ContactSearch::new(&patch.triangles, patch.positions.len(), params).expect("valid patch");
+    (patch, search)
+}
+
 #[cfg(test)]
 mod hold_crossed_tests {
     use super::*;
-    use crate::contact::testmesh::flat_patch;
 
     /// A particle that jumps through a flat patch deeper than the search reach in one step: the
     /// closest-feature search does not see it, the guard does; held, it is pushed back.
     fn jump(hold: bool) -> (ContactForces, Vec<u32>) {
-        let patch = flat_patch(8, 20e-3, 0.0);
-        let params = ContactParams {
-            penalty: 7000.0,
-            offset: 0.0,
-            max_depth: 1e-4,
-            fallback: FallbackRule::ClosestFeature,
-        };
-        let mut search = ContactSearch::new(&patch.triangles, patch.positions.len(), params)
-            .expect("valid patch");
+        let (patch, mut search) = patch_search(1e-4);
         search.set_hold_crossed(hold);
         let mut out = ContactForces::default();
         let x0 = [-1.3e-3, 0.7e-3, 2e-4];
@@ -645,20 +652,11 @@ mod hold_crossed_tests {
 #[cfg(test)]
 mod particle_mass_tests {
     use super::*;
-    use crate::contact::testmesh::flat_patch;
 
     /// Forces on two particles 0.1 mm behind a flat patch, with the given masses (None: not
     /// set).
     fn forces(masses: Option<&[f64]>) -> Vec<[f64; 3]> {
-        let patch = flat_patch(8, 20e-3, 0.0);
-        let params = ContactParams {
-            penalty: 7000.0,
-            offset: 0.0,
-            max_depth: 1e-3,
-            fallback: FallbackRule::ClosestFeature,
-        };
-        let mut search = ContactSearch::new(&patch.triangles, patch.positions.len(), params)
-            .expect("valid patch");
+        let (patch, mut search) = patch_search(1e-3);
         if let Some(m) = masses {
             search.set_particle_masses(m);
         }

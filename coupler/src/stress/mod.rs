@@ -744,7 +744,7 @@ fn predicted(axis: &str, trials: &[Trial]) -> (Option<f64>, String) {
         ),
         "tube-gas" => (
             None,
-            "no closed-form limit; the evacuated tube (r = ∞) is the paper's scene and runs. With fixed h the front of the tank's gas, expanding a hundredfold and more into the light gas ahead of it, outgrows its kernel (a particle of ≈ 100 lattice volumes with a support of ≈ 5): rates no sub-step resolves (the guard names the particle; the step is retried with up to max_substeps sub-steps first). Into vacuum the same front flies ballistically".into(),
+            "no closed-form limit; the evacuated tube (r = ∞) is the paper's scene and runs. With fixed h the front of the tank's gas, expanding up to ≈ 500-fold into the light gas ahead of it (measured at 1000:1), outgrows its kernel (a particle of ≈ 500 lattice volumes with a support of ≈ 5): rates no sub-step resolves (the guard names the particle; the step is retried with up to max_substeps sub-steps first). Into vacuum the same front flies ballistically".into(),
         ),
         "long-run" => (None, "a conservative scheme has none; measured drift in details (energy_drift, mass_error)".into()),
         "film-thickness" => {

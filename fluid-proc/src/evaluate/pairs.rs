@@ -961,13 +961,14 @@ fn both_with<const VISC: bool, const COND: bool>(
                             let tr = simd::terms(
                                 fast, false, true, None, &kc, xi, vi, list, soa_f, &mut *tm,
                             );
+                            let vol_i = me.vol();
                             for (e, &t) in list.iter().enumerate() {
                                 let t = t as usize;
                                 let rec = &recs_f[t];
                                 let other = &mut part[t - start];
                                 if mp {
                                     dn[e & 7].fluid_half_by(&tr, e, rec.vol());
-                                    other.fluid_density(&tr, e, me.vol());
+                                    other.fluid_density(&tr, e, vol_i);
                                 } else {
                                     dn[e & 7].fluid_half(&tr, e);
                                     other.fluid_density(&tr, e, mi);
