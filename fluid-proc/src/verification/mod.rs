@@ -10,7 +10,7 @@ pub mod sod;
 
 pub use acoustic::{acoustic, acoustic_with, AcousticParams};
 pub use energy::{energy_conservation, energy_conservation_with};
-pub use rest::{rest_box, rest_box_with, RestParams};
+pub use rest::{rest_box, rest_box_with, RestOutcome, RestParams};
 pub use scenes::{paper_tank, rest_tank, SchemeChoice};
 pub use sod::{
     multiphase_tube, sod_1d, sod_1d_convergence, sod_1d_with, sod_3d, sod_3d_with, SodParams,

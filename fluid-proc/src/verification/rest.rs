@@ -4,10 +4,15 @@
 //!
 //! The simple cubic lattice is an *unstable* equilibrium of SPH (Lombardi et al. 1999): round-off
 //! grows into a lattice rearrangement at ≈0.1 c within ≈10³ steps, with or without walls. So the
-//! case first relaxes the lattice by damped dynamics (velocities scaled by `damping` each step,
-//! `relax_steps` steps; start from the lattice plus a 10⁻⁵ c velocity noise to leave the unstable
-//! point), then sets the velocities to zero and runs the undamped scheme for `steps` steps from
-//! that equilibrium.
+//! case first relaxes the gas to a stable equilibrium by dynamic relaxation with kinetic damping
+//! (Cundall; Barnes for form-finding): the scheme's own dynamics, velocities scaled by `damping`
+//! each step and set to zero whenever the power Σ m a·v of the forces turns negative (the
+//! kinetic energy has passed a peak), from the lattice with every coordinate moved by up to
+//! `jitter` dx (deterministic) to leave the unstable point. It stops once the residual
+//! max |a| h / c² ≤ `relax_residual` (the case fails if `relax_steps` steps do not get there),
+//! then sets the velocities to zero and runs the undamped scheme for `steps` steps from that
+//! equilibrium. A constant damping alone (0.99 per step) leaves the gas
+//! drifting between rearrangements: after 6000 such steps the paper tank reached 2·10⁻² c.
 
 use super::scenes::paper_tank;
 use crate::diagnostics::diagnostics;
@@ -16,7 +21,7 @@ use crate::setup::*;
 use crate::solver::Solver;
 use protocol::verify::CaseResult;
 
-pub const REST_TOLERANCE: f64 = 1e-3;
+pub const REST_TOLERANCE: f64 = 1e-6;
 pub const DRIFT_TOLERANCE: f64 = 0.01;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,12 +32,14 @@ pub struct RestParams {
     pub integrator: Integrator,
     /// Coupling step [s].
     pub dt: f64,
-    /// Relative velocity noise (fraction of c).
-    pub noise: f64,
-    /// Damped relaxation steps before the measured run (0: start from the lattice).
+    /// Initial displacement of each coordinate, up to this fraction of the spacing.
+    pub jitter: f64,
+    /// Most relaxation steps before the measured run (0: start from the lattice).
     pub relax_steps: u64,
-    /// Velocity factor per relaxation step.
+    /// Velocity factor per relaxation step (besides the kinetic damping).
     pub damping: f64,
+    /// The relaxation stops once max |a| h / c² is at most this.
+    pub relax_residual: f64,
 }
 
 impl RestParams {
@@ -42,9 +49,10 @@ impl RestParams {
             steps: 10_000,
             integrator: Integrator::Leapfrog,
             dt: 2e-6,
-            noise: 1e-5,
-            relax_steps: 3000,
-            damping: 0.98,
+            jitter: 0.05,
+            relax_steps: 10_000,
+            damping: 0.999,
+            relax_residual: 1e-8,
         }
     }
     /// The paper's tank and scheme: 6³ particles, RK4, dt = 1 µs.
@@ -54,9 +62,10 @@ impl RestParams {
             steps: 10_000,
             integrator: Integrator::Rk4,
             dt: 1e-6,
-            noise: 1e-5,
-            relax_steps: 6000,
-            damping: 0.99,
+            jitter: 0.05,
+            relax_steps: 30_000,
+            damping: 0.999,
+            relax_residual: 1e-8,
         }
     }
 }
@@ -77,8 +86,8 @@ pub(crate) fn noise(state: &mut u64) -> f64 {
 /// The rest-box setup: the paper tank geometry with n³ particles.
 pub fn rest_setup(p: &RestParams) -> FluidSetup {
     let mut s = paper_tank(p.integrator);
+    let dx = 4.501e-3;
     if p.n != 6 {
-        let dx = 4.501e-3;
         let edge = p.n as f64 * dx;
         let min = [-0.5 * edge, -0.5 * edge, -edge];
         let max = [0.5 * edge, 0.5 * edge, 0.0];
@@ -99,11 +108,10 @@ pub fn rest_setup(p: &RestParams) -> FluidSetup {
             .collect();
         s.domain = Some(protocol::geometry::Aabb { min, max }.grown(edge));
     }
-    let c = (1.4f64 * (1.4 - 1.0) * s.particles[0].internal_energy).sqrt();
     let mut st = 7u64;
     for q in s.particles.iter_mut() {
         for k in 0..3 {
-            q.velocity[k] = p.noise * c * noise(&mut st);
+            q.position[k] += p.jitter * dx * noise(&mut st);
         }
     }
     s.dt = p.dt;
@@ -120,18 +128,65 @@ fn max_speed(s: &Solver) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Runs the rest box: (max speed / c, number-density drift, pressure spread / mean, wall s).
-pub fn rest_box_with(p: &RestParams) -> Result<(f64, f64, f64, f64), String> {
+/// The outcome of [`rest_box_with`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RestOutcome {
+    /// Max speed / c at the end of the measured run.
+    pub speed: f64,
+    /// Number-density drift max_i |n_i(T)/n_i(0) − 1|.
+    pub drift: f64,
+    /// Pressure spread (max − min) / mean at the end.
+    pub spread: f64,
+    /// Relaxation steps taken and the residual max |a| h / c² reached.
+    pub relax_steps: u64,
+    pub relax_residual: f64,
+    /// Wall time of the measured run [s].
+    pub wall: f64,
+}
+
+/// max_i |a_i| h_i / c²: the residual force of the current state, dimensionless.
+fn residual(s: &Solver, c: f64) -> f64 {
+    let a = &s.run.eval.acc;
+    a.iter()
+        .zip(&s.run.cur.h)
+        .map(|(a, h)| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt() * h)
+        .fold(0.0, f64::max)
+        / (c * c)
+}
+
+/// Dynamic relaxation with kinetic damping (see the module note): returns the steps taken
+/// and the residual reached.
+fn relax(s: &mut Solver, p: &RestParams, c: f64) -> Result<(u64, f64), String> {
+    let mut r = residual(s, c);
+    let mut k = 0;
+    while k < p.relax_steps && r > p.relax_residual {
+        s.advance(&[], &[])?;
+        k += 1;
+        let run = &mut s.run;
+        let power: f64 = run
+            .cur
+            .v
+            .iter()
+            .zip(&run.eval.acc)
+            .zip(&s.phys.mass)
+            .map(|((v, a), m)| m * (v[0] * a[0] + v[1] * a[1] + v[2] * a[2]))
+            .sum();
+        let f = if power < 0.0 { 0.0 } else { p.damping };
+        for v in run.cur.v.iter_mut() {
+            *v = v.map(|x| x * f);
+        }
+        r = residual(s, c);
+    }
+    Ok((k, r))
+}
+
+/// Runs the rest box.
+pub fn rest_box_with(p: &RestParams) -> Result<RestOutcome, String> {
     let setup = rest_setup(p);
     crate::validate::validate(&setup)?;
     let c = (1.4f64 * 0.4 * setup.particles[0].internal_energy).sqrt();
     let mut s = Solver::new(&setup)?;
-    for _ in 0..p.relax_steps {
-        s.advance(&[], &[])?;
-        for v in s.run.cur.v.iter_mut() {
-            *v = v.map(|x| x * p.damping);
-        }
-    }
+    let (relax_steps, relax_residual) = relax(&mut s, p, c)?;
     for v in s.run.cur.v.iter_mut() {
         *v = [0.0; 3];
     }
@@ -152,8 +207,14 @@ pub fn rest_box_with(p: &RestParams) -> Result<(f64, f64, f64, f64), String> {
         .map(|(a, b)| (a / b - 1.0).abs())
         .fold(0.0, f64::max);
     let d = diagnostics(&s);
-    let spread = (d.pressure_max - d.pressure_min) / d.pressure_mean;
-    Ok((max_speed(&s) / c, drift, spread, wall))
+    Ok(RestOutcome {
+        speed: max_speed(&s) / c,
+        drift,
+        spread: (d.pressure_max - d.pressure_min) / d.pressure_mean,
+        relax_steps,
+        relax_residual,
+        wall,
+    })
 }
 
 /// The `rest-box` case (quick: 4³ particles, leapfrog; full: the paper tank, RK4, 10⁴ steps).
@@ -165,13 +226,17 @@ pub fn rest_box(quick: bool) -> CaseResult {
     };
     let metric = "max speed / sound speed after 10^4 steps (number-density drift <= 1 %)";
     match rest_box_with(&p) {
-        Ok((v, drift, spread, w)) => {
-            let mut r = CaseResult::new("rest-box", metric, v, REST_TOLERANCE)
-                .with("number_density_drift", drift)
-                .with("pressure_spread", spread)
-                .with("wall_seconds", w)
+        Ok(o) => {
+            let mut r = CaseResult::new("rest-box", metric, o.speed, REST_TOLERANCE)
+                .with("number_density_drift", o.drift)
+                .with("pressure_spread", o.spread)
+                .with("relax_steps", o.relax_steps as f64)
+                .with("relax_residual", o.relax_residual)
+                .with("wall_seconds", o.wall)
                 .with("particles", (p.n * p.n * p.n) as f64);
-            r.passed = r.passed && drift <= DRIFT_TOLERANCE;
+            // The measured run must start from a converged relaxation.
+            r.passed =
+                r.passed && o.drift <= DRIFT_TOLERANCE && o.relax_residual <= p.relax_residual;
             r
         }
         Err(m) => {
