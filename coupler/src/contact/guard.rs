@@ -142,7 +142,8 @@ impl Guard {
                             if let Some((tau, into)) =
                                 segment_crossing(p, s, nodes, tri, raw_normals[t as usize])
                             {
-                                if last.is_none_or(|l| tau > l.0) {
+                                // the latest crossing; ties to the smaller triangle index
+                                if last.is_none_or(|l| tau > l.0 || (tau == l.0 && t < l.2)) {
                                     last = Some((tau, into, t));
                                 }
                             }

@@ -48,9 +48,19 @@ pub struct ContactSearch {
     /// (x2 − x1) × (x3 − x1) per triangle, and its unit vector ζ (zero if degenerate).
     raw_normals: Vec<[f64; 3]>,
     normals: Vec<[f64; 3]>,
-    /// Element boxes binned in a uniform grid; per element its box and the cell of its lower
-    /// corner (each element is examined once per query, in the first cell it shares with it).
+    /// Element boxes grown by `grid_skin`, binned in a uniform grid when the node positions
+    /// were `grid_nodes`, and kept while no node has moved farther than the skin from there
+    /// (every current box lies inside its binned one, so a cell query still yields every
+    /// element it must, and ties are broken by element index: the result does not depend on
+    /// the grid). Per element its current box and the cell range it is binned in (each
+    /// element is examined once per query, in the first cell it shares with it).
     tri_grid: CellGrid,
+    grid_nodes: Vec<[f64; 3]>,
+    grid_skin: f64,
+    /// Grids laid out so far (tests and timing).
+    grid_builds: u64,
+    /// Rebinning at every call (tests: the kept grid must give the same bits).
+    rebin_always: bool,
     tri_box: Vec<Aabb>,
     tri_range: Vec<([usize; 3], [usize; 3])>,
     /// Node positions of the previous call and the largest node displacement since then.
@@ -70,6 +80,9 @@ pub struct ContactSearch {
 /// Below this many reported particles the search runs on the calling thread (waking a thread
 /// costs tens of µs, PERF-NOTES.md).
 const PARALLEL_MIN: usize = 4096;
+
+/// The element grid's skin, in cells: nodes may move this far before the grid is rebinned.
+const GRID_SKIN: f64 = 0.1;
 
 /// How the reaction of one contact is spread on the nodes.
 #[derive(Debug, Clone, Copy)]
@@ -117,6 +130,10 @@ impl ContactSearch {
             raw_normals: vec![[0.0; 3]; nt],
             normals: vec![[0.0; 3]; nt],
             tri_grid: CellGrid::default(),
+            grid_nodes: Vec::new(),
+            grid_skin: 0.0,
+            grid_builds: 0,
+            rebin_always: false,
             tri_box: vec![Aabb::EMPTY; nt],
             tri_range: vec![([0; 3], [0; 3]); nt],
             prev_nodes: Vec::new(),
@@ -339,7 +356,8 @@ impl ContactSearch {
         self.params.offset + depth
     }
 
-    /// Normals and the element grid for the current node positions.
+    /// Normals and boxes for the current node positions; the element grid is rebinned only
+    /// once a node has moved farther than its skin since the last binning.
     fn prepare(&mut self, nodes: &[[f64; 3]]) {
         if self.prev_nodes.len() == nodes.len() {
             let mut m2: f64 = 0.0;
@@ -352,28 +370,53 @@ impl ContactSearch {
         }
         self.prev_nodes.clear();
         self.prev_nodes.extend_from_slice(nodes);
-        let mut sum_edge = 0.0;
         for (t, tri) in self.topo.triangles.iter().enumerate() {
             let x = tri.map(|i| nodes[i as usize]);
             let n = tri_normal(x[0], x[1], x[2]);
             self.raw_normals[t] = n;
             self.normals[t] = normalize(n);
             let mut b = Aabb::EMPTY;
-            for k in 0..3 {
-                sum_edge += norm2(sub(x[(k + 1) % 3], x[k])).sqrt();
-                b.include(x[k]);
+            for p in x {
+                b.include(p);
             }
             self.tri_box[t] = b;
         }
+        let kept = !self.rebin_always
+            && self.grid_nodes.len() == nodes.len()
+            && nodes
+                .iter()
+                .zip(&self.grid_nodes)
+                .all(|(a, b)| norm2(sub(*a, *b)) <= self.grid_skin * self.grid_skin);
+        if !kept {
+            self.rebin(nodes);
+        }
+    }
+
+    /// Lays the element grid out for `nodes` (cells of 1.5 mean edges) and bins every element
+    /// box grown by the skin, a tenth of a cell.
+    fn rebin(&mut self, nodes: &[[f64; 3]]) {
+        let mut sum_edge = 0.0;
+        for tri in &self.topo.triangles {
+            let x = tri.map(|i| nodes[i as usize]);
+            for k in 0..3 {
+                sum_edge += norm2(sub(x[(k + 1) % 3], x[k])).sqrt();
+            }
+        }
         let mean_edge = sum_edge / (3 * self.topo.triangles.len()) as f64;
+        let skin = GRID_SKIN * 1.5 * mean_edge;
         let max_reach = self.params.offset + self.params.max_depth;
-        let bounds = Aabb::of_points(nodes).grown(max_reach * (1.0 + 1e-9) + 1e-300);
+        let bounds = Aabb::of_points(nodes).grown((max_reach + skin) * (1.0 + 1e-9) + 1e-300);
         let max_cells = (4 * self.topo.triangles.len()).max(1 << 12);
         self.tri_grid.layout(&bounds, 1.5 * mean_edge, max_cells);
         for (r, b) in self.tri_range.iter_mut().zip(&self.tri_box) {
-            *r = self.tri_grid.cell_range(b);
+            // binned a little wider than the kept test's skin: rounding cannot let a box out
+            *r = self.tri_grid.cell_range(&b.grown(skin * (1.0 + 1e-6)));
         }
         self.tri_grid.bin_ranges(&self.tri_range);
+        self.grid_nodes.clear();
+        self.grid_nodes.extend_from_slice(nodes);
+        self.grid_skin = skin;
+        self.grid_builds += 1;
     }
 
     /// Steps 1–3: the closest point of the membrane to `s` if nearer than `reach`: distance²,
@@ -419,7 +462,9 @@ impl ContactSearch {
                         }
                         let ce = closest_point_on_triangle(s, xe[0], xe[1], xe[2]);
                         let de = norm2(sub(s, ce.point));
-                        if de < d2 || (de == d2 && best.is_none()) {
+                        // Ties go to the smaller element index: the result does not depend
+                        // on the order the grid yields the candidates in.
+                        if de < d2 || (de == d2 && best.is_none_or(|b| e < b.1)) {
                             d2 = de;
                             best = Some((de, e, ce));
                         }
@@ -682,5 +727,111 @@ mod particle_mass_tests {
             "{scaled:?}"
         );
         assert!((plain[1][2] - 7000.0 * 1e-4).abs() < 1e-12, "{plain:?}");
+    }
+}
+
+#[cfg(test)]
+mod kept_grid_tests {
+    use super::*;
+    use crate::contact::rng::SplitMix64;
+    use crate::contact::testmesh::icosphere;
+
+    /// A breathing, wobbling sphere with particles in a shell about its surface, both moving
+    /// every call: the grid kept within its skin must give every bit of a grid rebinned at
+    /// every call, while rebinning only now and then.
+    #[test]
+    fn the_kept_element_grid_gives_the_bits_of_a_fresh_one() {
+        let mesh = icosphere(3, 10e-3, [0.0; 3]);
+        let params = ContactParams::paper(1e-3);
+        let n = mesh.positions.len();
+        let mut kept = ContactSearch::new(&mesh.triangles, n, params).expect("valid sphere");
+        let mut fresh = kept.clone();
+        fresh.rebin_always = true;
+        let mut rng = SplitMix64::new(11);
+        let mut xs: Vec<[f64; 3]> = (0..2000)
+            .map(|_| scale(rng.unit_vector(), 10e-3 + rng.range(-0.6e-3, 0.6e-3)))
+            .collect();
+        let ids: Vec<u32> = (0..xs.len() as u32).collect();
+        let (mut a, mut b) = (ContactForces::default(), ContactForces::default());
+        let steps = 80;
+        let mut contacts = 0;
+        for step in 0..steps {
+            let t = step as f64 / steps as f64;
+            let nodes: Vec<[f64; 3]> = mesh
+                .positions
+                .iter()
+                .map(|p| {
+                    let wobble = 1.0 + 0.05 * (7.0 * t + 300.0 * p[2]).sin();
+                    add(scale(*p, wobble), [4e-3 * t, 1e-3 * t, 0.0])
+                })
+                .collect();
+            kept.compute(&nodes, &xs, &ids, &mut a).expect("valid");
+            fresh.compute(&nodes, &xs, &ids, &mut b).expect("valid");
+            assert_eq!(a.particle_ids, b.particle_ids, "step {step}");
+            assert_eq!(a.particle_forces, b.particle_forces, "step {step}");
+            assert_eq!(a.node_forces, b.node_forces, "step {step}");
+            assert_eq!(format!("{:?}", a.stats), format!("{:?}", b.stats));
+            contacts += a.stats.contacts;
+            for x in xs.iter_mut() {
+                *x = add(*x, scale(rng.unit_vector(), 0.1e-3));
+            }
+        }
+        assert!(
+            contacts > steps,
+            "the particles must touch the film: {contacts}"
+        );
+        assert_eq!(fresh.grid_builds, steps as u64);
+        assert!(
+            kept.grid_builds > 1 && kept.grid_builds < steps as u64 / 2,
+            "{} rebinnings in {steps} calls",
+            kept.grid_builds
+        );
+    }
+
+    /// A flat patch sliding 6 µm per call under particles held 50 µm behind it: the search
+    /// reach is then ≈ 56 µm while the patch has moved up to 0.24 mm (0.9 skins) since its
+    /// grid was binned, so a grid binned without the skin misses the elements that slid into
+    /// cells they were not binned in (the 12.5 mm patch has an element edge 28 µm below a
+    /// cell border). Same bits as rebinning at every call, with one binning.
+    #[test]
+    fn a_slowly_sliding_patch_is_searched_with_its_first_grid() {
+        let patch = crate::contact::testmesh::flat_patch(8, 12.5e-3, 0.0);
+        let params = ContactParams {
+            penalty: 7000.0,
+            offset: 0.0,
+            max_depth: 1e-3,
+            fallback: FallbackRule::ClosestFeature,
+        };
+        let mut kept = ContactSearch::new(&patch.triangles, patch.positions.len(), params)
+            .expect("valid patch");
+        let mut fresh = kept.clone();
+        fresh.rebin_always = true;
+        let xs: Vec<[f64; 3]> = (0..600)
+            .flat_map(|i| {
+                let x = -6e-3 + 12e-3 * i as f64 / 599.0;
+                [[x, 0.37e-3, -5e-5], [x, -3.1e-3, -5e-5]]
+            })
+            .collect();
+        let ids: Vec<u32> = (0..xs.len() as u32).collect();
+        let (mut a, mut b) = (ContactForces::default(), ContactForces::default());
+        for step in 0..40 {
+            let shift = 6e-6 * step as f64;
+            let nodes: Vec<[f64; 3]> = patch
+                .positions
+                .iter()
+                .map(|p| [p[0] + shift, p[1], p[2]])
+                .collect();
+            kept.compute(&nodes, &xs, &ids, &mut a).expect("valid");
+            fresh.compute(&nodes, &xs, &ids, &mut b).expect("valid");
+            assert_eq!(a.particle_ids, b.particle_ids, "step {step}");
+            assert_eq!(a.particle_forces, b.particle_forces, "step {step}");
+            assert_eq!(a.node_forces, b.node_forces, "step {step}");
+            assert!(
+                a.particle_ids.len() > 1000,
+                "step {step}: {}",
+                a.particle_ids.len()
+            );
+        }
+        assert_eq!(kept.grid_builds, 1);
     }
 }
