@@ -106,11 +106,23 @@ enum Command {
     },
 }
 
+/// For the commands that only print (`scene`, `run --check`): a reader that closes the pipe
+/// early (`coupler scene | head`) ends the process quietly, as it does any Unix filter, instead
+/// of a panic on the failed write (Rust ignores SIGPIPE by default). Not for runs: they have
+/// children and a summary to write.
+fn quiet_on_closed_stdout() {
+    // SAFETY: restores the default disposition of one signal before any thread is started.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     install_signal_handlers();
     match cli.command {
         Command::Scene { name } => {
+            quiet_on_closed_stdout();
             let name = name.unwrap_or_else(|| scene::SHIPPED[0].0.to_string());
             match scene::shipped(&name) {
                 Some(src) => {
@@ -163,6 +175,7 @@ fn main() -> ExitCode {
                 return ExitCode::from(2);
             }
             if check {
+                quiet_on_closed_stdout();
                 return check_scene(&sc);
             }
             let mut opts = RunOptions::new(out.unwrap_or_else(|| default_out(&sc.name)));
@@ -355,9 +368,13 @@ fn check_scene(sc: &Scene) -> ExitCode {
         Ok(b) => {
             let d = b.derived;
             println!("scene '{}' is valid", sc.name);
+            // The tank's own particles (gas in the tube, if any, has its own line below).
+            let n_tank = (sc.tank.particles_per_edge as usize)
+                .pow(3)
+                .min(b.fluid.particles.len());
             println!(
                 "tank: edge {:.4e} m, dx {:.4e} m, {} fluid + {} wall particles, ρ0 {:.4} kg/m³, e0 {:.4e} J/kg, c0 {:.1} m/s, m {:.4e} kg",
-                d.edge, d.dx, b.fluid.particles.len(), b.fluid.walls.len(), d.density, d.internal_energy, d.sound_speed, d.particle_mass
+                d.edge, d.dx, n_tank, b.fluid.walls.len(), d.density, d.internal_energy, d.sound_speed, d.particle_mass
             );
             for line in coupler::run::tube_gas_plan(sc, &b) {
                 println!("{line}");

@@ -124,7 +124,13 @@ fn typical_mistakes_give_exit_code_2_and_the_exact_message() {
 fn shipped_scenes_pass_the_check() {
     let _dog = Watchdog::new("shipped-check", Duration::from_secs(60));
     let s = Scratch::new("shipped-check");
-    for name in ["paper", "improved", "free-expansion"] {
+    for name in [
+        "paper",
+        "improved",
+        "paper-inviscid",
+        "free-expansion",
+        "tube-gas",
+    ] {
         let (status, toml, stderr) =
             CouplerProc::run(&["scene", name], &s.dir, &format!("scene-{name}"), LIMIT);
         assert!(status.success(), "coupler scene {name}: {stderr}");
@@ -144,6 +150,14 @@ fn shipped_scenes_pass_the_check() {
             stdout.starts_with(&format!("scene '{name}' is valid\n")),
             "{stdout}"
         );
+        // The tank line counts the tank's particles; the tube's gas has a line of its own.
+        if name == "tube-gas" {
+            assert!(stdout.contains(", 216 fluid + "), "{stdout}");
+            assert!(
+                stdout.contains("\ngas in the tube: 144 particles at 10000 Pa"),
+                "{stdout}"
+            );
+        }
     }
     // Without a file: the built-in default scene.
     let (status, stdout, _) = CouplerProc::run(&["run", "--check"], &s.dir, "check-default", LIMIT);
@@ -170,4 +184,29 @@ fn shipped_scenes_pass_the_check() {
             missing.display()
         )
     );
+}
+
+/// `coupler scene | head -c0` and `coupler run --check | head -c0`: the reader has closed the
+/// pipe before the coupler writes; the coupler ends quietly (no panic message on stderr).
+#[test]
+fn a_closed_stdout_ends_the_printing_commands_quietly() {
+    use std::process::{Command, Stdio};
+    let _dog = Watchdog::new("closed-stdout", Duration::from_secs(60));
+    for args in [&["scene", "paper"][..], &["run", "--check"][..]] {
+        let mut child = Command::new(fsi_tests::real::program("coupler"))
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("coupler starts");
+        // Closed long before the process has started up and written anything.
+        drop(child.stdout.take());
+        let out = child.wait_with_output().expect("coupler ends");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            stderr.is_empty(),
+            "coupler {args:?} with a closed stdout ({}): {stderr}",
+            out.status
+        );
+    }
 }
