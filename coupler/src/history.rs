@@ -46,6 +46,8 @@ pub const COLUMNS: &[&str] = &[
     "stress_max",
     "fluid_external_work",
     "structure_external_work",
+    "fluid_substeps",
+    "fluid_retried_steps",
 ];
 
 pub struct History {
@@ -136,6 +138,8 @@ impl History {
             s.stress_max,
             f.external_work,
             s.external_work,
+            f.substeps,
+            f.retried_steps,
         ];
         // A failed write must not stop the physics (each row is flushed as it is written).
         let _ = self.file.row_f64(&row);

@@ -352,6 +352,10 @@ fn print_summary(s: &coupler::summary::Summary, dir: &Path) {
         s.mass_initial, s.mass_final, s.energy_drift, s.leaked_particles, s.max_penetration
     );
     println!(
+        "sub-steps    fluid up to {} per coupling step; {} step(s) taken again with more",
+        s.fluid_substeps_max, s.fluid_retried_steps
+    );
+    println!(
         "time         {:.2} s wall ({} mode): fluid {:.2} s, structure {:.2} s, contact {:.3} s, exchange {:.3} s",
         s.wall_seconds,
         s.mode,

@@ -85,6 +85,8 @@ pub struct CouplerState {
     pub energy_initial: f64,
     pub max_penetration: f64,
     pub crossed: u64,
+    /// Most sub-steps the fluid took in one coupling step so far.
+    pub fluid_substeps_max: u64,
 }
 
 /// Everything needed to continue a run (written atomically as `checkpoint.bin`).
@@ -547,6 +549,10 @@ fn run_inner(
         session.penalty_energy = penalty_energy;
         summary.max_penetration = coupler_state.max_penetration;
         summary.crossed_particles = coupler_state.crossed;
+        let fd = &reports[FLUID].diagnostics;
+        coupler_state.fluid_substeps_max = coupler_state.fluid_substeps_max.max(fd.substeps as u64);
+        summary.fluid_substeps_max = coupler_state.fluid_substeps_max;
+        summary.fluid_retried_steps = fd.retried_steps as u64;
         guard(step, &reports, penalty_energy, coupler_state.energy_initial)?;
         if last {
             break;

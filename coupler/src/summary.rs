@@ -50,6 +50,10 @@ pub struct Summary {
     pub max_penetration: f64,
     /// Particles that crossed the film within one step (collision guard), over the run.
     pub crossed_particles: u64,
+    /// Most sub-steps the fluid took in one coupling step, and the coupling steps it took
+    /// again with more sub-steps after an attempt failed (its retry), over the run.
+    pub fluid_substeps_max: u64,
+    pub fluid_retried_steps: u64,
     pub mean_pressure_final: f64,
     pub p_adiabatic: f64,
     pub p_isothermal: f64,

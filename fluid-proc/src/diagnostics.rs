@@ -64,5 +64,7 @@ pub fn diagnostics(s: &Solver) -> Diagnostics {
     }
     d.external_force = s.run.external_force;
     d.external_work = s.run.external_work;
+    d.substeps = s.run.substeps as f64;
+    d.retried_steps = s.run.retried_steps as f64;
     d
 }

@@ -46,6 +46,8 @@ pub struct RunState {
     pub substeps: u32,
     /// Elastic reflections at the wall surfaces so far ([`WallGuard`]).
     pub wall_reflections: u64,
+    /// Coupling steps taken again with more sub-steps so far.
+    pub retried_steps: u64,
 }
 
 /// The SPH solver: constants, run state, scratch and the thread pool.
@@ -69,8 +71,6 @@ pub struct Solver {
     /// The state at the start of the step (taken again with more sub-steps if it fails).
     saved: Stage,
     saved_eval: Eval,
-    /// Coupling steps taken again with more sub-steps so far.
-    pub retried_steps: u64,
     /// Tests: attempts of a step to fail after their first sub-step.
     #[cfg(test)]
     inject_failures: u32,
@@ -147,6 +147,7 @@ impl Solver {
             external_force: [0.0; 3],
             substeps: 1,
             wall_reflections: 0,
+            retried_steps: 0,
         };
         let mut s = Solver {
             phys,
@@ -165,7 +166,6 @@ impl Solver {
             x_prev: Vec::with_capacity(n),
             saved: Stage::default(),
             saved_eval: Eval::default(),
-            retried_steps: 0,
             #[cfg(test)]
             inject_failures: 0,
         };
@@ -261,7 +261,7 @@ impl Solver {
                     self.run.eval.copy_from(&self.saved_eval);
                     self.run.wall_reflections = reflections;
                     nsub = (2 * nsub).min(self.max_substeps);
-                    self.retried_steps += 1;
+                    self.run.retried_steps += 1;
                 }
                 Err(m) if nsub > first => {
                     return Err(format!(
@@ -553,7 +553,10 @@ mod tests {
         let n0 = a.substeps_for(&[], &[]).unwrap();
         a.inject_failures = 2;
         a.advance(&[], &[]).unwrap();
-        assert_eq!((a.retried_steps, a.run.substeps), (2, 4 * n0));
+        assert_eq!((a.run.retried_steps, a.run.substeps), (2, 4 * n0));
+        // Both are reported with the state (the coupler's summary and history.csv show them).
+        let d = crate::diagnostics::diagnostics(&a);
+        assert_eq!((d.retried_steps, d.substeps), (2.0, (4 * n0) as f64));
         b.substeps(4 * n0).unwrap();
         assert_eq!(
             bits(&a),

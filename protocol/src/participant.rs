@@ -108,6 +108,11 @@ pub struct Diagnostics {
     pub enclosed_volume: f64,
     /// Largest membrane principal stress [Pa].
     pub stress_max: f64,
+    /// Sub-steps the participant took within its last coupling step (0: not reported).
+    pub substeps: f64,
+    /// Coupling steps the participant took again so far: a step that failed was restored and
+    /// redone with more sub-steps (0: none, or not reported).
+    pub retried_steps: f64,
 }
 
 /// State reported at t_n. Buffers are reused from step to step (no allocation in the loop).

@@ -142,6 +142,14 @@ fn a_run_writes_every_promised_output() {
     assert_eq!(s["status"], "ok");
     assert_eq!(s["steps"], 60);
     assert_eq!(s["fluid_particles"], 216);
+    // The paper's step needs one fluid sub-step and is never taken again.
+    assert_eq!(
+        (
+            s["fluid_substeps_max"].as_u64(),
+            s["fluid_retried_steps"].as_u64()
+        ),
+        (Some(1), Some(0))
+    );
     // Mass is carried by particles: exact.
     assert_eq!(s["mass_initial"], s["mass_final"]);
     // The closed-form estimates of the scene (SPEC §5): about 40 and 52 kPa.
@@ -163,6 +171,8 @@ fn a_run_writes_every_promised_output() {
         "contacts",
         "tracked_pressure",
         "tracked_number_density",
+        "fluid_substeps",
+        "fluid_retried_steps",
     ] {
         assert!(
             header.split(',').any(|c| c == col),

@@ -112,6 +112,7 @@ fn seeds() -> &'static Seeds {
                 energy_initial: 4.9,
                 max_penetration: 1e-4,
                 crossed: 0,
+                fluid_substeps_max: 2,
             },
             fluid: fp.checkpoint().expect("fluid checkpoint"),
             structure: Some(vec![1, 2, 3]),

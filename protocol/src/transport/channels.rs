@@ -139,6 +139,15 @@ impl Services {
                             | E::IsMarkedForDestruction
                             | E::InternalFailure
                             | E::ServiceInCorruptedState => OpenFailure::NotYet(text),
+                            // The coupler built its services from other wire types: another
+                            // protocol version (the Hello would have said so, but it travels
+                            // on these very services).
+                            E::IncompatibleTypes => OpenFailure::Fatal(format!(
+                                "{text}: the coupler's messages have another layout than ours \
+                                 (protocol version {}): it speaks another protocol version; \
+                                 build this participant against the coupler's protocol crate",
+                                crate::PROTOCOL_VERSION
+                            )),
                             _ => OpenFailure::Fatal(text),
                         });
                     }
