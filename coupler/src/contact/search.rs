@@ -81,8 +81,12 @@ pub struct ContactSearch {
 /// costs tens of µs, PERF-NOTES.md).
 const PARALLEL_MIN: usize = 4096;
 
-/// The element grid's skin, in cells: nodes may move this far before the grid is rebinned.
+/// The element grid's largest skin, in cells: nodes may move this far before the grid is
+/// rebinned.
 const GRID_SKIN: f64 = 0.1;
+/// The skin in steps of the current node speed: a mesh moving steadily is rebinned about this
+/// often (unless the cap above comes first).
+const GRID_SKIN_STEPS: f64 = 50.0;
 
 /// How the reaction of one contact is spread on the nodes.
 #[derive(Debug, Clone, Copy)]
@@ -393,7 +397,9 @@ impl ContactSearch {
     }
 
     /// Lays the element grid out for `nodes` (cells of 1.5 mean edges) and bins every element
-    /// box grown by the skin, a tenth of a cell.
+    /// box grown by the skin: [`GRID_SKIN_STEPS`] times the last step's largest node
+    /// displacement, at most [`GRID_SKIN`] cells (a mesh that has not moved gets none, and its
+    /// queries meet no more elements than with a fresh grid).
     fn rebin(&mut self, nodes: &[[f64; 3]]) {
         let mut sum_edge = 0.0;
         for tri in &self.topo.triangles {
@@ -403,7 +409,12 @@ impl ContactSearch {
             }
         }
         let mean_edge = sum_edge / (3 * self.topo.triangles.len()) as f64;
-        let skin = GRID_SKIN * 1.5 * mean_edge;
+        let motion = if self.mesh_motion.is_finite() {
+            self.mesh_motion
+        } else {
+            0.0
+        };
+        let skin = (GRID_SKIN * 1.5 * mean_edge).min(GRID_SKIN_STEPS * motion);
         let max_reach = self.params.offset + self.params.max_depth;
         let bounds = Aabb::of_points(nodes).grown((max_reach + skin) * (1.0 + 1e-9) + 1e-300);
         let max_cells = (4 * self.topo.triangles.len()).max(1 << 12);
@@ -789,12 +800,13 @@ mod kept_grid_tests {
     }
 
     /// A flat patch sliding 6 µm per call under particles held 50 µm behind it: the search
-    /// reach is then ≈ 56 µm while the patch has moved up to 0.24 mm (0.9 skins) since its
-    /// grid was binned, so a grid binned without the skin misses the elements that slid into
-    /// cells they were not binned in (the 12.5 mm patch has an element edge 28 µm below a
-    /// cell border). Same bits as rebinning at every call, with one binning.
+    /// reach is then ≈ 56 µm while the patch has moved up to 0.23 mm (0.85 skins) since its
+    /// grid was binned at the second call (the first, with no motion seen, has no skin), so a
+    /// grid binned without the skin misses the elements that slid into cells they were not
+    /// binned in (the 12.5 mm patch has an element edge 22 µm below a cell border then). Same
+    /// bits as rebinning at every call, with two binnings.
     #[test]
-    fn a_slowly_sliding_patch_is_searched_with_its_first_grid() {
+    fn a_slowly_sliding_patch_is_searched_with_a_kept_grid() {
         let patch = crate::contact::testmesh::flat_patch(8, 12.5e-3, 0.0);
         let params = ContactParams {
             penalty: 7000.0,
@@ -832,6 +844,21 @@ mod kept_grid_tests {
                 a.particle_ids.len()
             );
         }
-        assert_eq!(kept.grid_builds, 1);
+        assert_eq!(kept.grid_builds, 2);
+    }
+
+    /// A mesh that does not move is binned once, without a skin: its queries meet exactly the
+    /// elements of a fresh grid.
+    #[test]
+    fn a_resting_mesh_is_binned_once_without_a_skin() {
+        let (patch, mut search) = patch_search(1e-3);
+        let mut out = ContactForces::default();
+        for _ in 0..5 {
+            search
+                .compute(&patch.positions, &[[0.3e-3, 0.2e-3, -1e-4]], &[0], &mut out)
+                .expect("valid");
+        }
+        assert_eq!((search.grid_builds, search.grid_skin), (1, 0.0));
+        assert_eq!(out.particle_ids, vec![0]);
     }
 }
