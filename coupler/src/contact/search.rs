@@ -747,6 +747,44 @@ mod kept_grid_tests {
     use crate::contact::rng::SplitMix64;
     use crate::contact::testmesh::icosphere;
 
+    /// A search with the grid kept and the same search rebinning at every call, fed alike.
+    struct Twins {
+        kept: ContactSearch,
+        fresh: ContactSearch,
+        a: ContactForces,
+        b: ContactForces,
+    }
+
+    impl Twins {
+        fn new(search: ContactSearch) -> Twins {
+            let mut fresh = search.clone();
+            fresh.rebin_always = true;
+            Twins {
+                kept: search,
+                fresh,
+                a: ContactForces::default(),
+                b: ContactForces::default(),
+            }
+        }
+
+        /// One call of both: the kept grid's result must be the fresh one's, bit for bit.
+        fn call(&mut self, nodes: &[[f64; 3]], xs: &[[f64; 3]], step: usize) -> &ContactForces {
+            let ids: Vec<u32> = (0..xs.len() as u32).collect();
+            self.kept
+                .compute(nodes, xs, &ids, &mut self.a)
+                .expect("valid");
+            self.fresh
+                .compute(nodes, xs, &ids, &mut self.b)
+                .expect("valid");
+            let (a, b) = (&self.a, &self.b);
+            assert_eq!(a.particle_ids, b.particle_ids, "step {step}");
+            assert_eq!(a.particle_forces, b.particle_forces, "step {step}");
+            assert_eq!(a.node_forces, b.node_forces, "step {step}");
+            assert_eq!(format!("{:?}", a.stats), format!("{:?}", b.stats));
+            &self.a
+        }
+    }
+
     /// A breathing, wobbling sphere with particles in a shell about its surface, both moving
     /// every call: the grid kept within its skin must give every bit of a grid rebinned at
     /// every call, while rebinning only now and then.
@@ -755,15 +793,12 @@ mod kept_grid_tests {
         let mesh = icosphere(3, 10e-3, [0.0; 3]);
         let params = ContactParams::paper(1e-3);
         let n = mesh.positions.len();
-        let mut kept = ContactSearch::new(&mesh.triangles, n, params).expect("valid sphere");
-        let mut fresh = kept.clone();
-        fresh.rebin_always = true;
+        let mut twins =
+            Twins::new(ContactSearch::new(&mesh.triangles, n, params).expect("valid sphere"));
         let mut rng = SplitMix64::new(11);
         let mut xs: Vec<[f64; 3]> = (0..2000)
             .map(|_| scale(rng.unit_vector(), 10e-3 + rng.range(-0.6e-3, 0.6e-3)))
             .collect();
-        let ids: Vec<u32> = (0..xs.len() as u32).collect();
-        let (mut a, mut b) = (ContactForces::default(), ContactForces::default());
         let steps = 80;
         let mut contacts = 0;
         for step in 0..steps {
@@ -776,13 +811,7 @@ mod kept_grid_tests {
                     add(scale(*p, wobble), [4e-3 * t, 1e-3 * t, 0.0])
                 })
                 .collect();
-            kept.compute(&nodes, &xs, &ids, &mut a).expect("valid");
-            fresh.compute(&nodes, &xs, &ids, &mut b).expect("valid");
-            assert_eq!(a.particle_ids, b.particle_ids, "step {step}");
-            assert_eq!(a.particle_forces, b.particle_forces, "step {step}");
-            assert_eq!(a.node_forces, b.node_forces, "step {step}");
-            assert_eq!(format!("{:?}", a.stats), format!("{:?}", b.stats));
-            contacts += a.stats.contacts;
+            contacts += twins.call(&nodes, &xs, step).stats.contacts;
             for x in xs.iter_mut() {
                 *x = add(*x, scale(rng.unit_vector(), 0.1e-3));
             }
@@ -791,11 +820,11 @@ mod kept_grid_tests {
             contacts > steps,
             "the particles must touch the film: {contacts}"
         );
-        assert_eq!(fresh.grid_builds, steps as u64);
+        assert_eq!(twins.fresh.grid_builds, steps as u64);
+        let builds = twins.kept.grid_builds;
         assert!(
-            kept.grid_builds > 1 && kept.grid_builds < steps as u64 / 2,
-            "{} rebinnings in {steps} calls",
-            kept.grid_builds
+            builds > 1 && builds < steps as u64 / 2,
+            "{builds} rebinnings in {steps} calls"
         );
     }
 
@@ -814,18 +843,16 @@ mod kept_grid_tests {
             max_depth: 1e-3,
             fallback: FallbackRule::ClosestFeature,
         };
-        let mut kept = ContactSearch::new(&patch.triangles, patch.positions.len(), params)
-            .expect("valid patch");
-        let mut fresh = kept.clone();
-        fresh.rebin_always = true;
+        let mut twins = Twins::new(
+            ContactSearch::new(&patch.triangles, patch.positions.len(), params)
+                .expect("valid patch"),
+        );
         let xs: Vec<[f64; 3]> = (0..600)
             .flat_map(|i| {
                 let x = -6e-3 + 12e-3 * i as f64 / 599.0;
                 [[x, 0.37e-3, -5e-5], [x, -3.1e-3, -5e-5]]
             })
             .collect();
-        let ids: Vec<u32> = (0..xs.len() as u32).collect();
-        let (mut a, mut b) = (ContactForces::default(), ContactForces::default());
         for step in 0..40 {
             let shift = 6e-6 * step as f64;
             let nodes: Vec<[f64; 3]> = patch
@@ -833,18 +860,10 @@ mod kept_grid_tests {
                 .iter()
                 .map(|p| [p[0] + shift, p[1], p[2]])
                 .collect();
-            kept.compute(&nodes, &xs, &ids, &mut a).expect("valid");
-            fresh.compute(&nodes, &xs, &ids, &mut b).expect("valid");
-            assert_eq!(a.particle_ids, b.particle_ids, "step {step}");
-            assert_eq!(a.particle_forces, b.particle_forces, "step {step}");
-            assert_eq!(a.node_forces, b.node_forces, "step {step}");
-            assert!(
-                a.particle_ids.len() > 1000,
-                "step {step}: {}",
-                a.particle_ids.len()
-            );
+            let held = twins.call(&nodes, &xs, step).particle_ids.len();
+            assert!(held > 1000, "step {step}: {held}");
         }
-        assert_eq!(kept.grid_builds, 2);
+        assert_eq!(twins.kept.grid_builds, 2);
     }
 
     /// A mesh that does not move is binned once, without a skin: its queries meet exactly the
