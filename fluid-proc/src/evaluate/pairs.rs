@@ -191,6 +191,10 @@ pub(super) struct PairWork {
     side: Vec<Nbrs>,
     /// Per point of `pts_w`: its index in `phys.wall_used` (u32::MAX for a ghost).
     wall_u: Vec<u32>,
+    /// Per slot of `grid_w`: the same index, and the wall's normal (zero for a ghost), for
+    /// the walls' Shepard sums (one load per pair instead of four dependent ones).
+    slot_u: Vec<u32>,
+    slot_normal: Vec<[f64; 3]>,
     /// The walls' Shepard sums (fluid part), one per wall in use.
     wall_sums: Vec<([f64; 6], bool)>,
     block: usize,
@@ -312,6 +316,16 @@ pub(super) fn prepare(
         }
         pw.grid_w.build_cells(&pw.pts_w, cell);
         pw.soa_w.set_points(&pw.pts_w, &pw.grid_w.order);
+        pw.slot_u.clear();
+        pw.slot_normal.clear();
+        for &k in &pw.grid_w.order {
+            let u = pw.wall_u[k as usize];
+            pw.slot_u.push(u);
+            pw.slot_normal.push(match u {
+                u32::MAX => [0.0; 3],
+                u => phys.walls[phys.wall_used[u as usize] as usize].normal,
+            });
+        }
         pw.walls_only = ws.ghosts.is_empty().then_some(key);
     }
     pw.fast = !ws.scalar && simd::available();
@@ -375,28 +389,37 @@ pub(super) fn prepare(
         let sums = &mut pw.wall_sums;
         sums.clear();
         sums.resize(phys.wall_used.len(), ([0.0; 6], false));
+        let (slot_u, slot_normal) = (&pw.slot_u, &pw.slot_normal);
         for (s, sl) in pw.side.iter().enumerate() {
             let l = walls::FluidAt::of(phys, stage, grid_a.order[s] as usize);
             for (&t, &w_of_r) in sl.slot.iter().zip(&sl.w) {
-                let u = pw.wall_u[order_w[t as usize] as usize];
+                let u = slot_u[t as usize];
                 if u == u32::MAX {
                     continue;
                 }
-                let normal = phys.walls[phys.wall_used[u as usize] as usize].normal;
                 let e = &mut sums[u as usize];
-                l.add_to(normal, w_of_r, &mut e.0);
+                l.add_to(slot_normal[t as usize], w_of_r, &mut e.0);
                 e.1 = true;
             }
         }
         walls::finish(phys, sums, &mut ws.walls);
-        // A wall left inactive (no weight) takes no part in the sums.
-        let (src_w, active) = (&pw.src_w, &ws.walls.active);
-        for sl in pw.side.iter_mut() {
-            sl.slot
-                .retain(|&t| match src_w[order_w[t as usize] as usize] {
-                    Src::Wall(w) => active[w as usize],
-                    _ => true,
-                });
+        // A wall left inactive (no weight) takes no part in the sums. Every wall of a side list
+        // was reached; one that ended inactive (its weights summed to zero: fluid only at the
+        // support's edge) is rare, and without one the lists stand as they are.
+        let active = &ws.walls.active;
+        let dropped = sums
+            .iter()
+            .zip(&phys.wall_used)
+            .any(|(e, &w)| e.1 && !active[w as usize]);
+        if dropped {
+            let src_w = &pw.src_w;
+            for sl in pw.side.iter_mut() {
+                sl.slot
+                    .retain(|&t| match src_w[order_w[t as usize] as usize] {
+                        Src::Wall(w) => active[w as usize],
+                        _ => true,
+                    });
+            }
         }
     }
     // Every field of every record is written below or by `fill_records`: no clearing.
