@@ -98,6 +98,9 @@ pub struct Checkpoint {
     pub in_process: bool,
     pub structure_command: Option<String>,
     pub coupler: CouplerState,
+    /// The contact search's crossing guard (which particles are behind the film: held with
+    /// `contact.hold_crossed`, counted in `crossed` otherwise); None without a membrane.
+    pub contact_guard: Option<crate::contact::guard::Guard>,
     pub fluid: Vec<u8>,
     pub structure: Option<Vec<u8>>,
 }
@@ -347,6 +350,10 @@ fn run_inner(
     if let Some(c) = contact.as_mut() {
         let masses: Vec<f64> = built.fluid.particles.iter().map(|p| p.mass).collect();
         c.set_particle_masses(&masses);
+        c.set_hold_crossed(scene.contact.hold_crossed);
+        if let Some(g) = resume.as_ref().and_then(|cp| cp.contact_guard.clone()) {
+            c.restore_guard(g);
+        }
     }
     let domain = match &mesh {
         Some(m) => Some(
@@ -399,6 +406,9 @@ fn run_inner(
                 "contact: WARNING dt {dt:.3e} s exceeds the penalty's stable step {:.3e} s: rebounds will gain energy (lower run.dt or contact.penalty)",
                 summary.stable_dt_penalty
             ));
+        }
+        if scene.contact.hold_crossed {
+            plan.push("contact: particles seen crossing a triangle are held by its penalty until back on the gas side (hold_crossed = true)".into());
         }
         plan.push(if scene.contact.restrict_to_membrane_box {
             format!(
@@ -489,7 +499,10 @@ fn run_inner(
             coupler_state.max_penetration = coupler_state
                 .max_penetration
                 .max(forces.stats.max_penetration);
-            coupler_state.crossed += forces.stats.crossed as u64;
+            // A resumed run repeats the search of its checkpoint's step, already counted.
+            if resume.is_none() || step > start_step {
+                coupler_state.crossed += forces.stats.crossed as u64;
+            }
             report_box = scene
                 .contact
                 .restrict_to_membrane_box
@@ -536,6 +549,7 @@ fn run_inner(
                     opts,
                     structure_command.clone(),
                     &coupler_state,
+                    contact.as_ref(),
                     &mut session.endpoints,
                     step,
                 )?;
@@ -763,6 +777,7 @@ fn write_checkpoint(
     opts: &RunOptions,
     structure_command: Option<String>,
     state: &CouplerState,
+    contact: Option<&ContactSearch>,
     endpoints: &mut [Box<dyn Endpoint>],
     step: u64,
 ) -> Result<(), RunError> {
@@ -785,6 +800,7 @@ fn write_checkpoint(
         in_process: opts.mode == Mode::InProcess,
         structure_command,
         coupler: state.clone(),
+        contact_guard: contact.map(|c| c.guard().clone()),
         fluid,
         structure,
     };

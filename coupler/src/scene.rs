@@ -251,6 +251,12 @@ pub struct ContactSection {
     /// Only particles inside the membrane's box (grown by 2h) are reported by the fluid and
     /// searched; `false` sends and searches every particle (to measure what the box saves).
     pub restrict_to_membrane_box: bool,
+    /// Hold the particles the crossing guard saw pass through a triangle (and that the
+    /// closest-feature search does not hold) with that triangle's penalty until they are back
+    /// on the gas side (`ContactSearch::set_hold_crossed`). Off: the paper's search alone.
+    /// Thin films need it: their folds defeat the closest-feature sign (see the
+    /// `film-thickness-held` stress axis).
+    pub hold_crossed: bool,
 }
 
 impl Default for ContactSection {
@@ -260,6 +266,7 @@ impl Default for ContactSection {
             offset: 0.0,
             penetration_budget: None,
             restrict_to_membrane_box: true,
+            hold_crossed: false,
         }
     }
 }

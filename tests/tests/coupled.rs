@@ -292,3 +292,74 @@ fn gas_in_the_tube_needs_the_multiphase_formulation() {
         s["plan"]
     );
 }
+
+/// A 15 µm film (the paper's is 50 µm): its folds defeat the closest-feature sign and a
+/// particle leaves through the film (step 580 measured); with `contact.hold_crossed = true` the
+/// particles the crossing guard saw pass a triangle are held, none crosses, and the run goes on.
+#[test]
+fn a_thin_film_holds_its_gas_with_crossed_particles_held() {
+    let _w = Watchdog::new(
+        "a_thin_film_holds_its_gas_with_crossed_particles_held",
+        Duration::from_secs(180),
+    );
+    let d = scratch_dir("thin-film");
+    let out = run_coupler(&["scene"]);
+    assert!(out.status.success());
+    let paper = String::from_utf8(out.stdout).unwrap();
+    let with = |hold: bool| {
+        let mut text = String::new();
+        for line in paper.lines() {
+            let key = line.split('=').next().unwrap_or("").trim();
+            let held = format!("hold_crossed = {hold}");
+            text.push_str(match key {
+                "thickness" => "thickness = 15.0e-6",
+                "hold_crossed" => &held,
+                _ => line,
+            });
+            text.push('\n');
+        }
+        text
+    };
+    let run = |name: &str, text: &str| {
+        let scene = d.join(format!("{name}.toml"));
+        std::fs::write(&scene, text).unwrap();
+        let dir = d.join(name);
+        let args = [
+            "run",
+            scene.to_str().unwrap(),
+            "--steps",
+            "800",
+            "--in-process",
+            "--no-visual",
+            "--out",
+            dir.to_str().unwrap(),
+        ];
+        let out = run_coupler(&args);
+        (out, summary(&dir))
+    };
+    let (out, plain) = run("plain", &with(false));
+    assert!(!out.status.success());
+    assert_eq!(plain["status"], "unstable", "{plain}");
+    assert!(
+        plain["message"]
+            .as_str()
+            .unwrap()
+            .contains("left the domain"),
+        "{plain}"
+    );
+    let (out, held) = run("held", &with(true));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(held["status"], "ok", "{held}");
+    assert_eq!(held["steps"], 800);
+    assert_eq!(held["leaked_particles"], 0);
+    assert_eq!(held["crossed_particles"], 0);
+    assert!(
+        held["energy_drift"].as_f64().unwrap().abs() < 1e-2,
+        "{held}"
+    );
+    assert!(held["plan"].to_string().contains("hold_crossed = true"));
+}

@@ -114,6 +114,7 @@ fn seeds() -> &'static Seeds {
                 crossed: 0,
                 fluid_substeps_max: 2,
             },
+            contact_guard: Some(coupler::contact::guard::Guard::default()),
             fluid: fp.checkpoint().expect("fluid checkpoint"),
             structure: Some(vec![1, 2, 3]),
         };

@@ -248,3 +248,63 @@ fn resume_without_a_valid_checkpoint_is_a_clear_error() {
     let e = resume(&empty_file, "100", "zero");
     assert!(e.contains("damaged checkpoint"), "{e}");
 }
+
+/// With `contact.hold_crossed` the contact search remembers which particles are behind the
+/// film; that memory is in the checkpoint. A 15 µm film holds a particle at steps 492–495
+/// (measured): checkpointed at step 493 and resumed, the run ends bit for bit where the
+/// uninterrupted one does (without the guard in the checkpoint it diverges from step 494).
+#[test]
+fn a_resumed_run_keeps_the_particles_it_held() {
+    let _dog = Watchdog::new("resume-held", Duration::from_secs(150));
+    let s = Scratch::new("resume-held");
+    let (status, paper, stderr) = CouplerProc::run(&["scene", "paper"], &s.dir, "scene", LIMIT);
+    assert!(status.success(), "{stderr}");
+    let mut text = String::new();
+    for line in paper.lines() {
+        let key = line.split('=').next().unwrap_or("").trim();
+        text.push_str(match key {
+            "thickness" => "thickness = 15.0e-6",
+            "hold_crossed" => "hold_crossed = true",
+            "history_every" => "history_every = 1",
+            _ => line,
+        });
+        text.push('\n');
+    }
+    let scene = s.path("thin.toml");
+    std::fs::write(&scene, text).unwrap();
+    let scene = scene.to_str().unwrap();
+    let (a, b) = (s.path("A"), s.path("B"));
+    let (a, b) = (a.to_str().unwrap(), b.to_str().unwrap());
+    let run = |out: &str, steps: &str, tag: &str| {
+        let args = [
+            "run",
+            scene,
+            "--out",
+            out,
+            "--steps",
+            steps,
+            "--checkpoint-every",
+            "493",
+            "--in-process",
+            "--no-visual",
+        ];
+        run_ok(&args, &s, tag);
+    };
+    run(a, "700", "A");
+    run(b, "494", "B");
+    run_ok(&["resume", b, "--steps", "700"], &s, "resume");
+    assert_same_run(Path::new(a), Path::new(b));
+    let lines = history_lines(Path::new(a));
+    let col = lines[0]
+        .split(',')
+        .position(|c| c == "held_crossed")
+        .expect("history.csv has held_crossed");
+    let held: f64 = lines
+        .iter()
+        .skip(1)
+        .filter_map(|l| l.split(',').nth(col)?.parse::<f64>().ok())
+        .sum();
+    assert!(held > 0.0, "no particle was held in the run");
+    let (sa, sb) = (read_summary(Path::new(a)), read_summary(Path::new(b)));
+    assert_eq!(sa["crossed_particles"], sb["crossed_particles"]);
+}

@@ -16,7 +16,8 @@ use super::topology::{Topology, NONE};
 use super::vec3::{cross, dot, sub};
 use protocol::geometry::Aabb;
 
-#[derive(Debug, Clone, Default)]
+/// Its state is part of a run's checkpoint (it decides which particles are behind the film).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Guard {
     prev: Vec<[f64; 3]>,
     /// step stamp of the last report (0 = never)

@@ -203,6 +203,17 @@ impl ContactSearch {
         &self.topo.triangles
     }
 
+    /// The crossing guard's memory of the previous reports (for a checkpoint).
+    pub fn guard(&self) -> &Guard {
+        &self.guard
+    }
+
+    /// Restores the crossing guard's memory from a checkpoint: the next
+    /// [`ContactSearch::compute`] continues as the interrupted run did.
+    pub fn restore_guard(&mut self, guard: Guard) {
+        self.guard = guard;
+    }
+
     /// Ids of the particles counted in `stats.crossed` by the last [`ContactSearch::compute`].
     pub fn crossed_ids(&self) -> &[u32] {
         &self.crossed_ids

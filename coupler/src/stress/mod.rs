@@ -33,6 +33,7 @@ pub const AXES: &[(&str, &str)] = &[
     ("clump-wendland", "as clump, Wendland C2 at h = 2 dx"),
     ("long-run", "closed tank at rest (tube.enabled=false), three processes, number of steps"),
     ("film-thickness", "paper scene, film thickness 50 µm × f"),
+    ("film-thickness-held", "as film-thickness, with particles that crossed a triangle held by its penalty (contact.hold_crossed = true)"),
     ("film-young", "paper scene, Young's modulus 3 GPa × f"),
 ];
 
@@ -353,6 +354,26 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                     "film-thickness",
                     steps,
                     vec![format!("film.thickness={:e}", 50e-6 * f)],
+                )
+            }),
+        },
+        "film-thickness-held" => AxisPlan {
+            unit: "× 50 µm",
+            direction: "down",
+            values: if quick {
+                vec![1.0, 0.1]
+            } else {
+                vec![1.0, 0.3, 0.15, 0.1, 0.03, 0.01]
+            },
+            bisect: 0,
+            make: Box::new(move |f| {
+                paper(
+                    "film-thickness-held",
+                    steps,
+                    vec![
+                        format!("film.thickness={:e}", 50e-6 * f),
+                        "contact.hold_crossed=true".into(),
+                    ],
                 )
             }),
         },
@@ -747,7 +768,7 @@ fn predicted(axis: &str, trials: &[Trial]) -> (Option<f64>, String) {
             "no closed-form limit; the evacuated tube (r = ∞) is the paper's scene and runs. With fixed h the front of the tank's gas, expanding up to ≈ 500-fold into the light gas ahead of it (measured at 1000:1), outgrows its kernel (a particle of ≈ 500 lattice volumes with a support of ≈ 5): rates no sub-step resolves (the guard names the particle; the step is retried with up to max_substeps sub-steps first). Into vacuum the same front flies ballistically".into(),
         ),
         "long-run" => (None, "a conservative scheme has none; measured drift in details (energy_drift, mass_error)".into()),
-        "film-thickness" => {
+        "film-thickness" | "film-thickness-held" => {
             // The node mass ∝ thickness: the penalty oscillator reaches ω Δt = 1 when
             // μ = ε Δt², i.e. at m_node = μ m_p/(m_p − μ).
             let note = match (
