@@ -20,6 +20,7 @@ pub const SHIPPED: &[(&str, &str)] = &[
         include_str!("../scenes/free-expansion.toml"),
     ),
     ("tube-gas", include_str!("../scenes/tube-gas.toml")),
+    ("thin-film", include_str!("../scenes/thin-film.toml")),
 ];
 
 /// The source of a shipped scene by name.

@@ -130,6 +130,7 @@ fn shipped_scenes_pass_the_check() {
         "paper-inviscid",
         "free-expansion",
         "tube-gas",
+        "thin-film",
     ] {
         let (status, toml, stderr) =
             CouplerProc::run(&["scene", name], &s.dir, &format!("scene-{name}"), LIMIT);
@@ -167,7 +168,7 @@ fn shipped_scenes_pass_the_check() {
     assert_eq!(status.code(), Some(2));
     assert_eq!(
         stderr,
-        "coupler: no shipped scene 'nosuch'; choose one of paper, improved, paper-inviscid, free-expansion, tube-gas\n"
+        "coupler: no shipped scene 'nosuch'; choose one of paper, improved, paper-inviscid, free-expansion, tube-gas, thin-film\n"
     );
     let missing = s.path("missing.toml");
     let (status, _, stderr) = CouplerProc::run(
