@@ -422,3 +422,17 @@ pub fn write_test_scene(dir: &Path) -> PathBuf {
     std::fs::write(&p, TEST_SCENE).expect("write the test scene");
     p
 }
+
+/// A scene text with the value lines of some keys replaced: every line whose key (the text
+/// before `=`, trimmed) is in `lines` becomes the given line, e.g. `("thickness",
+/// "thickness = 15.0e-6")`; the other lines stay (for variants of a shipped scene).
+pub fn with_lines(scene: &str, lines: &[(&str, &str)]) -> String {
+    let mut text = String::new();
+    for line in scene.lines() {
+        let key = line.split('=').next().unwrap_or("").trim();
+        let new = lines.iter().find(|(k, _)| *k == key).map(|(_, l)| *l);
+        text.push_str(new.unwrap_or(line));
+        text.push('\n');
+    }
+    text
+}

@@ -7,6 +7,7 @@
 
 use fsi_tests::binaries::{scratch_dir, shm_entries, workspace_binary};
 use fsi_tests::harness::Watchdog;
+use fsi_tests::real::with_lines;
 use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
@@ -31,15 +32,17 @@ fn three_processes_equal_in_process_bit_for_bit() {
     );
     let d = scratch_dir("bit-identity");
     let (a, b) = (d.join("processes"), d.join("in-process"));
-    let shm_before = shm_entries("fsi_");
-    let out = run_coupler(&[
-        "run",
-        "--steps",
-        "150",
-        "--no-visual",
-        "--out",
-        a.to_str().unwrap(),
-    ]);
+    // Spawned to know its pid: its runs' shared memory carries it (`fsi_<pid>_…`), which keeps
+    // the check below clear of the files of runs other tests have open meanwhile.
+    let child = Command::new(workspace_binary("coupler"))
+        .args(["run", "--steps", "150", "--no-visual", "--out"])
+        .arg(&a)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("start coupler");
+    let pid = child.id();
+    let out = child.wait_with_output().expect("coupler ends");
     assert!(
         out.status.success(),
         "{}",
@@ -85,12 +88,8 @@ fn three_processes_equal_in_process_bit_for_bit() {
     let hb = std::fs::read_to_string(b.join("history.csv")).unwrap();
     assert!(ha.lines().count() > 10);
     assert_eq!(ha, hb, "history.csv differs between the two modes");
-    let shm_after = shm_entries("fsi_");
-    let new: Vec<_> = shm_after
-        .iter()
-        .filter(|e| !shm_before.contains(e))
-        .collect();
-    assert!(new.is_empty(), "left in /dev/shm: {new:?}");
+    let left = shm_entries(&format!("fsi_{pid:x}_"));
+    assert!(left.is_empty(), "left in /dev/shm: {left:?}");
 }
 
 #[test]
@@ -218,17 +217,13 @@ fn gas_in_the_tube_needs_the_multiphase_formulation() {
     assert!(out.status.success());
     let paper = String::from_utf8(out.stdout).unwrap();
     let with = |formulation: &str| {
-        let mut text = String::new();
-        for line in paper.lines() {
-            let key = line.split('=').next().unwrap_or("").trim();
-            text.push_str(match key {
-                "gas_pressure" => "gas_pressure = 1.0e4",
-                "formulation" => formulation,
-                _ => line,
-            });
-            text.push('\n');
-        }
-        text
+        with_lines(
+            &paper,
+            &[
+                ("gas_pressure", "gas_pressure = 1.0e4"),
+                ("formulation", formulation),
+            ],
+        )
     };
     let run = |name: &str, text: &str, extra: &[&str]| {
         let scene = d.join(format!("{name}.toml"));
@@ -307,18 +302,14 @@ fn a_thin_film_holds_its_gas_with_crossed_particles_held() {
     assert!(out.status.success());
     let paper = String::from_utf8(out.stdout).unwrap();
     let with = |hold: bool| {
-        let mut text = String::new();
-        for line in paper.lines() {
-            let key = line.split('=').next().unwrap_or("").trim();
-            let held = format!("hold_crossed = {hold}");
-            text.push_str(match key {
-                "thickness" => "thickness = 15.0e-6",
-                "hold_crossed" => &held,
-                _ => line,
-            });
-            text.push('\n');
-        }
-        text
+        let held = format!("hold_crossed = {hold}");
+        with_lines(
+            &paper,
+            &[
+                ("thickness", "thickness = 15.0e-6"),
+                ("hold_crossed", &held),
+            ],
+        )
     };
     let run = |name: &str, text: &str| {
         let scene = d.join(format!("{name}.toml"));

@@ -5,8 +5,8 @@
 
 use fsi_tests::harness::Watchdog;
 use fsi_tests::real::{
-    become_subreaper, history_lines, read_summary, signal, wait_orphan, write_test_scene,
-    CouplerProc, Rng, Scratch,
+    become_subreaper, history_lines, read_summary, signal, wait_orphan, with_lines,
+    write_test_scene, CouplerProc, Rng, Scratch,
 };
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -259,17 +259,14 @@ fn a_resumed_run_keeps_the_particles_it_held() {
     let s = Scratch::new("resume-held");
     let (status, paper, stderr) = CouplerProc::run(&["scene", "paper"], &s.dir, "scene", LIMIT);
     assert!(status.success(), "{stderr}");
-    let mut text = String::new();
-    for line in paper.lines() {
-        let key = line.split('=').next().unwrap_or("").trim();
-        text.push_str(match key {
-            "thickness" => "thickness = 15.0e-6",
-            "hold_crossed" => "hold_crossed = true",
-            "history_every" => "history_every = 1",
-            _ => line,
-        });
-        text.push('\n');
-    }
+    let text = with_lines(
+        &paper,
+        &[
+            ("thickness", "thickness = 15.0e-6"),
+            ("hold_crossed", "hold_crossed = true"),
+            ("history_every", "history_every = 1"),
+        ],
+    );
     let scene = s.path("thin.toml");
     std::fs::write(&scene, text).unwrap();
     let scene = scene.to_str().unwrap();
