@@ -24,6 +24,39 @@ fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&text).expect("valid JSON")
 }
 
+/// The default (paper) scene as `coupler scene` prints it.
+fn paper_scene() -> String {
+    let out = run_coupler(&["scene"]);
+    assert!(out.status.success());
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// Writes scene `text` as `d/name.toml` and runs it for `steps` steps (no visual output) into
+/// `d/name`, with the `extra` flags: the coupler's output and the run's summary.
+fn run_variant(
+    d: &Path,
+    name: &str,
+    text: &str,
+    steps: &str,
+    extra: &[&str],
+) -> (std::process::Output, serde_json::Value) {
+    let scene = d.join(format!("{name}.toml"));
+    std::fs::write(&scene, text).unwrap();
+    let dir = d.join(name);
+    let mut args = vec![
+        "run",
+        scene.to_str().unwrap(),
+        "--steps",
+        steps,
+        "--no-visual",
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let out = run_coupler(&args);
+    (out, summary(&dir))
+}
+
 #[test]
 fn three_processes_equal_in_process_bit_for_bit() {
     let _w = Watchdog::new(
@@ -213,9 +246,7 @@ fn gas_in_the_tube_needs_the_multiphase_formulation() {
         Duration::from_secs(180),
     );
     let d = scratch_dir("tube-gas");
-    let out = run_coupler(&["scene"]);
-    assert!(out.status.success());
-    let paper = String::from_utf8(out.stdout).unwrap();
+    let paper = paper_scene();
     let with = |formulation: &str| {
         with_lines(
             &paper,
@@ -225,23 +256,7 @@ fn gas_in_the_tube_needs_the_multiphase_formulation() {
             ],
         )
     };
-    let run = |name: &str, text: &str, extra: &[&str]| {
-        let scene = d.join(format!("{name}.toml"));
-        std::fs::write(&scene, text).unwrap();
-        let dir = d.join(name);
-        let mut args = vec![
-            "run",
-            scene.to_str().unwrap(),
-            "--steps",
-            "300",
-            "--no-visual",
-            "--out",
-            dir.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        let out = run_coupler(&args);
-        (out, summary(&dir))
-    };
+    let run = |name: &str, text: &str, extra: &[&str]| run_variant(&d, name, text, "300", extra);
     let multiphase = with("formulation = \"multiphase\"");
     let (out, a) = run("multiphase", &multiphase, &[]);
     assert!(
@@ -298,9 +313,7 @@ fn a_thin_film_holds_its_gas_with_crossed_particles_held() {
         Duration::from_secs(180),
     );
     let d = scratch_dir("thin-film");
-    let out = run_coupler(&["scene"]);
-    assert!(out.status.success());
-    let paper = String::from_utf8(out.stdout).unwrap();
+    let paper = paper_scene();
     let with = |hold: bool| {
         let held = format!("hold_crossed = {hold}");
         with_lines(
@@ -311,23 +324,7 @@ fn a_thin_film_holds_its_gas_with_crossed_particles_held() {
             ],
         )
     };
-    let run = |name: &str, text: &str| {
-        let scene = d.join(format!("{name}.toml"));
-        std::fs::write(&scene, text).unwrap();
-        let dir = d.join(name);
-        let args = [
-            "run",
-            scene.to_str().unwrap(),
-            "--steps",
-            "800",
-            "--in-process",
-            "--no-visual",
-            "--out",
-            dir.to_str().unwrap(),
-        ];
-        let out = run_coupler(&args);
-        (out, summary(&dir))
-    };
+    let run = |name: &str, text: &str| run_variant(&d, name, text, "800", &["--in-process"]);
     let (out, plain) = run("plain", &with(false));
     assert!(!out.status.success());
     assert_eq!(plain["status"], "unstable", "{plain}");

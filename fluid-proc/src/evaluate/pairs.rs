@@ -189,10 +189,9 @@ pub(super) struct PairWork {
     /// within it, each with (F, 1/r).
     half: Vec<Nbrs>,
     side: Vec<Nbrs>,
-    /// Per point of `pts_w`: its index in `phys.wall_used` (u32::MAX for a ghost).
-    wall_u: Vec<u32>,
-    /// Per slot of `grid_w`: the same index, and the wall's normal (zero for a ghost), for
-    /// the walls' Shepard sums (one load per pair instead of four dependent ones).
+    /// Per slot of `grid_w`: the wall's index in `phys.wall_used` (u32::MAX for a ghost) and
+    /// its normal (zero for a ghost), for the walls' Shepard sums (one load per pair instead of
+    /// four dependent ones).
     slot_u: Vec<u32>,
     slot_normal: Vec<[f64; 3]>,
     /// The walls' Shepard sums (fluid part), one per wall in use.
@@ -303,28 +302,26 @@ pub(super) fn prepare(
     if !(ws.ghosts.is_empty() && pw.walls_only == Some(key)) {
         pw.pts_w.clear();
         pw.src_w.clear();
-        pw.wall_u.clear();
-        for (u, &w) in phys.wall_used.iter().enumerate() {
+        for &w in &phys.wall_used {
             pw.pts_w.push(phys.walls[w as usize].position);
             pw.src_w.push(Src::Wall(w));
-            pw.wall_u.push(u as u32);
         }
         for (g, gh) in ws.ghosts.iter().enumerate() {
             pw.pts_w.push(gh.x);
             pw.src_w.push(Src::Ghost(g as u32));
-            pw.wall_u.push(u32::MAX);
         }
         pw.grid_w.build_cells(&pw.pts_w, cell);
         pw.soa_w.set_points(&pw.pts_w, &pw.grid_w.order);
         pw.slot_u.clear();
         pw.slot_normal.clear();
+        // Point k of `pts_w` is wall `phys.wall_used[k]`, the ghosts follow.
         for &k in &pw.grid_w.order {
-            let u = pw.wall_u[k as usize];
+            let (u, normal) = match pw.src_w[k as usize] {
+                Src::Wall(w) => (k, phys.walls[w as usize].normal),
+                _ => (u32::MAX, [0.0; 3]),
+            };
             pw.slot_u.push(u);
-            pw.slot_normal.push(match u {
-                u32::MAX => [0.0; 3],
-                u => phys.walls[phys.wall_used[u as usize] as usize].normal,
-            });
+            pw.slot_normal.push(normal);
         }
         pw.walls_only = ws.ghosts.is_empty().then_some(key);
     }
