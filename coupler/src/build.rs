@@ -141,7 +141,9 @@ pub fn build(scene: &Scene) -> Result<Built, String> {
             MembraneBoundary::None
         },
         formulation: if s.formulation == "multiphase" {
-            Formulation::Multiphase
+            Formulation::Multiphase {
+                volume_cap: s.volume_cap,
+            }
         } else {
             Formulation::Standard
         },

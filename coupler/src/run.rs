@@ -263,6 +263,19 @@ pub fn tube_gas_plan(scene: &Scene, built: &Built) -> Vec<String> {
             "WARNING: sph.formulation = \"standard\" weighs neighbours by mass: beside particles {ratio:.3} times heavier a tube particle's density and energy rates are that much too large (measured: negative within a few steps from 10:1); set sph.formulation = \"multiphase\""
         ));
     }
+    let pressure_ratio = scene.gas.pressure / scene.tube.gas_pressure;
+    if scene.sph.formulation == "multiphase" && pressure_ratio > 25.0 {
+        if scene.sph.volume_cap == f64::INFINITY {
+            lines.push(format!(
+                "WARNING: tank : tube pressure {pressure_ratio:.0}:1 with the multiphase sums uncapped: the paper's scene stops from about 30:1 (the jet's front outruns its kernel); set sph.volume_cap = {} and contact.hold_crossed = true as the tube-gas scene does",
+                fluid::setup::TUBE_GAS_VOLUME_CAP
+            ));
+        } else if pressure_ratio > 60.0 {
+            lines.push(format!(
+                "note: tank : tube pressure {pressure_ratio:.0}:1: measured in the paper's scene, from 100:1 some runs lose a light tube particle through the film (the penalty is one kick per coupling step, the hot light gas sub-cycles); a coupling step of 0.5 µs ran 1000:1 without loss"
+            ));
+        }
+    }
     lines
 }
 

@@ -207,6 +207,10 @@ pub struct SphSection {
     /// "standard" (the paper's mass-weighted sums) or "multiphase" (volume-weighted, for gases
     /// of very different densities on one lattice: `tube.gas_pressure`).
     pub formulation: String,
+    /// Multiphase only: the largest volume a particle counts with in the sums, in units of the
+    /// smallest initial particle volume (1 to inf; inf, the default: no cap). See
+    /// `fluid::setup::Formulation::Multiphase`.
+    pub volume_cap: f64,
     /// Threads for the fluid physics (0: automatic, all cores from `fluid::solver::
     /// AUTO_SERIAL_BELOW` = 500 fluid particles and serial below; 1: serial; results identical).
     pub threads: u32,
@@ -228,6 +232,7 @@ impl Default for SphSection {
             courant: 0.3,
             membrane_boundary: "none".into(),
             formulation: "standard".into(),
+            volume_cap: f64::INFINITY,
             threads: 0,
             max_substeps: 16,
         }
@@ -620,6 +625,26 @@ impl Scene {
                 ),
             ));
         }
+        if !(s.volume_cap >= 1.0) {
+            return Err(err(
+                "sph",
+                "volume_cap",
+                format!(
+                    "value {} is out of range; allowed 1 to inf (× the smallest initial particle volume; inf: no cap)",
+                    s.volume_cap
+                ),
+            ));
+        }
+        if s.formulation != "multiphase" && s.volume_cap != f64::INFINITY {
+            return Err(err(
+                "sph",
+                "volume_cap",
+                format!(
+                    "applies to formulation = \"multiphase\" only (have {:?})",
+                    s.formulation
+                ),
+            ));
+        }
         range("sph", "threads", s.threads as f64, 0.0, 256.0, "")?;
         range(
             "sph",
@@ -933,6 +958,28 @@ mod tests {
         let src = "name = \"x\"\n[sph]\nformulation = \"volume\"\n";
         let m = Scene::parse(src, "s.toml").unwrap_err().to_string();
         assert!(m.contains("standard") && m.contains("multiphase"), "{m}");
+        // The volume cap: multiphase only, from 1 (the lattice's volume) to inf (no cap).
+        let mp = "name = \"x\"\n[sph]\nformulation = \"multiphase\"\n";
+        for (cap, ok) in [("0.5", false), ("nan", false), ("1.0", true), ("inf", true)] {
+            let src = format!("{mp}volume_cap = {cap}\n");
+            match Scene::parse(&src, "s.toml") {
+                Ok(sc) => assert!(ok, "{cap} accepted: {:?}", sc.sph.volume_cap),
+                Err(e) => {
+                    let m = e.to_string();
+                    assert!(!ok, "{cap} refused: {m}");
+                    assert!(
+                        m.starts_with("s.toml:4: key 'sph.volume_cap'") && m.contains("1 to inf"),
+                        "{m}"
+                    );
+                }
+            }
+        }
+        let src = "name = \"x\"\n[sph]\nvolume_cap = 3.0\n";
+        let m = Scene::parse(src, "s.toml").unwrap_err().to_string();
+        assert!(
+            m.starts_with("s.toml:3: key 'sph.volume_cap'") && m.contains("multiphase"),
+            "{m}"
+        );
     }
 
     /// Gas in the tube: lattice sites inside the cylinder at least dx/2 from the film, sharing

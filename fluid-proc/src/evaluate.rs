@@ -93,13 +93,13 @@ impl Rec {
         self.e = stage.e[i];
     }
 
-    /// m/ρ: a neighbour's weight in the multiphase formulation's sums (walls: V_w, as their
-    /// mass is ρ_w V_w); 0 for an inactive wall (ρ = 0, no fluid in reach), not 0/0. Computed
-    /// where used: a field would cost the standard scheme's records 8 bytes each.
+    /// m/ρ, at most `cap`: a neighbour's weight in the multiphase formulation's sums (walls:
+    /// V_w, as their mass is ρ_w V_w); 0 for an inactive wall (ρ = 0, no fluid in reach), not
+    /// 0/0. Computed where used: a field would cost the standard scheme's records 8 bytes each.
     #[inline(always)]
-    fn vol(&self) -> f64 {
+    fn vol(&self, cap: f64) -> f64 {
         if self.rho > 0.0 {
-            self.m / self.rho
+            (self.m / self.rho).min(cap)
         } else {
             0.0
         }
@@ -114,11 +114,12 @@ impl Rec {
     /// a light particle is pushed by a pressure of its own size, and heavy gas around a light
     /// particle is not held off by its own pressure as P_i + P_j would (a light particle caught
     /// in the tank's gas is compressed, not shot through it).
+    /// `cap`: the multiphase volume cap ([`Rec::vol`]).
     #[inline(always)]
-    fn pressure_pair(&self, other: &Rec, multiphase: bool) -> f64 {
+    fn pressure_pair(&self, other: &Rec, multiphase: bool, cap: f64) -> f64 {
         if multiphase {
             let pt = (other.rho * self.p + self.rho * other.p) / (self.rho + other.rho);
-            let (vi, vj) = (self.vol(), other.vol());
+            let (vi, vj) = (self.vol(cap), other.vol(cap));
             (vi * vi + vj * vj) * pt / (self.m * other.m)
         } else {
             self.pterm + other.pterm
@@ -128,8 +129,8 @@ impl Rec {
     /// This particle's share of a multiphase pair's pressure work, V_i² p_i/(V_i² p_i + V_j² p_j)
     /// (½ for two equal particles or two at p = 0).
     #[inline(always)]
-    fn work_share(&self, other: &Rec) -> f64 {
-        let (vi, vj) = (self.vol(), other.vol());
+    fn work_share(&self, other: &Rec, cap: f64) -> f64 {
+        let (vi, vj) = (self.vol(cap), other.vol(cap));
         let (a, b) = (vi * vi * self.p, vj * vj * other.p);
         if a + b > 0.0 {
             a / (a + b)
@@ -1028,6 +1029,8 @@ struct PairCtx {
     cond: f64,
     /// Volume-weighted sums ([`Formulation::Multiphase`]).
     multiphase: bool,
+    /// Their volume cap [m^d] ([`Physics::volume_cap`]).
+    vcap: f64,
 }
 
 impl PairCtx {
@@ -1040,6 +1043,7 @@ impl PairCtx {
             beta_sig: if visc_on { visc.beta.max(1.0) } else { 2.0 },
             cond: visc.conductivity,
             multiphase: phys.multiphase,
+            vcap: phys.volume_cap,
         }
     }
 }

@@ -24,6 +24,8 @@ pub struct Physics {
     pub mirror: bool,
     /// Volume-weighted pair sums ([`Formulation::Multiphase`]).
     pub multiphase: bool,
+    /// Largest volume a particle counts with in the multiphase sums [m^d] (infinite: none).
+    pub volume_cap: f64,
     pub mass: Vec<f64>,
     pub walls: Vec<WallParticle>,
     /// V_w = m_w/ρ_w: the wall particle's share of volume (fixed; its effective mass in the
@@ -167,7 +169,25 @@ impl Physics {
         if s.periodic.iter().any(|p| p.is_some()) {
             plan.push("periodic boundaries by image particles".into());
         }
-        let multiphase = s.scheme.formulation == Formulation::Multiphase;
+        let multiphase = s.scheme.formulation.is_multiphase();
+        let mut volume_cap = f64::INFINITY;
+        if let Formulation::Multiphase { volume_cap: cap } = s.scheme.formulation {
+            let lo = s
+                .particles
+                .iter()
+                .fold(f64::INFINITY, |v, p| v.min(p.mass / p.density));
+            volume_cap = cap * lo;
+            if volume_cap.is_finite() {
+                let above = s
+                    .particles
+                    .iter()
+                    .filter(|p| p.mass / p.density > volume_cap)
+                    .count();
+                plan.push(format!(
+                    "multiphase volume cap: a particle counts with at most {volume_cap:.3e} m^{dim} in the sums ({cap} × the smallest initial particle volume; {above} start above it)"
+                ));
+            }
+        }
         if multiphase {
             let (lo, hi) = s
                 .particles
@@ -194,6 +214,7 @@ impl Physics {
             courant: s.scheme.courant,
             mirror,
             multiphase,
+            volume_cap,
             mass,
             walls: s.walls.clone(),
             wall_volume,

@@ -75,7 +75,7 @@ pub enum MembraneBoundary {
 }
 
 /// How the pair sums weigh a neighbour (fixed h, continuity density).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub enum Formulation {
     /// The paper's (SPEC §1): dρ_i/dt = Σ m_j v_ij·∇W, a_i = −Σ m_j (p_i/ρ_i² + p_j/ρ_j² + Π_ij)∇W,
     /// de_i/dt = ½ Σ m_j (p_i/ρ_i² + p_j/ρ_j² + Π_ij) v_ij·∇W. A neighbour counts by its mass, so
@@ -92,7 +92,38 @@ pub enum Formulation {
     /// get the standard terms; across a mass ratio the rates stay bounded and momentum and
     /// total energy are conserved pair by pair. Fixed h with continuity density, no Balsara
     /// switch, no conductivity.
-    Multiphase,
+    ///
+    /// `volume_cap` (≥ 1; `f64::INFINITY`: none) is a limiter: it bounds the volume a particle
+    /// counts with in every sum, V = min(m/ρ, V_cap) with V_cap = volume_cap × the smallest
+    /// initial particle volume (the lattice's, for gases on one lattice). With fixed h a heavy
+    /// particle running ahead of its gas into a much lighter one expands far beyond what its
+    /// kernel resolves (≈ 500 lattice volumes measured at 1000:1 with a support of ≈ 2h): its
+    /// V² in the pressure term then shoots the light particles around it, and no sub-step
+    /// resolves the rates. The cap is the same for both particles of a pair, so momentum and
+    /// total energy stay conserved pair by pair. Its price: it binds wherever the gas has
+    /// expanded past `volume_cap` lattice volumes, resolved or not (Sod's rarefaction on one
+    /// lattice: L1 0.030 uncapped, 0.038 at 1.75).
+    Multiphase { volume_cap: f64 },
+}
+
+/// The volume cap of the shipped `tube-gas` scene (× the smallest initial particle volume),
+/// chosen from measurements (README, "Gas in the tube"): the paper scene's tube at 1000:1 runs
+/// 10 000 steps with it (energy drift 0.9 %) and stops at step 208 without; at 2.5 the drift
+/// over those steps is 1.6 %, at 2 one run in three stops.
+pub const TUBE_GAS_VOLUME_CAP: f64 = 1.75;
+
+impl Formulation {
+    /// The multiphase formulation without a volume cap (the form verified against the exact
+    /// Riemann solutions).
+    pub fn multiphase() -> Formulation {
+        Formulation::Multiphase {
+            volume_cap: f64::INFINITY,
+        }
+    }
+
+    pub fn is_multiphase(&self) -> bool {
+        matches!(self, Formulation::Multiphase { .. })
+    }
 }
 
 /// Numerical scheme.

@@ -33,7 +33,14 @@ pub fn validate(s: &FluidSetup) -> Result<(), String> {
         }
         _ => {}
     }
-    if sc.formulation == Formulation::Multiphase
+    if let Formulation::Multiphase { volume_cap } = sc.formulation {
+        if !(volume_cap > 0.0) {
+            return Err(format!(
+                "scheme.formulation.volume_cap = {volume_cap} must be > 0 (infinite: no cap)"
+            ));
+        }
+    }
+    if sc.formulation.is_multiphase()
         && (!matches!(sc.smoothing, SmoothingLength::Fixed { .. })
             || sc.density != DensityMode::Continuity
             || matches!(sc.viscosity.switch, ViscositySwitch::Balsara)

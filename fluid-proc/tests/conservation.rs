@@ -65,7 +65,7 @@ fn rates_conserve_momentum_and_energy_improved_scheme() {
 #[test]
 fn rates_conserve_momentum_and_energy_multiphase_across_a_mass_ratio() {
     let mut setup = common::periodic_box(6, SchemeChoice::Paper, Integrator::Rk4);
-    setup.scheme.formulation = Formulation::Multiphase;
+    setup.scheme.formulation = Formulation::multiphase();
     setup.scheme.viscosity = Viscosity {
         alpha: 1.0,
         beta: 2.0,
@@ -81,6 +81,50 @@ fn rates_conserve_momentum_and_energy_multiphase_across_a_mass_ratio() {
         }
     }
     check_setup("multiphase", &setup);
+}
+
+/// The same with the multiphase volume cap binding: every third particle starts at a quarter of
+/// its density (four lattice volumes, above the cap of 1.75), so its pairs use the capped
+/// volume; they still conserve momentum and energy pair by pair.
+#[test]
+fn rates_conserve_momentum_and_energy_multiphase_with_the_volume_cap_binding() {
+    let mut setup = common::periodic_box(6, SchemeChoice::Paper, Integrator::Rk4);
+    setup.scheme.formulation = Formulation::Multiphase { volume_cap: 1.75 };
+    setup.scheme.viscosity = Viscosity {
+        alpha: 1.0,
+        beta: 2.0,
+        switch: ViscositySwitch::None,
+        conductivity: 0.0,
+    };
+    let mut expanded = 0;
+    for (i, p) in setup.particles.iter_mut().enumerate() {
+        p.internal_energy *= 1.0 + 0.2 * ((i * 7919 % 101) as f64 / 101.0 - 0.5);
+        if i % 3 == 0 {
+            p.density *= 0.25;
+            expanded += 1;
+        }
+    }
+    let s = Solver::new(&setup).unwrap();
+    let v0 = setup.particles[1].mass / setup.particles[1].density;
+    assert!(
+        (s.phys.volume_cap - 1.75 * v0).abs() < 1e-12 * v0,
+        "cap {:e} against the lattice volume {v0:e}",
+        s.phys.volume_cap
+    );
+    let plan = s.phys.plan.join("\n");
+    assert!(
+        plan.contains(&format!("{expanded} start above it")),
+        "{plan}"
+    );
+    check_setup("multiphase capped", &setup);
+    // The cap binds: without it the same state has other rates.
+    let mut uncapped = setup.clone();
+    uncapped.scheme.formulation = Formulation::Multiphase {
+        volume_cap: f64::INFINITY,
+    };
+    let u = Solver::new(&uncapped).unwrap();
+    assert_ne!(s.run.eval.acc, u.run.eval.acc);
+    assert_ne!(s.run.eval.dedt, u.run.eval.dedt);
 }
 
 #[test]

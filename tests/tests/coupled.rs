@@ -26,7 +26,12 @@ fn summary(dir: &Path) -> serde_json::Value {
 
 /// The default (paper) scene as `coupler scene` prints it.
 fn paper_scene() -> String {
-    let out = run_coupler(&["scene"]);
+    shipped_scene("paper")
+}
+
+/// Shipped scene `name` as `coupler scene NAME` prints it.
+fn shipped_scene(name: &str) -> String {
+    let out = run_coupler(&["scene", name]);
     assert!(out.status.success());
     String::from_utf8(out.stdout).unwrap()
 }
@@ -233,6 +238,53 @@ fn a_run_writes_every_promised_output() {
         let bytes = std::fs::read(&p).unwrap_or_else(|_| panic!("missing plots/{f}"));
         assert_eq!(&bytes[1..4], b"PNG", "plots/{f} is not a PNG");
     }
+}
+
+/// The tube at a thousandth of the tank's pressure (the shipped `tube-gas` scene at 100 Pa):
+/// the tank's gas runs ahead into the light gas far past what its fixed-h kernel resolves. With
+/// the multiphase volume cap the run is sound; without it (`sph.volume_cap = inf`) the guard
+/// stops it (measured: step 208, the fluid's stable step down to 1/29 of the coupling step).
+#[test]
+fn a_thousandfold_lighter_tube_gas_runs_with_the_volume_cap() {
+    let _w = Watchdog::new(
+        "a_thousandfold_lighter_tube_gas_runs_with_the_volume_cap",
+        Duration::from_secs(180),
+    );
+    let d = scratch_dir("tube-gas-1000");
+    let scene = shipped_scene("tube-gas");
+    let with = |cap: &str| {
+        with_lines(
+            &scene,
+            &[
+                ("gas_pressure", "gas_pressure = 100.0"),
+                ("volume_cap", cap),
+            ],
+        )
+    };
+    let (out, a) = run_variant(&d, "capped", &with("volume_cap = 1.75"), "300", &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(a["status"], "ok", "{a}");
+    assert_eq!(a["leaked_particles"], 0, "{a}");
+    assert_eq!(a["mass_initial"], a["mass_final"]);
+    assert!(a["energy_drift"].as_f64().unwrap().abs() < 1e-2, "{a}");
+    let plan = a["plan"].to_string();
+    assert!(plan.contains("multiphase volume cap"), "{plan}");
+    assert!(plan.contains("0 start above it"), "{plan}");
+    let (_, b) = run_variant(&d, "uncapped", &with("volume_cap = inf"), "300", &[]);
+    assert_eq!(b["status"], "unstable", "{b}");
+    let uncapped = b["plan"].to_string();
+    assert!(!uncapped.contains("multiphase volume cap"), "{uncapped}");
+    // The plans say what was measured: uncapped it warns, capped it notes the film's limit.
+    assert!(
+        uncapped.contains("WARNING: tank : tube pressure 1000:1")
+            && uncapped.contains("volume_cap = 1.75"),
+        "{uncapped}"
+    );
+    assert!(plan.contains("note: tank : tube pressure 1000:1"), "{plan}");
 }
 
 /// Gas in the tube at a tenth of the tank's pressure (`tube.gas_pressure`): with the

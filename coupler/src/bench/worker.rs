@@ -384,6 +384,7 @@ fn scene_run(c: &Config) -> Result<Outcome, String> {
         .with("mass_error", mass_err)
         .with("leaked_particles", s.leaked_particles as f64)
         .with("crossed_particles", s.crossed_particles as f64)
+        .with("fluid_substeps_max", s.fluid_substeps_max as f64)
         .with("max_penetration", s.max_penetration)
         .with("stable_dt_fluid", s.stable_dt_fluid)
         .with("stable_dt_structure", s.stable_dt_structure)

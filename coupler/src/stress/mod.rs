@@ -21,7 +21,7 @@ use std::time::Duration;
 /// The axes, in the order they run: (name, what is varied).
 pub const AXES: &[(&str, &str)] = &[
     ("pressure-ratio", "paper scene, tank pressure 100 kPa × r into the evacuated tube (penalty fixed at 7000 N/m: a penetration budget that stiffens it with the particle mass was measured to fail earlier, see the prediction note)"),
-    ("tube-gas", "paper scene with gas in the tube: tank 100 kPa, tube 100 kPa / r at the tank's temperature (tube.gas_pressure, sph.formulation = multiphase: particles on one lattice, the tube's about r times lighter); r = ∞ is the evacuated tube, the paper's scene"),
+    ("tube-gas", "paper scene with gas in the tube: tank 100 kPa, tube 100 kPa / r at the tank's temperature (tube.gas_pressure, sph.formulation = multiphase with sph.volume_cap = 1.75: particles on one lattice, the tube's about r times lighter; contact.hold_crossed = true, as in the shipped tube-gas scene); r = ∞ is the evacuated tube, the paper's scene"),
     ("dt-coupled", "paper scene, coupling dt (both participants sub-cycle; the penalty impulse F(t_n)·dt is given at the start of the step)"),
     ("dt-fluid-cfl", "rest tank alone, dt as a multiple k of the fluid's predicted CFL step (courant 0.3), no sub-cycling"),
     ("dt-membrane", "paper scene, membrane sub-step as a multiple (structure option safety=) of its predicted stable step"),
@@ -68,6 +68,9 @@ pub struct AxisResult {
     /// Largest (or, for "down", smallest) value that ran stably; None if none did.
     pub largest_stable: Option<f64>,
     pub first_unstable: Option<f64>,
+    /// Values beyond `first_unstable` that ran stably (axes swept past a failure: a chaotic
+    /// flow may fail at one value and not at harder ones).
+    pub stable_beyond: Vec<f64>,
     /// An unstable value on the easy side of the stable block (e.g. too soft a penalty).
     pub unstable_below: Option<f64>,
     pub first_unstable_reason: Option<String>,
@@ -149,6 +152,10 @@ struct AxisPlan {
     values: Vec<f64>,
     /// Refine between the last stable and the first unstable value (geometric bisection).
     bisect: usize,
+    /// Try every value even after a failure: where a failure need not mean that every harder
+    /// value fails (a too soft penalty leaks; a chaotic flow fails by chance), the values
+    /// beyond it that ran are reported (`stable_beyond`).
+    past_failure: bool,
     make: Box<dyn Fn(f64) -> Config>,
 }
 
@@ -174,6 +181,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                 vec![1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0]
             },
             bisect: if quick { 0 } else { 2 },
+            past_failure: false,
             make: Box::new(move |r| {
                 // The paper's fixed ε: raising it with the particle mass (contact.
                 // penetration_budget) makes the film fail earlier (prediction note).
@@ -190,9 +198,10 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
             values: if quick {
                 vec![3.0, 30.0, 1000.0]
             } else {
-                vec![2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 1000.0]
+                vec![10.0, 100.0, 1000.0, 1e4, 1e5]
             },
             bisect: if quick { 0 } else { 2 },
+            past_failure: true,
             make: Box::new(move |r| {
                 paper(
                     "tube-gas",
@@ -200,6 +209,8 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                     vec![
                         format!("tube.gas_pressure={:e}", 1e5 / r),
                         "sph.formulation=\"multiphase\"".into(),
+                        format!("sph.volume_cap={}", fluid::setup::TUBE_GAS_VOLUME_CAP),
+                        "contact.hold_crossed=true".into(),
                     ],
                 )
             }),
@@ -213,6 +224,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                 geo(0.5e-6, 2.0, 7)
             },
             bisect: if quick { 0 } else { 3 },
+            past_failure: false,
             make: Box::new(move |dt| {
                 // Same simulated time for every dt.
                 let t_end = if quick { 0.3e-3 } else { 3e-3 };
@@ -230,6 +242,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                 vec![0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.33, 4.0]
             },
             bisect: if quick { 0 } else { 2 },
+            past_failure: false,
             make: Box::new(move |k| {
                 let mut c = Config::new("jitter", "stress", "dt-fluid-cfl");
                 c.param = 0.02;
@@ -245,6 +258,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
             direction: "up",
             values: vec![0.25, 0.5, 0.75, 1.0, 1.5, 2.0],
             bisect: 0,
+            past_failure: false,
             make: Box::new(move |s| {
                 let mut c = paper(
                     "dt-membrane",
@@ -264,6 +278,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                 vec![0.05, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0, 1.1, 1.5, 2.0]
             },
             bisect: if quick { 0 } else { 3 },
+            past_failure: false,
             make: Box::new(|k| {
                 let m = crate::contact::verification::PAPER_MASS;
                 let eps = crate::contact::verification::PAPER_PENALTY;
@@ -283,6 +298,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                 geo(70.0, 10f64.sqrt(), 9)
             },
             bisect: if quick { 0 } else { 2 },
+            past_failure: true,
             make: Box::new(move |eps| {
                 paper("penalty", steps, vec![format!("contact.penalty={eps:e}")])
             }),
@@ -296,6 +312,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                 vec![0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.45, 0.49]
             },
             bisect: 0,
+            past_failure: false,
             make: Box::new(move |a| {
                 let mut c = rest_tank(wendland, "jitter");
                 c.param = a.max(1e-12);
@@ -312,6 +329,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                 vec![0.1, 0.2, 0.4, 0.6, 0.8, 0.9, 0.95]
             },
             bisect: 0,
+            past_failure: false,
             make: Box::new(move |a| {
                 let mut c = rest_tank(wendland, "clump");
                 c.param = -a;
@@ -328,6 +346,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                 vec![1e4, 1e5, 1e6]
             },
             bisect: 0,
+            past_failure: false,
             make: Box::new(|n| {
                 let mut c = Config::scene(
                     "stress",
@@ -349,6 +368,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                 vec![1.0, 0.3, 0.1, 0.03, 0.01, 0.003]
             },
             bisect: 0,
+            past_failure: false,
             make: Box::new(move |f| {
                 paper(
                     "film-thickness",
@@ -366,6 +386,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                 vec![1.0, 0.3, 0.15, 0.1, 0.03, 0.01]
             },
             bisect: 0,
+            past_failure: false,
             make: Box::new(move |f| {
                 paper(
                     "film-thickness-held",
@@ -386,6 +407,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                 vec![1.0, 10.0, 100.0, 1000.0]
             },
             bisect: 0,
+            past_failure: false,
             make: Box::new(move |f| {
                 paper(
                     "film-young",
@@ -583,7 +605,7 @@ pub fn run_axis(o: &StressOptions, axis: &str) -> AxisResult {
             trials.pop();
             break;
         }
-        if unstable && axis != "penalty" {
+        if unstable && !p.past_failure {
             // Beyond the first failure the sweep only gets harder.
             break;
         }
@@ -645,6 +667,16 @@ pub fn run_axis(o: &StressOptions, axis: &str) -> AxisResult {
         }
         None => first_unstable = sorted.first(),
     }
+    let stable_beyond: Vec<f64> = match start {
+        Some(s0) => sorted
+            .iter()
+            .skip(s0)
+            .skip_while(|t| t.stable)
+            .filter(|t| t.stable)
+            .map(|t| t.value)
+            .collect(),
+        None => Vec::new(),
+    };
     let (predicted_limit, predicted_note) = predicted(axis, &trials);
     let measured_over_predicted = match (largest_stable, predicted_limit) {
         (Some(m), Some(p)) if p > 0.0 => Some(m / p),
@@ -663,6 +695,7 @@ pub fn run_axis(o: &StressOptions, axis: &str) -> AxisResult {
         values_tried: trials.iter().map(|t| t.value).collect(),
         largest_stable,
         first_unstable: first_unstable.map(|t| t.value),
+        stable_beyond,
         unstable_below,
         // A run that completed ("ok") but that a stability rule rejects (energy drift, impact
         // gain, leak) says so rather than "ok".
@@ -765,7 +798,7 @@ fn predicted(axis: &str, trials: &[Trial]) -> (Option<f64>, String) {
         ),
         "tube-gas" => (
             None,
-            "no closed-form limit; the evacuated tube (r = ∞) is the paper's scene and runs. With fixed h the front of the tank's gas, expanding up to ≈ 500-fold into the light gas ahead of it (measured at 1000:1), outgrows its kernel (a particle of ≈ 500 lattice volumes with a support of ≈ 5): rates no sub-step resolves (the guard names the particle; the step is retried with up to max_substeps sub-steps first). Into vacuum the same front flies ballistically".into(),
+            "no closed-form limit; the evacuated tube (r = ∞) is the paper's scene and runs. With fixed h the front of the tank's gas expands into the light gas ahead of it far past what its kernel resolves (≈ 500 lattice volumes measured at 1000:1); sph.volume_cap bounds the volume it counts with (uncapped the scene stopped from 31.6:1). Higher ratios make the tube's gas lighter and, behind the jet's shock, hotter: its sound speed sets the fluid's sub-steps (details: fluid_substeps_max against max_substeps)".into(),
         ),
         "long-run" => (None, "a conservative scheme has none; measured drift in details (energy_drift, mass_error)".into()),
         "film-thickness" | "film-thickness-held" => {
@@ -858,6 +891,14 @@ fn print_table(results: &[AxisResult]) {
                 .map(|v| format!("{v:.2}"))
                 .unwrap_or("-".into()),
             match (&r.first_unstable_reason, r.not_reached) {
+                (Some(m), _) if !r.stable_beyond.is_empty() => format!(
+                    "{m} (stable again at {})",
+                    r.stable_beyond
+                        .iter()
+                        .map(|v| format!("{v:.4e}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
                 (Some(m), _) => m.clone(),
                 (None, Some(v)) => format!(
                     "none found; {v:e} not reached within the wall-clock budget (healthy when stopped)"
@@ -876,7 +917,7 @@ pub fn help() -> String {
     }
     s.push_str(
         "\nEvery run is a child process under a wall-clock budget. DIR/stress.json: {\"axes\": [{axis, \
-         values_tried, largest_stable, predicted_limit, first_unstable, first_unstable_reason, \
+         values_tried, largest_stable, predicted_limit, first_unstable, stable_beyond, first_unstable_reason, \
          guard_stopped, trials, …}]}.",
     );
     s

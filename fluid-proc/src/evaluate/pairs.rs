@@ -633,7 +633,7 @@ impl FAcc {
         } else {
             0.0
         };
-        let pp = me.pressure_pair(rec, ctx.multiphase);
+        let pp = me.pressure_pair(rec, ctx.multiphase, ctx.vcap);
         let b = (pp + pi_visc) * f;
         let (bi, bj) = (rec.m * b, mi * b);
         for c in 0..3 {
@@ -644,7 +644,7 @@ impl FAcc {
             // The pressure work shared as V_i² p_i : V_j² p_j (each particle's −p dV: a share
             // that vanishes with the particle's own pressure, so the work never takes more than
             // a particle's internal energy), the viscous heat in halves.
-            let si = me.work_share(rec);
+            let si = me.work_share(rec, ctx.vcap);
             let hv = 0.5 * pi_visc;
             self.dedt += rec.m * ((si * pp + hv) * f) * vr;
             *other.dedt += mi * (((1.0 - si) * pp + hv) * f) * vr;
@@ -697,10 +697,10 @@ impl FAcc {
             // around it may be a much denser gas's (the tank's at the outlet), whose push, paid
             // from i's internal energy (the wall does no work), would exceed a light
             // particle's.
-            let (vi, vw) = (me.vol(), rec.vol());
+            let (vi, vw) = (me.vol(ctx.vcap), rec.vol(ctx.vcap));
             ((vi * vi + vw * vw) * me.p / me.m + rec.m * pi_visc) * f
         } else {
-            rec.m * (me.pressure_pair(rec, ctx.multiphase) + pi_visc) * f
+            rec.m * (me.pressure_pair(rec, ctx.multiphase, ctx.vcap) + pi_visc) * f
         };
         for c in 0..3 {
             self.acc[c] -= s * d[c];
@@ -710,8 +710,8 @@ impl FAcc {
             self.dedt += s * (vi[0] * d[0] + vi[1] * d[1] + vi[2] * d[2]);
         } else if ctx.multiphase {
             // An image: i's share of the pressure work as for a fluid pair.
-            let si = me.work_share(rec);
-            let pp = me.pressure_pair(rec, true);
+            let si = me.work_share(rec, ctx.vcap);
+            let pp = me.pressure_pair(rec, true, ctx.vcap);
             self.dedt += rec.m * ((si * pp + 0.5 * pi_visc) * f) * vr;
         } else {
             self.dedt += 0.5 * s * vr;
@@ -981,13 +981,13 @@ fn both_with<const VISC: bool, const COND: bool>(
                             let tr = simd::terms(
                                 fast, false, true, None, &kc, xi, vi, list, soa_f, &mut *tm,
                             );
-                            let vol_i = me.vol();
+                            let vol_i = me.vol(ctx.vcap);
                             for (e, &t) in list.iter().enumerate() {
                                 let t = t as usize;
                                 let rec = &recs_f[t];
                                 let other = &mut part[t - start];
                                 if mp {
-                                    dn[e & 7].fluid_half_by(&tr, e, rec.vol());
+                                    dn[e & 7].fluid_half_by(&tr, e, rec.vol(ctx.vcap));
                                     other.fluid_density(&tr, e, vol_i);
                                 } else {
                                     dn[e & 7].fluid_half(&tr, e);
@@ -1005,7 +1005,7 @@ fn both_with<const VISC: bool, const COND: bool>(
                             for (e, &t) in side.iter().enumerate() {
                                 let rec = &recs_w[t as usize];
                                 if mp {
-                                    dn[e & 7].side_by_volume(&tr, e, rec.vol());
+                                    dn[e & 7].side_by_volume(&tr, e, rec.vol(ctx.vcap));
                                 } else {
                                     dn[e & 7].side_pair::<false>(&tr, e);
                                 }

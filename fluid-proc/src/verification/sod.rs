@@ -303,7 +303,7 @@ pub const MULTIPHASE_TUBE_TOLERANCE: f64 = 0.08;
 /// against the exact Riemann solution (the standard formulation stops within a few steps).
 pub fn multiphase_tube(_quick: bool) -> CaseResult {
     let name = "multiphase-tube";
-    let p = SodParams::one_lattice([1e-3, 1e-3], Formulation::Multiphase);
+    let p = SodParams::one_lattice([1e-3, 1e-3], Formulation::multiphase());
     match sod_run(&p, 1) {
         Ok((e, w, n)) => CaseResult::new(name, METRIC, e, MULTIPHASE_TUBE_TOLERANCE)
             .with("wall_seconds", w)
