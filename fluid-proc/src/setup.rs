@@ -93,7 +93,8 @@ pub enum Formulation {
     /// total energy are conserved pair by pair. Fixed h with continuity density, no Balsara
     /// switch, no conductivity.
     ///
-    /// `volume_cap` (≥ 1; `f64::INFINITY`: none) is a limiter: it bounds the volume a particle
+    /// `volume_cap` (> 0, below 1 it binds from the start; `f64::INFINITY`: none; a scene allows
+    /// 1 to inf) is a limiter: it bounds the volume a particle
     /// counts with in every sum, V = min(m/ρ, V_cap) with V_cap = volume_cap × the smallest
     /// initial particle volume (the lattice's, for gases on one lattice). With fixed h a heavy
     /// particle running ahead of its gas into a much lighter one expands far beyond what its
@@ -121,6 +122,7 @@ impl Formulation {
         }
     }
 
+    /// Volume-weighted sums, capped or not.
     pub fn is_multiphase(&self) -> bool {
         matches!(self, Formulation::Multiphase { .. })
     }
