@@ -274,6 +274,15 @@ fn a_thousandfold_lighter_tube_gas_runs_with_the_volume_cap() {
     let plan = a["plan"].to_string();
     assert!(plan.contains("multiphase volume cap"), "{plan}");
     assert!(plan.contains("0 start above it"), "{plan}");
+    let (_, c) = run_variant(
+        &d,
+        "capped-in-process",
+        &with("volume_cap = 1.75"),
+        "300",
+        &["--in-process"],
+    );
+    assert!(a["state_hash"].is_string(), "{a}");
+    assert_eq!(a["state_hash"], c["state_hash"], "the two modes differ");
     let (_, b) = run_variant(&d, "uncapped", &with("volume_cap = inf"), "300", &[]);
     assert_eq!(b["status"], "unstable", "{b}");
     let uncapped = b["plan"].to_string();
