@@ -251,17 +251,13 @@ fn a_thousandfold_lighter_tube_gas_runs_with_the_volume_cap() {
         Duration::from_secs(180),
     );
     let d = scratch_dir("tube-gas-1000");
-    let scene = shipped_scene("tube-gas");
-    let with = |cap: &str| {
-        with_lines(
-            &scene,
-            &[
-                ("gas_pressure", "gas_pressure = 100.0"),
-                ("volume_cap", cap),
-            ],
-        )
-    };
-    let (out, a) = run_variant(&d, "capped", &with("volume_cap = 1.75"), "300", &[]);
+    // The shipped scene as it is (its volume cap included), the tube at 100 Pa.
+    let capped = with_lines(
+        &shipped_scene("tube-gas"),
+        &[("gas_pressure", "gas_pressure = 100.0")],
+    );
+    assert!(capped.contains("\nvolume_cap = 1.75 "), "{capped}");
+    let (out, a) = run_variant(&d, "capped", &capped, "300", &[]);
     assert!(
         out.status.success(),
         "{}",
@@ -274,16 +270,11 @@ fn a_thousandfold_lighter_tube_gas_runs_with_the_volume_cap() {
     let plan = a["plan"].to_string();
     assert!(plan.contains("multiphase volume cap"), "{plan}");
     assert!(plan.contains("0 start above it"), "{plan}");
-    let (_, c) = run_variant(
-        &d,
-        "capped-in-process",
-        &with("volume_cap = 1.75"),
-        "300",
-        &["--in-process"],
-    );
+    let (_, c) = run_variant(&d, "capped-in-process", &capped, "300", &["--in-process"]);
     assert!(a["state_hash"].is_string(), "{a}");
     assert_eq!(a["state_hash"], c["state_hash"], "the two modes differ");
-    let (_, b) = run_variant(&d, "uncapped", &with("volume_cap = inf"), "300", &[]);
+    let without = with_lines(&capped, &[("volume_cap", "volume_cap = inf")]);
+    let (_, b) = run_variant(&d, "uncapped", &without, "300", &[]);
     assert_eq!(b["status"], "unstable", "{b}");
     let uncapped = b["plan"].to_string();
     assert!(!uncapped.contains("multiphase volume cap"), "{uncapped}");
