@@ -93,3 +93,116 @@ impl TriMesh {
         Ok(())
     }
 }
+
+/// Which part of a triangle holds the point closest to a given point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Feature {
+    /// The interior: the point projects inside the triangle.
+    Face,
+    /// Edge `k`, from local node `k` to node `(k + 1) % 3`.
+    Edge(u8),
+    /// Local node `k`.
+    Vertex(u8),
+}
+
+/// Closest point of a triangle to a point.
+#[derive(Debug, Clone, Copy)]
+pub struct Closest {
+    pub point: [f64; 3],
+    /// Barycentric coordinates of `point` (all in [0, 1]).
+    pub bary: [f64; 3],
+    pub feature: Feature,
+}
+
+/// Closest point on triangle (a, b, c) to p, by the Voronoi-region tests of
+/// C. Ericson, *Real-Time Collision Detection* (2005), §5.1.5.
+#[inline]
+pub fn closest_point_on_triangle(p: [f64; 3], a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> Closest {
+    let ab = sub(b, a);
+    let ac = sub(c, a);
+    let ap = sub(p, a);
+    let d1 = dot(ab, ap);
+    let d2 = dot(ac, ap);
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return Closest {
+            point: a,
+            bary: [1.0, 0.0, 0.0],
+            feature: Feature::Vertex(0),
+        };
+    }
+    let bp = sub(p, b);
+    let d3 = dot(ab, bp);
+    let d4 = dot(ac, bp);
+    if d3 >= 0.0 && d4 <= d3 {
+        return Closest {
+            point: b,
+            bary: [0.0, 1.0, 0.0],
+            feature: Feature::Vertex(1),
+        };
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        let v = d1 / (d1 - d3);
+        return Closest {
+            point: add(a, scale(ab, v)),
+            bary: [1.0 - v, v, 0.0],
+            feature: Feature::Edge(0),
+        };
+    }
+    let cp = sub(p, c);
+    let d5 = dot(ab, cp);
+    let d6 = dot(ac, cp);
+    if d6 >= 0.0 && d5 <= d6 {
+        return Closest {
+            point: c,
+            bary: [0.0, 0.0, 1.0],
+            feature: Feature::Vertex(2),
+        };
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        let w = d2 / (d2 - d6);
+        return Closest {
+            point: add(a, scale(ac, w)),
+            bary: [1.0 - w, 0.0, w],
+            feature: Feature::Edge(2),
+        };
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return Closest {
+            point: add(b, scale(sub(c, b), w)),
+            bary: [0.0, 1.0 - w, w],
+            feature: Feature::Edge(1),
+        };
+    }
+    let denom = 1.0 / (va + vb + vc);
+    let v = vb * denom;
+    let w = vc * denom;
+    Closest {
+        point: add(a, add(scale(ab, v), scale(ac, w))),
+        bary: [1.0 - v - w, v, w],
+        feature: Feature::Face,
+    }
+}
+
+#[inline(always)]
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[inline(always)]
+fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+#[inline(always)]
+fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+
+#[inline(always)]
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}

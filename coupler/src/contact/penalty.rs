@@ -8,7 +8,8 @@
 //! reaction and their moment equals that of the reaction at S′; S − S′ is parallel to ζ, so the
 //! particle force and the reaction form no couple: linear and angular momentum are conserved.
 
-use super::vec3::{add, cross, dot, scale, sub};
+use super::vec3::{cross, dot, scale, sub};
+pub use protocol::geometry::{closest_point_on_triangle, Closest, Feature};
 
 /// Barycentric coordinates of the projection of `s` onto the plane of (a, b, c), where
 /// `n = (b − a) × (c − a)` (not normalised). They are the paper's inside tests (eqs. 3.2-6 to
@@ -26,98 +27,6 @@ pub fn plane_barycentric(
     let la = dot(cross(sub(c, b), sub(s, b)), n) * inv;
     let lb = dot(cross(sub(a, c), sub(s, c)), n) * inv;
     [la, lb, 1.0 - la - lb]
-}
-
-/// Which part of a triangle holds the point closest to S.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Feature {
-    /// The interior: S projects inside the triangle (the paper's target segment test passes).
-    Face,
-    /// Edge `k`, from local node `k` to node `(k + 1) % 3`.
-    Edge(u8),
-    /// Local node `k`.
-    Vertex(u8),
-}
-
-/// Closest point of a triangle to a point.
-#[derive(Debug, Clone, Copy)]
-pub struct Closest {
-    pub point: [f64; 3],
-    /// Barycentric coordinates of `point` (all in [0, 1]).
-    pub bary: [f64; 3],
-    pub feature: Feature,
-}
-
-/// Closest point on triangle (a, b, c) to p, by the Voronoi-region tests of
-/// C. Ericson, *Real-Time Collision Detection* (2005), §5.1.5.
-pub fn closest_point_on_triangle(p: [f64; 3], a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> Closest {
-    let ab = sub(b, a);
-    let ac = sub(c, a);
-    let ap = sub(p, a);
-    let d1 = dot(ab, ap);
-    let d2 = dot(ac, ap);
-    if d1 <= 0.0 && d2 <= 0.0 {
-        return Closest {
-            point: a,
-            bary: [1.0, 0.0, 0.0],
-            feature: Feature::Vertex(0),
-        };
-    }
-    let bp = sub(p, b);
-    let d3 = dot(ab, bp);
-    let d4 = dot(ac, bp);
-    if d3 >= 0.0 && d4 <= d3 {
-        return Closest {
-            point: b,
-            bary: [0.0, 1.0, 0.0],
-            feature: Feature::Vertex(1),
-        };
-    }
-    let vc = d1 * d4 - d3 * d2;
-    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        let v = d1 / (d1 - d3);
-        return Closest {
-            point: add(a, scale(ab, v)),
-            bary: [1.0 - v, v, 0.0],
-            feature: Feature::Edge(0),
-        };
-    }
-    let cp = sub(p, c);
-    let d5 = dot(ab, cp);
-    let d6 = dot(ac, cp);
-    if d6 >= 0.0 && d5 <= d6 {
-        return Closest {
-            point: c,
-            bary: [0.0, 0.0, 1.0],
-            feature: Feature::Vertex(2),
-        };
-    }
-    let vb = d5 * d2 - d1 * d6;
-    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        let w = d2 / (d2 - d6);
-        return Closest {
-            point: add(a, scale(ac, w)),
-            bary: [1.0 - w, 0.0, w],
-            feature: Feature::Edge(2),
-        };
-    }
-    let va = d3 * d6 - d5 * d4;
-    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-        return Closest {
-            point: add(b, scale(sub(c, b), w)),
-            bary: [0.0, 1.0 - w, w],
-            feature: Feature::Edge(1),
-        };
-    }
-    let denom = 1.0 / (va + vb + vc);
-    let v = vb * denom;
-    let w = vc * denom;
-    Closest {
-        point: add(a, add(scale(ab, v), scale(ac, w))),
-        bary: [1.0 - v - w, v, w],
-        feature: Feature::Face,
-    }
 }
 
 /// Penalty force on the contactor for penalty constant `eps` and gap `g` (< 0 when
