@@ -49,6 +49,8 @@ pub const COLUMNS: &[&str] = &[
     "structure_external_work",
     "fluid_substeps",
     "fluid_retried_steps",
+    "self_contacts",
+    "self_contact_closest",
 ];
 
 pub struct History {
@@ -142,6 +144,8 @@ impl History {
             s.external_work,
             f.substeps,
             f.retried_steps,
+            s.self_contacts,
+            s.self_contact_closest,
         ];
         // A failed write must not stop the physics (each row is flushed as it is written).
         let _ = self.file.row_f64(&row);

@@ -355,6 +355,12 @@ fn print_summary(s: &coupler::summary::Summary, dir: &Path) {
         "sub-steps    fluid up to {} per coupling step; {} step(s) taken again with more",
         s.fluid_substeps_max, s.fluid_retried_steps
     );
+    if s.self_contacts_max > 0 {
+        println!(
+            "self-contact film pairs in contact up to {} at once, closest {:.3e} m",
+            s.self_contacts_max, s.self_contact_closest
+        );
+    }
     println!(
         "time         {:.2} s wall ({} mode): fluid {:.2} s, structure {:.2} s, contact {:.3} s, exchange {:.3} s",
         s.wall_seconds,

@@ -87,6 +87,10 @@ pub struct CouplerState {
     pub crossed: u64,
     /// Most sub-steps the fluid took in one coupling step so far.
     pub fluid_substeps_max: u64,
+    /// Film self-contact so far: most pairs in contact at once, and the smallest distance of
+    /// a pair [m] (0: none).
+    pub self_contacts_max: u64,
+    pub self_contact_closest: f64,
 }
 
 /// Everything needed to continue a run (written atomically as `checkpoint.bin`).
@@ -580,6 +584,22 @@ fn run_inner(
         coupler_state.fluid_substeps_max = coupler_state.fluid_substeps_max.max(fd.substeps as u64);
         summary.fluid_substeps_max = coupler_state.fluid_substeps_max;
         summary.fluid_retried_steps = fd.retried_steps as u64;
+        // A scene without a membrane has no structure report.
+        if let Some(r) = reports.get(STRUCT) {
+            let sd = &r.diagnostics;
+            coupler_state.self_contacts_max =
+                coupler_state.self_contacts_max.max(sd.self_contacts as u64);
+            if sd.self_contact_closest > 0.0 {
+                let c = &mut coupler_state.self_contact_closest;
+                *c = if *c > 0.0 {
+                    c.min(sd.self_contact_closest)
+                } else {
+                    sd.self_contact_closest
+                };
+            }
+        }
+        summary.self_contacts_max = coupler_state.self_contacts_max;
+        summary.self_contact_closest = coupler_state.self_contact_closest;
         guard(step, &reports, penalty_energy, coupler_state.energy_initial)?;
         if last {
             break;

@@ -54,6 +54,10 @@ pub struct Summary {
     /// again with more sub-steps after an attempt failed (its retry), over the run.
     pub fluid_substeps_max: u64,
     pub fluid_retried_steps: u64,
+    /// Film self-contact over the run (`film.self_contact`): most node–triangle pairs closer
+    /// than the gap at once, and the smallest distance of such a pair [m] (both 0: none).
+    pub self_contacts_max: u64,
+    pub self_contact_closest: f64,
     pub mean_pressure_final: f64,
     pub p_adiabatic: f64,
     pub p_isothermal: f64,

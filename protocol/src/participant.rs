@@ -113,6 +113,10 @@ pub struct Diagnostics {
     /// Coupling steps the participant took again so far: a step that failed was restored and
     /// redone with more sub-steps (0: none, or not reported).
     pub retried_steps: f64,
+    /// Film self-contact: node–triangle pairs closer than the contact gap at the last
+    /// evaluation, and the smallest such distance [m] (both 0: none, or no self-contact).
+    pub self_contacts: f64,
+    pub self_contact_closest: f64,
 }
 
 /// State reported at t_n. Buffers are reused from step to step (no allocation in the loop).

@@ -28,6 +28,7 @@
 
 use crate::film::{lumped_masses, ElementFields, FilmForces};
 use crate::pressure::Pressure;
+use crate::self_contact::SelfContact;
 use crate::vec3::{add, dot, scale, V3};
 use protocol::participant::Diagnostics;
 use protocol::setup::PressureLoad;
@@ -84,6 +85,8 @@ pub struct ExplicitSolver<M: FilmForces> {
     pub safety: f64,
     /// Last pressure applied [Pa].
     pub last_pressure: f64,
+    /// Film self-contact, if on ([`ExplicitSolver::enable_self_contact`]).
+    pub self_contact: Option<SelfContact>,
 }
 
 impl<M: FilmForces> ExplicitSolver<M> {
@@ -133,15 +136,35 @@ impl<M: FilmForces> ExplicitSolver<M> {
             triangles,
             safety: 0.9,
             last_pressure: 0.0,
+            self_contact: None,
         };
         s.evaluate();
         Ok(s)
     }
 
-    /// Recomputes the position-dependent forces (internal and pressure).
+    /// Turns film self-contact on with gap `gap` [m] (see [`crate::self_contact`]), its
+    /// stiffness from the current sub-step (set [`ExplicitSolver::safety`] first) and the node
+    /// masses; the sub-step never exceeds the current one after.
+    pub fn enable_self_contact(&mut self, gap: f64) -> Result<(), String> {
+        let h = self.safety * self.film.stable_dt();
+        self.self_contact = Some(SelfContact::new(
+            gap,
+            h,
+            &self.mass,
+            &self.state.x,
+            &self.triangles,
+        )?);
+        self.evaluate();
+        Ok(())
+    }
+
+    /// Recomputes the position-dependent forces (internal, self-contact and pressure).
     pub fn evaluate(&mut self) {
         let x = &self.state.x;
         self.film.compute(&self.x0, x, &mut self.f_int);
+        if let Some(sc) = &mut self.self_contact {
+            sc.add_forces(x, &self.triangles, &mut self.f_int);
+        }
         self.last_pressure = self.pressure.forces(x, &self.triangles, &mut self.f_p);
     }
 
@@ -163,7 +186,10 @@ impl<M: FilmForces> ExplicitSolver<M> {
 
     /// Number of equal sub-steps for a coupling step `dt` at the current state.
     pub fn substeps_for(&self, dt: f64) -> u32 {
-        let h = self.safety * self.film.stable_dt();
+        let mut h = self.safety * self.film.stable_dt();
+        if let Some(sc) = &self.self_contact {
+            h = h.min(sc.max_step());
+        }
         ((dt / h).ceil().max(1.0)).min(u32::MAX as f64) as u32
     }
 
@@ -240,6 +266,12 @@ impl<M: FilmForces> ExplicitSolver<M> {
             .all(|p| p.iter().all(|c| c.is_finite()))
     }
 
+    /// Self-contact potential of the last evaluation [J] (0 without self-contact); reported
+    /// with the strain energy, so that the film's energy balance closes.
+    pub fn self_contact_energy(&self) -> f64 {
+        self.self_contact.as_ref().map_or(0.0, |s| s.stats().energy)
+    }
+
     pub fn kinetic_energy(&self) -> f64 {
         let mut k = 0.0;
         for (m, v) in self.mass.iter().zip(&self.state.v) {
@@ -294,7 +326,7 @@ impl<M: FilmForces> ExplicitSolver<M> {
         d.mass = self.mass.iter().sum();
         d.momentum = p;
         d.kinetic_energy = self.kinetic_energy();
-        d.strain_energy = self.film.strain_energy();
+        d.strain_energy = self.film.strain_energy() + self.self_contact_energy();
         d.external_force = fe;
         d.external_work = self.state.external_work;
         d.pressure_work = self.state.pressure_work;
@@ -307,6 +339,11 @@ impl<M: FilmForces> ExplicitSolver<M> {
             .pressure
             .enclosed_volume(&self.state.x, &self.triangles);
         d.stress_max = self.film.stress_max();
+        if let Some(sc) = &self.self_contact {
+            let st = sc.stats();
+            d.self_contacts = st.active as f64;
+            d.self_contact_closest = if st.active > 0 { st.closest } else { 0.0 };
+        }
         d
     }
 }

@@ -8,6 +8,7 @@
 //!   (tension-field) model;
 //! - [`membrane_film`] / [`mass_spring`]: internal forces of a film behind [`film::FilmForces`];
 //! - [`pressure`]: the uniform-pressure follower load (constant or control volume);
+//! - [`self_contact`]: optional film self-contact (node–triangle penalty within a gap);
 //! - [`dynamics`]: explicit central-difference integration with lumped mass, damping, fixed
 //!   nodes and sub-cycling; [`relax`]: dynamic relaxation to static equilibrium;
 //! - [`models`]: the participants (`membrane`, `rigid`, `mass-spring`) the coupler drives;
@@ -25,6 +26,7 @@ pub mod mesh;
 pub mod models;
 pub mod pressure;
 pub mod relax;
+pub mod self_contact;
 pub mod vec3;
 pub mod verification;
 pub mod wrinkle;

@@ -92,6 +92,19 @@ fn setup_rejects_out_of_range_values_naming_the_field() {
         ),
         ("key=value", Box::new(|s| s.options = vec!["safety".into()])),
         ("safety", Box::new(|s| s.options = vec!["safety=5".into()])),
+        (
+            "self_contact",
+            Box::new(|s| s.options = vec!["self_contact=-1e-3".into()]),
+        ),
+        (
+            "self_contact",
+            Box::new(|s| s.options = vec!["self_contact=thin".into()]),
+        ),
+        // A gap of a metre: every node starts within it of some triangle of the mesh.
+        (
+            "allowed gap (0,",
+            Box::new(|s| s.options = vec!["self_contact=1".into()]),
+        ),
         ("mesh", Box::new(|s| s.mesh.triangles[0][1] = 10_000)),
         ("mesh", Box::new(|s| s.mesh.triangles[0].swap(1, 2))),
         (
@@ -108,7 +121,11 @@ fn setup_rejects_out_of_range_values_naming_the_field() {
     ];
     for name in MODEL_NAMES {
         for (what, change) in &cases {
-            if name == "rigid" && what.starts_with("safety") {
+            if name == "rigid"
+                && (what.starts_with("safety")
+                    || what.contains("gap")
+                    || what.starts_with("self_contact"))
+            {
                 continue; // rigid accepts no options at all (covered by "unknown option")
             }
             let mut s = setup();

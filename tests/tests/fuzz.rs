@@ -113,6 +113,8 @@ fn seeds() -> &'static Seeds {
                 max_penetration: 1e-4,
                 crossed: 0,
                 fluid_substeps_max: 2,
+                self_contacts_max: 0,
+                self_contact_closest: 0.0,
             },
             contact_guard: Some(coupler::contact::guard::Guard::default()),
             fluid: fp.checkpoint().expect("fluid checkpoint"),

@@ -385,6 +385,8 @@ fn scene_run(c: &Config) -> Result<Outcome, String> {
         .with("leaked_particles", s.leaked_particles as f64)
         .with("crossed_particles", s.crossed_particles as f64)
         .with("fluid_substeps_max", s.fluid_substeps_max as f64)
+        .with("self_contacts_max", s.self_contacts_max as f64)
+        .with("self_contact_closest", s.self_contact_closest)
         .with("max_penetration", s.max_penetration)
         .with("stable_dt_fluid", s.stable_dt_fluid)
         .with("stable_dt_structure", s.stable_dt_structure)

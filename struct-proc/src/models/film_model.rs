@@ -42,7 +42,7 @@ impl FilmModel<MembraneFilm> {
     pub fn membrane() -> MembraneModel {
         FilmModel {
             name: "membrane",
-            allowed_options: &["safety", "substeps", "parallel"],
+            allowed_options: &["safety", "substeps", "parallel", "self_contact"],
             build: |s, o| {
                 let mut f = MembraneFilm::new(
                     Film::new(&s.material, s.prestress),
@@ -72,7 +72,7 @@ impl FilmModel<MassSpringFilm> {
     pub fn mass_spring() -> MassSpringModel {
         FilmModel {
             name: "mass-spring",
-            allowed_options: &["safety", "substeps"],
+            allowed_options: &["safety", "substeps", "self_contact"],
             build: |s, _| {
                 let m = &s.material;
                 let mass =
@@ -177,6 +177,11 @@ impl<M: FilmForces> Participant for FilmModel<M> {
         solver.safety = options
             .safety
             .unwrap_or(crate::dynamics::safety_for(setup.wrinkling));
+        if let Some(gap) = options.self_contact {
+            solver
+                .enable_self_contact(gap)
+                .map_err(|e| ParticipantError::Setup(format!("option self_contact: {e}")))?;
+        }
         self.options = options;
         let stable_dt = solver.film.stable_dt();
         let nodes = setup.mesh.positions.len();
@@ -191,7 +196,7 @@ impl<M: FilmForces> Participant for FilmModel<M> {
             )));
         }
         let m = &setup.material;
-        let plan = vec![
+        let mut plan = vec![
             format!(
                 "structure model {}: {nodes} nodes ({} fixed), {elements} elements, \
                  E = {} Pa, ν = {}, t = {} m, ρ = {} kg/m³, pre-tension {} N/m, \
@@ -214,6 +219,17 @@ impl<M: FilmForces> Participant for FilmModel<M> {
             describe_load(&setup.pressure_load),
             format!("mass-proportional damping α = {} 1/s", setup.damping),
         ];
+        if let Some(sc) = &self.solver.as_ref().expect("set").self_contact {
+            plan.push(format!(
+                "film self-contact: gap {:e} m, F = k (g − d)²/g, k = {:.4e}/s² × the lightest \
+                 mass of each pair (ω h ≤ 1/2 at the sub-step limit {:.4e} s); stops a node \
+                 meeting a layer slower than {:.0} m/s",
+                sc.gap(),
+                sc.stiffness_per_mass(),
+                sc.max_step(),
+                sc.stop_speed()
+            ));
+        }
         let initial = self.solver.as_mut().expect("set").diagnostics();
         Ok(SetupReply {
             points: nodes as u64,

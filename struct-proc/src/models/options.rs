@@ -16,6 +16,10 @@ pub struct ModelOptions {
     /// `parallel=` element evaluation on the thread pool: `auto` (default: from 20 000
     /// elements), `on`, `off`. Results are bit-identical either way.
     pub parallel: Option<bool>,
+    /// `self_contact=` film self-contact gap [m] (`off`: none, the default); see
+    /// [`crate::self_contact`]. Range (0, the nearest rest distance of a node to a triangle it
+    /// meets), checked at setup.
+    pub self_contact: Option<f64>,
 }
 
 impl Default for ModelOptions {
@@ -24,6 +28,7 @@ impl Default for ModelOptions {
             safety: None,
             min_substeps: 1,
             parallel: None,
+            self_contact: None,
         }
     }
 }
@@ -84,6 +89,21 @@ impl ModelOptions {
                                 "option parallel={value:?}; allowed: auto, on, off"
                             )))
                         }
+                    }
+                }
+                "self_contact" => {
+                    o.self_contact = if value == "off" {
+                        None
+                    } else {
+                        let g: f64 = value.parse().map_err(|_| {
+                            setup_err(format!("option self_contact={value:?}: a gap in m, or off"))
+                        })?;
+                        if !(g > 0.0 && g.is_finite()) {
+                            return Err(setup_err(format!(
+                                "option self_contact = {g} m out of range (0, ∞) (or off)"
+                            )));
+                        }
+                        Some(g)
                     }
                 }
                 _ => unreachable!("checked against allowed"),
