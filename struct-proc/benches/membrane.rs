@@ -2,7 +2,9 @@
 //!
 //! `cargo bench -p struct-proc --bench membrane` — criterion reports the throughput in
 //! elements per second for one internal-force evaluation (serial and on the thread pool) and
-//! for one full explicit sub-step (forces, pressure, update).
+//! for one full explicit sub-step (forces, pressure, update); and, on the paper's tube (20 × 24
+//! and the cap, 1020 elements), the film self-contact's force pass with its pairs kept and with
+//! them listed afresh, beside the film's own force pass.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use membrane::dynamics::ExplicitSolver;
@@ -66,5 +68,60 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
+fn self_contact(c: &mut Criterion) {
+    let m = mesh::tube(0.01, 0.058, 20, 24, true, [0.0; 3]);
+    let material = Material {
+        young: 3e9,
+        poisson: 0.34,
+        thickness: 15e-6,
+        density: 1420.0,
+    };
+    let film =
+        MembraneFilm::new(Film::new(&material, 0.0), true, &m.positions, &m.triangles).unwrap();
+    let mut solver = ExplicitSolver::new(
+        film,
+        m.positions.clone(),
+        m.triangles.clone(),
+        &m.fixed,
+        material.density,
+        material.thickness,
+        0.0,
+        PressureLoad::Constant { pressure: 5e4 },
+    )
+    .unwrap();
+    solver.safety = membrane::dynamics::safety_for(true);
+    solver.enable_self_contact(1.5e-3).unwrap();
+    for _ in 0..200 {
+        let h = solver.safety * solver.film.stable_dt();
+        solver.substep(h);
+    }
+    let x = solver.state.x.clone();
+    let mut f = vec![[0.0; 3]; x.len()];
+    let mut g = c.benchmark_group("self_contact");
+    g.throughput(Throughput::Elements(m.triangles.len() as u64));
+    let mut film = solver.film.clone();
+    g.bench_function("film_forces_paper_tube", |b| {
+        b.iter(|| {
+            film.compute(&m.positions, black_box(&x), &mut f);
+            black_box(&f);
+        })
+    });
+    let mut sc = solver.self_contact.clone().unwrap();
+    g.bench_function("kept_pairs", |b| {
+        b.iter(|| {
+            sc.add_forces(black_box(&x), &m.triangles, &mut f);
+            black_box(&f);
+        })
+    });
+    g.bench_function("listed_pairs", |b| {
+        b.iter(|| {
+            sc.forget_pairs();
+            sc.add_forces(black_box(&x), &m.triangles, &mut f);
+            black_box(&f);
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench, self_contact);
 criterion_main!(benches);

@@ -77,6 +77,7 @@ pub struct SelfContact {
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
     cell_fill: Vec<u32>,
+    boxes: Vec<[V3; 2]>,
     tri_cells: Vec<[[u32; 3]; 2]>,
     // Results of the last evaluation.
     energy: f64,
@@ -158,6 +159,7 @@ impl SelfContact {
             cell_start: Vec::new(),
             cell_items: Vec::new(),
             cell_fill: Vec::new(),
+            boxes: Vec::new(),
             tri_cells: Vec::new(),
             energy: 0.0,
             active: 0,
@@ -212,11 +214,18 @@ impl SelfContact {
             self.list_pairs(x, triangles);
         }
         let (g, kpm) = (self.gap, self.k_per_mass);
+        // Each triangle's box: a node farther than the gap from it is farther from the
+        // triangle (most candidates end here, before the closest-point test).
+        self.fill_boxes(x, triangles);
         let (mut energy, mut active, mut closest) = (0.0, 0usize, f64::INFINITY);
         for &(i, t) in &self.pairs {
             let i = i as usize;
+            let p = x[i];
+            if box_distance2(p, &self.boxes[t as usize]) >= g * g {
+                continue;
+            }
             let [a, b, c] = triangles[t as usize].map(|v| v as usize);
-            let cl = closest_point_on_triangle(x[i], x[a], x[b], x[c]);
+            let cl = closest_point_on_triangle(p, x[a], x[b], x[c]);
             let r = sub(x[i], cl.point);
             let d2 = dot(r, r);
             if d2 >= g * g || d2 == 0.0 {
@@ -242,6 +251,18 @@ impl SelfContact {
         self.energy = energy;
         self.active = active;
         self.closest = closest;
+    }
+
+    /// The triangles' bounding boxes at `x`, into `self.boxes`.
+    fn fill_boxes(&mut self, x: &[V3], triangles: &[[u32; 3]]) {
+        self.boxes.clear();
+        self.boxes.extend(triangles.iter().map(|t| {
+            let [p, q, r] = t.map(|v| x[v as usize]);
+            [
+                [0, 1, 2].map(|k| p[k].min(q[k]).min(r[k])),
+                [0, 1, 2].map(|k| p[k].max(q[k]).max(r[k])),
+            ]
+        }));
     }
 
     /// Forgets the candidate pairs: the next evaluation lists them afresh (for tests; the
@@ -272,10 +293,11 @@ impl SelfContact {
                 hi[k] = hi[k].max(p[k]);
             }
         }
-        // Cells at least the reach wide, and not many more than there are items.
+        // Cells twice the reach wide (measured: a third faster to list than one reach), and
+        // not many more than there are items.
         let budget = 4.0 * (x.len() + triangles.len()).max(1) as f64;
         let ext = [0, 1, 2].map(|k| hi[k] - lo[k] + 2.0 * reach);
-        let mut cell = reach;
+        let mut cell = 2.0 * reach;
         while ext
             .iter()
             .map(|e| (e / cell).ceil().max(1.0))
@@ -295,16 +317,8 @@ impl SelfContact {
         self.tri_cells.clear();
         self.cell_start.clear();
         self.cell_start.resize(n_cells + 1, 0);
-        for tri in triangles {
-            let mut blo = [f64::INFINITY; 3];
-            let mut bhi = [f64::NEG_INFINITY; 3];
-            for &v in tri {
-                let p = x[v as usize];
-                for k in 0..3 {
-                    blo[k] = blo[k].min(p[k]);
-                    bhi[k] = bhi[k].max(p[k]);
-                }
-            }
+        self.fill_boxes(x, triangles);
+        for &[blo, bhi] in &self.boxes {
             let c0 = [0, 1, 2].map(|k| cell_of(blo[k] - reach, k));
             let c1 = [0, 1, 2].map(|k| cell_of(bhi[k] + reach, k));
             self.tri_cells.push([c0, c1]);
@@ -334,7 +348,8 @@ impl SelfContact {
                 }
             }
         }
-        // Each node against the triangles of its cell, nearer than the reach, not its own.
+        // Each node against the triangles of its cell whose box is nearer than the reach (a
+        // superset of the triangles nearer than it), not its own.
         self.pairs.clear();
         let r2 = reach * reach;
         for (i, p) in x.iter().enumerate() {
@@ -343,13 +358,9 @@ impl SelfContact {
                 [self.excluded_start[i] as usize..self.excluded_start[i + 1] as usize];
             for &t in &self.cell_items[self.cell_start[c] as usize..self.cell_start[c + 1] as usize]
             {
-                if mine.binary_search(&t).is_ok() {
-                    continue;
-                }
-                let [a, b, cc] = triangles[t as usize].map(|v| v as usize);
-                let cl = closest_point_on_triangle(*p, x[a], x[b], x[cc]);
-                let r = sub(*p, cl.point);
-                if dot(r, r) < r2 {
+                if box_distance2(*p, &self.boxes[t as usize]) < r2
+                    && mine.binary_search(&t).is_err()
+                {
                     self.pairs.push((i as u32, t));
                 }
             }
@@ -359,4 +370,15 @@ impl SelfContact {
         self.listed = true;
         self.listings += 1;
     }
+}
+
+/// Squared distance from `p` to the box `[lo, hi]` (0 inside).
+#[inline]
+fn box_distance2(p: V3, b: &[V3; 2]) -> f64 {
+    let mut d2 = 0.0;
+    for k in 0..3 {
+        let e = (b[0][k] - p[k]).max(p[k] - b[1][k]).max(0.0);
+        d2 += e * e;
+    }
+    d2
 }
