@@ -211,7 +211,7 @@ pub fn build(scene: &Scene) -> Result<Built, String> {
                 prestress: f.prestress,
                 pressure_load: load,
                 wrinkling: f.wrinkling,
-                options: scene.structure.options.clone(),
+                options: structure_options(scene),
             };
             Some(setup)
         }
@@ -326,4 +326,14 @@ fn tracked_particles(positions: &[[f64; 3]], tank: &Aabb) -> Vec<u32> {
         }
     }
     vec![best as u32]
+}
+
+/// The structure model's options: the scene's `structure.options`, and `self_contact=` when
+/// `film.self_contact` is set.
+fn structure_options(scene: &Scene) -> Vec<String> {
+    let mut o = scene.structure.options.clone();
+    if scene.film.self_contact > 0.0 {
+        o.push(format!("self_contact={:e}", scene.film.self_contact));
+    }
+    o
 }

@@ -174,6 +174,10 @@ pub struct FilmSection {
     pub wrinkling: bool,
     /// Isotropic pre-tension [N/m].
     pub prestress: f64,
+    /// Film self-contact gap [m] (0: none, the paper): a node closer than this to a triangle of
+    /// another part of the film is pushed away (`membrane::self_contact`; passed to the
+    /// structure model as its option `self_contact=`).
+    pub self_contact: f64,
 }
 
 impl Default for FilmSection {
@@ -186,6 +190,7 @@ impl Default for FilmSection {
             damping: 0.0,
             wrinkling: true,
             prestress: 0.0,
+            self_contact: 0.0,
         }
     }
 }
@@ -569,6 +574,31 @@ impl Scene {
             open_low("film", "density", f.density, 0.0, 1e5, " kg/m³")?;
             range("film", "damping", f.damping, 0.0, 1e9, " 1/s")?;
             range("film", "prestress", f.prestress, 0.0, 1e9, " N/m")?;
+            range("film", "self_contact", f.self_contact, 0.0, tb.radius, " m")?;
+            if f.self_contact > 0.0 {
+                let st = &self.structure;
+                if st.model.as_deref() == Some("rigid") || st.command.is_some() {
+                    return Err(err(
+                        "film",
+                        "self_contact",
+                        format!(
+                            "{} m needs a deformable film model (structure.model = \"membrane\" or \"mass-spring\"); an external solver takes its own options in structure.options",
+                            f.self_contact
+                        ),
+                    ));
+                }
+                if st
+                    .options
+                    .iter()
+                    .any(|o| o.trim_start().starts_with("self_contact"))
+                {
+                    return Err(err(
+                        "film",
+                        "self_contact",
+                        "is also given in structure.options: set it once".into(),
+                    ));
+                }
+            }
         }
         let s = &self.sph;
         choice("sph", "kernel", &s.kernel, &["cubic-spline", "wendland-c2"])?;
@@ -978,6 +1008,49 @@ mod tests {
         let m = Scene::parse(src, "s.toml").unwrap_err().to_string();
         assert!(
             m.starts_with("s.toml:3: key 'sph.volume_cap'") && m.contains("multiphase"),
+            "{m}"
+        );
+    }
+
+    /// Film self-contact: a gap from 0 (off) to the tube's radius, for the bundled deformable
+    /// models only, given once; it reaches the structure model as its option.
+    #[test]
+    fn film_self_contact_is_checked_and_passed_to_the_model() {
+        for (gap, ok) in [
+            ("-1e-3", false),
+            ("0.02", false),
+            ("0.0", true),
+            ("1.5e-3", true),
+        ] {
+            let src = format!("name = \"x\"\n[film]\nself_contact = {gap}\n");
+            match Scene::parse(&src, "s.toml") {
+                Ok(sc) => {
+                    assert!(ok, "{gap} accepted");
+                    let b = crate::build::build(&sc).unwrap();
+                    let opts = b.structure.unwrap().options;
+                    let passed = opts.iter().any(|o| o.starts_with("self_contact="));
+                    assert_eq!(passed, sc.film.self_contact > 0.0, "{opts:?}");
+                }
+                Err(e) => {
+                    let m = e.to_string();
+                    assert!(!ok, "{gap} refused: {m}");
+                    assert!(
+                        m.starts_with("s.toml:3: key 'film.self_contact'") && m.contains("0.01 m"),
+                        "{m}"
+                    );
+                }
+            }
+        }
+        let rigid = "name = \"x\"\n[film]\nself_contact = 1e-3\n[structure]\nmodel = \"rigid\"\n";
+        let m = Scene::parse(rigid, "s.toml").unwrap_err().to_string();
+        assert!(
+            m.contains("'film.self_contact'") && m.contains("deformable"),
+            "{m}"
+        );
+        let twice = "name = \"x\"\n[film]\nself_contact = 1e-3\n[structure]\noptions = [\"self_contact=2e-3\"]\n";
+        let m = Scene::parse(twice, "s.toml").unwrap_err().to_string();
+        assert!(
+            m.contains("'film.self_contact'") && m.contains("set it once"),
             "{m}"
         );
     }

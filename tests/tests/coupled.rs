@@ -403,3 +403,61 @@ fn a_thin_film_holds_its_gas_with_crossed_particles_held() {
     );
     assert!(held["plan"].to_string().contains("hold_crossed = true"));
 }
+
+/// Film self-contact (`film.self_contact`): the thin-film scene at 5 µm (crossed particles held)
+/// loses a particle at step 393 where its end cap crumples; with the film's folds kept 1.5 mm
+/// apart it runs, the contact at work (summary and history say how much), and gives the same
+/// bits as three processes and in-process (the structure's new diagnostics cross the wire).
+#[test]
+fn a_five_micron_film_runs_with_its_folds_kept_apart() {
+    let _w = Watchdog::new(
+        "a_five_micron_film_runs_with_its_folds_kept_apart",
+        Duration::from_secs(180),
+    );
+    let d = scratch_dir("self-contact");
+    let thin = with_lines(
+        &shipped_scene("thin-film"),
+        &[("thickness", "thickness = 5.0e-6")],
+    );
+    assert!(thin.contains("\nhold_crossed = true "), "{thin}");
+    let plain = with_lines(&thin, &[("self_contact", "self_contact = 0.0")]);
+    let (out, plain) = run_variant(&d, "plain", &plain, "800", &["--in-process"]);
+    assert!(!out.status.success());
+    assert_eq!(plain["status"], "unstable", "{plain}");
+    assert!(
+        plain["message"]
+            .as_str()
+            .unwrap()
+            .contains("left the domain"),
+        "{plain}"
+    );
+    assert_eq!(plain["self_contacts_max"], 0, "{plain}");
+    let folded = with_lines(&thin, &[("self_contact", "self_contact = 1.5e-3")]);
+    let (out, a) = run_variant(&d, "folded", &folded, "800", &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(a["status"], "ok", "{a}");
+    assert_eq!(a["leaked_particles"], 0, "{a}");
+    assert!(a["energy_drift"].as_f64().unwrap().abs() < 1e-2, "{a}");
+    assert!(a["self_contacts_max"].as_u64().unwrap() > 0, "{a}");
+    let closest = a["self_contact_closest"].as_f64().unwrap();
+    assert!(closest > 0.0 && closest < 1.5e-3, "{a}");
+    let plan = a["plan"].to_string();
+    assert!(plan.contains("film self-contact: gap 1.5e-3 m"), "{plan}");
+    let history = std::fs::read_to_string(d.join("folded").join("history.csv")).unwrap();
+    let header: Vec<&str> = history.lines().next().unwrap().split(',').collect();
+    let k = header.iter().position(|c| *c == "self_contacts").unwrap();
+    let most = history
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(k).unwrap().parse::<f64>().unwrap())
+        .fold(0.0, f64::max);
+    assert!(most > 0.0 && most <= a["self_contacts_max"].as_f64().unwrap());
+    let (_, b) = run_variant(&d, "folded-in-process", &folded, "800", &["--in-process"]);
+    assert!(a["state_hash"].is_string(), "{a}");
+    assert_eq!(a["state_hash"], b["state_hash"], "the two modes differ");
+    assert_eq!(a["self_contacts_max"], b["self_contacts_max"]);
+}

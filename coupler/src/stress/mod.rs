@@ -21,6 +21,7 @@ use std::time::Duration;
 /// The axes, in the order they run: (name, what is varied).
 pub const AXES: &[(&str, &str)] = &[
     ("pressure-ratio", "paper scene, tank pressure 100 kPa × r into the evacuated tube (penalty fixed at 7000 N/m: a penetration budget that stiffens it with the particle mass was measured to fail earlier, see the prediction note)"),
+    ("pressure-ratio-folded", "as pressure-ratio, with the penalty stiffened with the particle mass (contact.penetration_budget = 5 mm), crossed particles held (contact.hold_crossed) and film self-contact (film.self_contact = 1.5e-3 m)"),
     ("tube-gas", "paper scene with gas in the tube: tank 100 kPa, tube 100 kPa / r at the tank's temperature (tube.gas_pressure, sph.formulation = multiphase with sph.volume_cap = 1.75: particles on one lattice, the tube's about r times lighter; contact.hold_crossed = true, as in the shipped tube-gas scene); r = ∞ is the evacuated tube, the paper's scene"),
     ("dt-coupled", "paper scene, coupling dt (both participants sub-cycle; the penalty impulse F(t_n)·dt is given at the start of the step)"),
     ("dt-fluid-cfl", "rest tank alone, dt as a multiple k of the fluid's predicted CFL step (courant 0.3), no sub-cycling"),
@@ -34,6 +35,7 @@ pub const AXES: &[(&str, &str)] = &[
     ("long-run", "closed tank at rest (tube.enabled=false), three processes, number of steps"),
     ("film-thickness", "paper scene, film thickness 50 µm × f"),
     ("film-thickness-held", "as film-thickness, with particles that crossed a triangle held by its penalty (contact.hold_crossed = true)"),
+    ("film-thickness-folded", "as film-thickness-held, with film self-contact (film.self_contact = 1.5e-3 m: the film's folds are kept that far apart)"),
     ("film-young", "paper scene, Young's modulus 3 GPa × f"),
 ];
 
@@ -166,6 +168,29 @@ fn paper(label: &str, steps: u64, overrides: Vec<String>) -> Config {
     c
 }
 
+/// The paper scene with the film 50 µm × f and the `extra` settings, thinner and thinner until
+/// a failure.
+fn film_thickness(
+    axis: &str,
+    steps: u64,
+    values: Vec<f64>,
+    extra: &'static [&'static str],
+) -> AxisPlan {
+    let label = axis.to_string();
+    AxisPlan {
+        unit: "× 50 µm",
+        direction: "down",
+        values,
+        bisect: 0,
+        past_failure: false,
+        make: Box::new(move |f| {
+            let mut o = vec![format!("film.thickness={:e}", 50e-6 * f)];
+            o.extend(extra.iter().map(|e| e.to_string()));
+            paper(&label, steps, o)
+        }),
+    }
+}
+
 fn plan(axis: &str, quick: bool) -> AxisPlan {
     let steps = if quick { 100 } else { 3000 };
     let geo =
@@ -189,6 +214,29 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                     "pressure-ratio",
                     steps,
                     vec![format!("gas.pressure={:e}", 1e5 * r)],
+                )
+            }),
+        },
+        "pressure-ratio-folded" => AxisPlan {
+            unit: "× 100 kPa",
+            direction: "up",
+            values: if quick {
+                vec![1.0, 10.0]
+            } else {
+                vec![1.0, 3.0, 10.0, 17.3, 30.0, 50.0, 100.0]
+            },
+            bisect: if quick { 0 } else { 2 },
+            past_failure: false,
+            make: Box::new(move |r| {
+                paper(
+                    "pressure-ratio-folded",
+                    steps,
+                    vec![
+                        format!("gas.pressure={:e}", 1e5 * r),
+                        format!("contact.penetration_budget={PRESSURE_AXIS_BUDGET:e}"),
+                        "contact.hold_crossed=true".into(),
+                        "film.self_contact=1.5e-3".into(),
+                    ],
                 )
             }),
         },
@@ -359,45 +407,36 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                 c
             }),
         },
-        "film-thickness" => AxisPlan {
-            unit: "× 50 µm",
-            direction: "down",
-            values: if quick {
+        "film-thickness" => film_thickness(
+            axis,
+            steps,
+            if quick {
                 vec![1.0, 0.1, 0.01]
             } else {
                 vec![1.0, 0.3, 0.1, 0.03, 0.01, 0.003]
             },
-            bisect: 0,
-            past_failure: false,
-            make: Box::new(move |f| {
-                paper(
-                    "film-thickness",
-                    steps,
-                    vec![format!("film.thickness={:e}", 50e-6 * f)],
-                )
-            }),
-        },
-        "film-thickness-held" => AxisPlan {
-            unit: "× 50 µm",
-            direction: "down",
-            values: if quick {
+            &[],
+        ),
+        "film-thickness-held" => film_thickness(
+            axis,
+            steps,
+            if quick {
                 vec![1.0, 0.1]
             } else {
                 vec![1.0, 0.3, 0.15, 0.1, 0.03, 0.01]
             },
-            bisect: 0,
-            past_failure: false,
-            make: Box::new(move |f| {
-                paper(
-                    "film-thickness-held",
-                    steps,
-                    vec![
-                        format!("film.thickness={:e}", 50e-6 * f),
-                        "contact.hold_crossed=true".into(),
-                    ],
-                )
-            }),
-        },
+            &["contact.hold_crossed=true"],
+        ),
+        "film-thickness-folded" => film_thickness(
+            axis,
+            steps,
+            if quick {
+                vec![1.0, 0.1]
+            } else {
+                vec![1.0, 0.3, 0.15, 0.1, 0.06, 0.04, 0.02]
+            },
+            &["contact.hold_crossed=true", "film.self_contact=1.5e-3"],
+        ),
         "film-young" => AxisPlan {
             unit: "× 3 GPa",
             direction: "up",
@@ -793,7 +832,13 @@ fn predicted(axis: &str, trials: &[Trial]) -> (Option<f64>, String) {
         "pressure-ratio" => (
             None,
             format!(
-                "no closed-form limit. c0 does not depend on p; the particle mass (∝ p) lengthens the penalty period and deepens the penetration (details: max_penetration, ≈ tube radius at the limit). Bounding the penetration by stiffening ε with the mass (contact.penetration_budget = {PRESSURE_AXIS_BUDGET} m) was measured to make it worse (stable only to r = 2.28): particles as heavy as the film's nodes, stopped hard, fold the slack end cap into pleats and pass the folded film; the limit is the film (node mass against particle mass), not the penalty step (details: omega_dt_penalty, reduced_mass)"
+                "no closed-form limit. c0 does not depend on p; the particle mass (∝ p) lengthens the penalty period and deepens the penetration (details: max_penetration, ≈ tube radius at the limit). Bounding the penetration by stiffening ε with the mass (contact.penetration_budget = {PRESSURE_AXIS_BUDGET} m) was measured to make it worse alone (stable only to r = 2.28): particles as heavy as the film's nodes, stopped hard, fold the slack end cap; with crossed particles held and film self-contact as well (axis pressure-ratio-folded) it holds to 44. With the fixed ε the failure at 22.8 is a heavy particle sunk millimetres into the side wall's soft penalty, not the penalty step (details: omega_dt_penalty, reduced_mass)"
+            ),
+        ),
+        "pressure-ratio-folded" => (
+            None,
+            format!(
+                "no closed-form limit. The budget stops a particle arriving at the escape speed v_max within δ = {PRESSURE_AXIS_BUDGET} m whatever its mass, at ω Δt = v_max Δt/δ (0.34 here: an impact's energy error ≤ 1.5 %, so the drift grows with the number of hard impacts, details: energy_drift); the heavy particles it stops hard fold the end cap, whose folds the self-contact keeps open, and particles seen crossing are held"
             ),
         ),
         "tube-gas" => (
@@ -801,7 +846,7 @@ fn predicted(axis: &str, trials: &[Trial]) -> (Option<f64>, String) {
             "no closed-form limit; the evacuated tube (r = ∞) is the paper's scene and runs. With fixed h the front of the tank's gas expands into the light gas ahead of it far past what its kernel resolves (≈ 500 lattice volumes measured at 1000:1); sph.volume_cap bounds the volume it counts with (uncapped the scene stopped from 31.6:1). Higher ratios make the tube's gas lighter and, behind the jet's shock, hotter: its sound speed sets the fluid's sub-steps (details: fluid_substeps_max against max_substeps)".into(),
         ),
         "long-run" => (None, "a conservative scheme has none; measured drift in details (energy_drift, mass_error)".into()),
-        "film-thickness" | "film-thickness-held" => {
+        "film-thickness" | "film-thickness-held" | "film-thickness-folded" => {
             // The node mass ∝ thickness: the penalty oscillator reaches ω Δt = 1 when
             // μ = ε Δt², i.e. at m_node = μ m_p/(m_p − μ).
             let note = match (
