@@ -12,16 +12,26 @@ use membrane::film::FilmForces;
 use membrane::material::Film;
 use membrane::membrane_film::MembraneFilm;
 use membrane::mesh;
+use protocol::geometry::TriMesh;
 use protocol::setup::{Material, PressureLoad};
 use std::hint::black_box;
 
-fn bench(c: &mut Criterion) {
-    // 200 around × 250 along: 100 000 cylinder elements + the cap.
-    let m = mesh::tube(0.01, 0.058, 200, 250, true, [0.0; 3]);
+/// A polyimide tube of `around × along` elements and its cap, `thickness` thick, inflated for
+/// 200 sub-steps of `safety` × the stable step by a constant `pressure` so that its elements are
+/// strained (taut and wrinkled ones); with film self-contact of gap `gap` if given.
+fn inflated_tube(
+    around: u32,
+    along: u32,
+    thickness: f64,
+    pressure: f64,
+    safety: f64,
+    gap: Option<f64>,
+) -> (TriMesh, ExplicitSolver<MembraneFilm>) {
+    let m = mesh::tube(0.01, 0.058, around, along, true, [0.0; 3]);
     let material = Material {
         young: 3e9,
         poisson: 0.34,
-        thickness: 50e-6,
+        thickness,
         density: 1420.0,
     };
     let film =
@@ -34,14 +44,23 @@ fn bench(c: &mut Criterion) {
         material.density,
         material.thickness,
         0.0,
-        PressureLoad::Constant { pressure: 1e5 },
+        PressureLoad::Constant { pressure },
     )
     .unwrap();
-    // Inflate a little so that the elements are strained (taut and wrinkled ones).
+    solver.safety = safety;
+    if let Some(g) = gap {
+        solver.enable_self_contact(g).unwrap();
+    }
     for _ in 0..200 {
-        let h = 0.9 * solver.film.stable_dt();
+        let h = safety * solver.film.stable_dt();
         solver.substep(h);
     }
+    (m, solver)
+}
+
+fn bench(c: &mut Criterion) {
+    // 200 around × 250 along: 100 000 cylinder elements + the cap.
+    let (m, mut solver) = inflated_tube(200, 250, 50e-6, 1e5, 0.9, None);
     let x = solver.state.x.clone();
     let mut f = vec![[0.0; 3]; x.len()];
     let ne = m.triangles.len() as u64;
@@ -69,32 +88,7 @@ fn bench(c: &mut Criterion) {
 }
 
 fn self_contact(c: &mut Criterion) {
-    let m = mesh::tube(0.01, 0.058, 20, 24, true, [0.0; 3]);
-    let material = Material {
-        young: 3e9,
-        poisson: 0.34,
-        thickness: 15e-6,
-        density: 1420.0,
-    };
-    let film =
-        MembraneFilm::new(Film::new(&material, 0.0), true, &m.positions, &m.triangles).unwrap();
-    let mut solver = ExplicitSolver::new(
-        film,
-        m.positions.clone(),
-        m.triangles.clone(),
-        &m.fixed,
-        material.density,
-        material.thickness,
-        0.0,
-        PressureLoad::Constant { pressure: 5e4 },
-    )
-    .unwrap();
-    solver.safety = membrane::dynamics::safety_for(true);
-    solver.enable_self_contact(1.5e-3).unwrap();
-    for _ in 0..200 {
-        let h = solver.safety * solver.film.stable_dt();
-        solver.substep(h);
-    }
+    let (m, solver) = inflated_tube(20, 24, 15e-6, 5e4, 0.25, Some(1.5e-3));
     let x = solver.state.x.clone();
     let mut f = vec![[0.0; 3]; x.len()];
     let mut g = c.benchmark_group("self_contact");

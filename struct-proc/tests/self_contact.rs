@@ -40,6 +40,7 @@ fn two_sheets(sep: f64) -> TriMesh {
     m
 }
 
+/// The wrinkling membrane of `m` (its fixed nodes held) at rest, at the wrinkle model's safety.
 fn solver(m: &TriMesh) -> ExplicitSolver<MembraneFilm> {
     let film = MembraneFilm::new(
         Film::new(&material(), 0.0),
@@ -52,7 +53,7 @@ fn solver(m: &TriMesh) -> ExplicitSolver<MembraneFilm> {
         film,
         m.positions.clone(),
         m.triangles.clone(),
-        &[],
+        &m.fixed,
         material().density,
         material().thickness,
         0.0,
@@ -243,25 +244,7 @@ fn fold_over(gap: Option<f64>) -> f64 {
         triangles: vec![[0, 1, 2], [0, 2, 3]],
         fixed: vec![0, 1, 2],
     };
-    let film = MembraneFilm::new(
-        Film::new(&material(), 0.0),
-        true,
-        &m.positions,
-        &m.triangles,
-    )
-    .unwrap();
-    let mut s = ExplicitSolver::new(
-        film,
-        m.positions.clone(),
-        m.triangles.clone(),
-        &m.fixed,
-        material().density,
-        material().thickness,
-        0.0,
-        PressureLoad::None,
-    )
-    .unwrap();
-    s.safety = membrane::dynamics::safety_for(true);
+    let mut s = solver(&m);
     if let Some(g) = gap {
         s.enable_self_contact(g).unwrap();
     }
