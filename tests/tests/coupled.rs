@@ -62,6 +62,22 @@ fn run_variant(
     (out, summary(&dir))
 }
 
+/// As [`run_variant`], for a run that must be sound: it succeeds with status ok, loses no
+/// particle and no mass, and keeps its energy to 1 %; its summary.
+fn run_sound(d: &Path, name: &str, text: &str, steps: &str, extra: &[&str]) -> serde_json::Value {
+    let (out, a) = run_variant(d, name, text, steps, extra);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(a["status"], "ok", "{a}");
+    assert_eq!(a["leaked_particles"], 0, "{a}");
+    assert_eq!(a["mass_initial"], a["mass_final"]);
+    assert!(a["energy_drift"].as_f64().unwrap().abs() < 1e-2, "{a}");
+    a
+}
+
 #[test]
 fn three_processes_equal_in_process_bit_for_bit() {
     let _w = Watchdog::new(
@@ -257,16 +273,7 @@ fn a_thousandfold_lighter_tube_gas_runs_with_the_volume_cap() {
         &[("gas_pressure", "gas_pressure = 100.0")],
     );
     assert!(capped.contains("\nvolume_cap = 1.75 "), "{capped}");
-    let (out, a) = run_variant(&d, "capped", &capped, "300", &[]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert_eq!(a["status"], "ok", "{a}");
-    assert_eq!(a["leaked_particles"], 0, "{a}");
-    assert_eq!(a["mass_initial"], a["mass_final"]);
-    assert!(a["energy_drift"].as_f64().unwrap().abs() < 1e-2, "{a}");
+    let a = run_sound(&d, "capped", &capped, "300", &[]);
     let plan = a["plan"].to_string();
     assert!(plan.contains("multiphase volume cap"), "{plan}");
     assert!(plan.contains("0 start above it"), "{plan}");
@@ -433,15 +440,7 @@ fn a_five_micron_film_runs_with_its_folds_kept_apart() {
     );
     assert_eq!(plain["self_contacts_max"], 0, "{plain}");
     let folded = with_lines(&thin, &[("self_contact", "self_contact = 1.5e-3")]);
-    let (out, a) = run_variant(&d, "folded", &folded, "800", &[]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert_eq!(a["status"], "ok", "{a}");
-    assert_eq!(a["leaked_particles"], 0, "{a}");
-    assert!(a["energy_drift"].as_f64().unwrap().abs() < 1e-2, "{a}");
+    let a = run_sound(&d, "folded", &folded, "800", &[]);
     assert!(a["self_contacts_max"].as_u64().unwrap() > 0, "{a}");
     let closest = a["self_contact_closest"].as_f64().unwrap();
     assert!(closest > 0.0 && closest < 1.5e-3, "{a}");
