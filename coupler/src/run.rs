@@ -274,9 +274,9 @@ pub fn tube_gas_plan(scene: &Scene, built: &Built) -> Vec<String> {
                 "WARNING: tank : tube pressure {pressure_ratio:.0}:1 with the multiphase sums uncapped: the paper's scene stops from about 30:1 (the jet's front outruns its kernel); set sph.volume_cap = {} and contact.hold_crossed = true as the tube-gas scene does",
                 fluid::setup::TUBE_GAS_VOLUME_CAP
             ));
-        } else if pressure_ratio > 60.0 {
+        } else if !scene.contact.hold_crossed {
             lines.push(format!(
-                "note: tank : tube pressure {pressure_ratio:.0}:1: measured in the paper's scene, from 100:1 some runs lose a light tube particle through the film (the penalty is one kick per coupling step, the hot light gas sub-cycles); a coupling step of 0.5 µs ran 1000:1 without loss"
+                "note: tank : tube pressure {pressure_ratio:.0}:1 without contact.hold_crossed: the hot light gas crosses the film often (measured at 1000:1: 1114 crossings not held in 600 steps, one particle lost); the tube-gas scene holds them, and is measured stable to 10⁵:1"
             ));
         }
     }
@@ -368,6 +368,7 @@ fn run_inner(
         let masses: Vec<f64> = built.fluid.particles.iter().map(|p| p.mass).collect();
         c.set_particle_masses(&masses);
         c.set_hold_crossed(scene.contact.hold_crossed);
+        c.set_swept_guard(scene.contact.swept_guard);
         if let Some(g) = resume.as_ref().and_then(|cp| cp.contact_guard.clone()) {
             c.restore_guard(g);
         }
@@ -426,6 +427,9 @@ fn run_inner(
         }
         if scene.contact.hold_crossed {
             plan.push("contact: particles seen crossing a triangle are held by its penalty until back on the gas side (hold_crossed = true)".into());
+        }
+        if scene.contact.swept_guard {
+            plan.push("contact: the crossing guard's test is continuous in time: a film sweeping over a particle is a crossing too (swept_guard = true)".into());
         }
         plan.push(if scene.contact.restrict_to_membrane_box {
             format!(

@@ -268,6 +268,11 @@ pub struct ContactSection {
     /// Thin films need it: their folds defeat the closest-feature sign (see the
     /// `film-thickness-held` stress axis).
     pub hold_crossed: bool,
+    /// The crossing guard's test continuous in time (a film sweeping over a particle is a
+    /// crossing; `ContactSearch::set_swept_guard`). Off: the particle's path against the
+    /// triangles where they are now. Measured to hold the tube's light gas (`tube-gas`) and,
+    /// with film self-contact, thin films; without self-contact a held 15 µm film does worse.
+    pub swept_guard: bool,
 }
 
 impl Default for ContactSection {
@@ -278,6 +283,7 @@ impl Default for ContactSection {
             penetration_budget: None,
             restrict_to_membrane_box: true,
             hold_crossed: false,
+            swept_guard: false,
         }
     }
 }

@@ -59,6 +59,40 @@ fn guard_counts_a_particle_that_jumps_through_the_membrane() {
     assert_eq!(out.stats.crossed, 0);
 }
 
+/// The swept guard's test is continuous in time: a membrane that sweeps over a resting
+/// particle has crossed it; the path test (the default) does not see it.
+#[test]
+fn guard_sees_a_membrane_swept_over_a_resting_particle() {
+    for swept in [false, true] {
+        swept_over(swept);
+    }
+}
+
+fn swept_over(swept: bool) {
+    let m = icosphere(2, 10e-3, [0.0; 3]);
+    let mut s =
+        ContactSearch::new(&m.triangles, m.positions.len(), ContactParams::paper(1e-3)).unwrap();
+    s.set_swept_guard(swept);
+    let mut out = ContactForces::default();
+    let p = [[0.0, 0.0, 8e-3]];
+    s.compute(&m.positions, &p, &[7], &mut out).unwrap();
+    assert_eq!((out.stats.contacts, out.stats.crossed), (0, 0));
+    // The sphere shrinks to 5 mm in one step: the particle, at rest, is 3 mm outside now,
+    // beyond the penalty's 1 mm reach.
+    let small: Vec<[f64; 3]> = m.positions.iter().map(|x| x.map(|v| 0.5 * v)).collect();
+    s.compute(&small, &p, &[7], &mut out).unwrap();
+    assert_eq!(out.stats.contacts, 0);
+    if !swept {
+        assert_eq!(out.stats.crossed, 0, "the path test does not see a sweep");
+        return;
+    }
+    assert_eq!(out.stats.crossed, 1);
+    assert_eq!(s.crossed_ids(), &[7]);
+    // Grown back over it, the particle is on the gas side again.
+    s.compute(&m.positions, &p, &[7], &mut out).unwrap();
+    assert_eq!(out.stats.crossed, 0);
+}
+
 #[test]
 fn winding_number_inside_and_outside_a_sphere() {
     let m = icosphere(2, 1.0, [0.0; 3]);

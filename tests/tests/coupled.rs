@@ -291,7 +291,16 @@ fn a_thousandfold_lighter_tube_gas_runs_with_the_volume_cap() {
             && uncapped.contains("volume_cap = 1.75"),
         "{uncapped}"
     );
-    assert!(plan.contains("note: tank : tube pressure 1000:1"), "{plan}");
+    assert!(!plan.contains("note: tank : tube pressure"), "{plan}");
+    let unheld = with_lines(&capped, &[("hold_crossed", "hold_crossed = false")]);
+    let unheld_file = d.join("unheld.toml");
+    std::fs::write(&unheld_file, &unheld).unwrap();
+    let out = run_coupler(&["run", "--check", unheld_file.to_str().unwrap()]);
+    let check = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        check.contains("note: tank : tube pressure 1000:1 without contact.hold_crossed"),
+        "{check}"
+    );
 }
 
 /// Gas in the tube at a tenth of the tank's pressure (`tube.gas_pressure`): with the

@@ -72,6 +72,8 @@ pub struct ContactSearch {
     /// Hold the particles the guard saw go through the membrane (see
     /// [`ContactSearch::set_hold_crossed`]); off by default.
     hold_crossed: bool,
+    /// The guard's test is the swept one (see [`ContactSearch::set_swept_guard`]).
+    swept_guard: bool,
     /// Per particle id: m_i/m_max, the factor of its penalty (empty: all particles weigh the
     /// same, ε for every one; see [`ContactSearch::set_particle_masses`]).
     penalty_scale: Vec<f64>,
@@ -146,6 +148,7 @@ impl ContactSearch {
             crossed_ids: Vec::new(),
             results: Vec::new(),
             hold_crossed: false,
+            swept_guard: false,
             penalty_scale: Vec::new(),
         })
     }
@@ -189,6 +192,14 @@ impl ContactSearch {
     /// cost of a small couple.
     pub fn set_hold_crossed(&mut self, on: bool) {
         self.hold_crossed = on;
+    }
+
+    /// The collision guard's test continuous in time (particle and triangle nodes moving
+    /// linearly over the step: a film sweeping over a particle is a crossing) instead of the
+    /// particle's path against the triangles where they are now (the default); see
+    /// [`super::guard`].
+    pub fn set_swept_guard(&mut self, on: bool) {
+        self.swept_guard = on;
     }
 
     pub fn params(&self) -> &ContactParams {
@@ -270,7 +281,7 @@ impl ContactSearch {
         out.node_forces.resize(nodes.len(), [0.0; 3]);
         let mut stats = ContactStats::default();
         self.crossed_ids.clear();
-        self.guard.begin_step(self.topo.triangles.len());
+        self.guard.begin_step(nodes, self.topo.triangles.len());
         // Resolution is a pure function of (mesh, particle, its previous report): parallel over
         // particles into a reused buffer, then everything order-dependent (reactions, guard)
         // serially in input order, so the bits do not depend on the thread count.
@@ -314,6 +325,8 @@ impl ContactSearch {
                 &self.topo,
                 &self.raw_normals,
                 &self.tri_grid,
+                &self.tri_box,
+                self.swept_guard,
             );
             if let (Some(t), None) = (behind, contact) {
                 let tri = self.topo.triangles[t as usize];

@@ -21,8 +21,8 @@ use std::time::Duration;
 /// The axes, in the order they run: (name, what is varied).
 pub const AXES: &[(&str, &str)] = &[
     ("pressure-ratio", "paper scene, tank pressure 100 kPa × r into the evacuated tube (penalty fixed at 7000 N/m: a penetration budget that stiffens it with the particle mass was measured to fail earlier, see the prediction note)"),
-    ("pressure-ratio-folded", "as pressure-ratio, with the penalty stiffened with the particle mass (contact.penetration_budget = 5 mm), crossed particles held (contact.hold_crossed) and film self-contact (film.self_contact = 1.5e-3 m)"),
-    ("tube-gas", "paper scene with gas in the tube: tank 100 kPa, tube 100 kPa / r at the tank's temperature (tube.gas_pressure, sph.formulation = multiphase with sph.volume_cap = 1.75: particles on one lattice, the tube's about r times lighter; contact.hold_crossed = true, as in the shipped tube-gas scene); r = ∞ is the evacuated tube, the paper's scene"),
+    ("pressure-ratio-folded", "as pressure-ratio, with the penalty stiffened with the particle mass (contact.penetration_budget = 5 mm), crossed particles held (contact.hold_crossed), film self-contact (film.self_contact = 1.5e-3 m) and the swept guard (contact.swept_guard)"),
+    ("tube-gas", "paper scene with gas in the tube: tank 100 kPa, tube 100 kPa / r at the tank's temperature (tube.gas_pressure, sph.formulation = multiphase with sph.volume_cap = 1.75: particles on one lattice, the tube's about r times lighter; contact.hold_crossed = true and contact.swept_guard = true, as in the shipped tube-gas scene); r = ∞ is the evacuated tube, the paper's scene"),
     ("dt-coupled", "paper scene, coupling dt (both participants sub-cycle; the penalty impulse F(t_n)·dt is given at the start of the step)"),
     ("dt-fluid-cfl", "rest tank alone, dt as a multiple k of the fluid's predicted CFL step (courant 0.3), no sub-cycling"),
     ("dt-membrane", "paper scene, membrane sub-step as a multiple (structure option safety=) of its predicted stable step"),
@@ -35,7 +35,7 @@ pub const AXES: &[(&str, &str)] = &[
     ("long-run", "closed tank at rest (tube.enabled=false), three processes, number of steps"),
     ("film-thickness", "paper scene, film thickness 50 µm × f"),
     ("film-thickness-held", "as film-thickness, with particles that crossed a triangle held by its penalty (contact.hold_crossed = true)"),
-    ("film-thickness-folded", "as film-thickness-held, with film self-contact (film.self_contact = 1.5e-3 m: the film's folds are kept that far apart)"),
+    ("film-thickness-folded", "as film-thickness-held, with film self-contact (film.self_contact = 1.5e-3 m: the film's folds are kept that far apart) and the swept guard (contact.swept_guard = true), as in the shipped thin-film scene"),
     ("film-young", "paper scene, Young's modulus 3 GPa × f"),
 ];
 
@@ -236,6 +236,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                         format!("contact.penetration_budget={PRESSURE_AXIS_BUDGET:e}"),
                         "contact.hold_crossed=true".into(),
                         "film.self_contact=1.5e-3".into(),
+                        "contact.swept_guard=true".into(),
                     ],
                 )
             }),
@@ -259,6 +260,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                         "sph.formulation=\"multiphase\"".into(),
                         format!("sph.volume_cap={}", fluid::setup::TUBE_GAS_VOLUME_CAP),
                         "contact.hold_crossed=true".into(),
+                        "contact.swept_guard=true".into(),
                     ],
                 )
             }),
@@ -435,7 +437,11 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
             } else {
                 vec![1.0, 0.3, 0.15, 0.1, 0.06, 0.04, 0.02]
             },
-            &["contact.hold_crossed=true", "film.self_contact=1.5e-3"],
+            &[
+                "contact.hold_crossed=true",
+                "film.self_contact=1.5e-3",
+                "contact.swept_guard=true",
+            ],
         ),
         "film-young" => AxisPlan {
             unit: "× 3 GPa",
