@@ -420,8 +420,9 @@ fn a_thin_film_holds_its_gas_with_crossed_particles_held() {
     assert!(held["plan"].to_string().contains("hold_crossed = true"));
 }
 
-/// Film self-contact (`film.self_contact`): the thin-film scene at 5 µm (crossed particles held)
-/// loses a particle at step 393 where its end cap crumples; with the film's folds kept 1.5 mm
+/// Film self-contact (`film.self_contact`): the thin-film scene at 5 µm (crossed particles held,
+/// swept guard) without it loses a particle at step 387 where its end cap crumples (the path
+/// guard: step 393); with the film's folds kept 1.5 mm
 /// apart it runs, the contact at work (summary and history say how much), and gives the same
 /// bits as three processes and in-process (the structure's new diagnostics cross the wire).
 #[test]
