@@ -413,6 +413,10 @@ fn skip(quick: bool) -> Vec<Config> {
             "contact search over every particle (no membrane box)",
             &["contact.restrict_to_membrane_box=false"],
         ),
+        s(
+            "film self-contact 1.5 mm (an added stage, off in the paper scene)",
+            &["film.self_contact=1.5e-3"],
+        ),
         s("history every step", &["run.history_every=1"]),
         s("visual output on (VTK every 500, plots)", &[]).with(|c| c.visual = true),
         s("fluid single-threaded (sph.threads=1)", &["sph.threads=1"]),
