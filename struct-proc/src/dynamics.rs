@@ -266,12 +266,6 @@ impl<M: FilmForces> ExplicitSolver<M> {
             .all(|p| p.iter().all(|c| c.is_finite()))
     }
 
-    /// Self-contact potential of the last evaluation [J] (0 without self-contact); reported
-    /// with the strain energy, so that the film's energy balance closes.
-    pub fn self_contact_energy(&self) -> f64 {
-        self.self_contact.as_ref().map_or(0.0, |s| s.stats().energy)
-    }
-
     pub fn kinetic_energy(&self) -> f64 {
         let mut k = 0.0;
         for (m, v) in self.mass.iter().zip(&self.state.v) {
@@ -326,7 +320,7 @@ impl<M: FilmForces> ExplicitSolver<M> {
         d.mass = self.mass.iter().sum();
         d.momentum = p;
         d.kinetic_energy = self.kinetic_energy();
-        d.strain_energy = self.film.strain_energy() + self.self_contact_energy();
+        d.strain_energy = self.film.strain_energy();
         d.external_force = fe;
         d.external_work = self.state.external_work;
         d.pressure_work = self.state.pressure_work;
@@ -341,6 +335,8 @@ impl<M: FilmForces> ExplicitSolver<M> {
         d.stress_max = self.film.stress_max();
         if let Some(sc) = &self.self_contact {
             let st = sc.stats();
+            // The contact potential counts with the strain energy: the energy balance closes.
+            d.strain_energy += st.energy;
             d.self_contacts = st.active as f64;
             d.self_contact_closest = if st.active > 0 { st.closest } else { 0.0 };
         }

@@ -124,7 +124,7 @@ impl SelfContact {
                 mass.len()
             ));
         }
-        // The triangles holding each node.
+        // The triangles holding each node (in ascending order, as they are visited).
         let mut holding: Vec<Vec<u32>> = vec![Vec::new(); n];
         for (t, tri) in triangles.iter().enumerate() {
             for &v in tri {
@@ -132,17 +132,11 @@ impl SelfContact {
             }
         }
         let mut excluded_start = Vec::with_capacity(n + 1);
-        let mut excluded = Vec::new();
         excluded_start.push(0u32);
-        let mut mine = Vec::new();
-        for i in 0..n {
-            mine.clear();
-            mine.extend_from_slice(&holding[i]);
-            mine.sort_unstable();
-            mine.dedup();
-            excluded.extend_from_slice(&mine);
-            excluded_start.push(excluded.len() as u32);
+        for h in &holding {
+            excluded_start.push(excluded_start.last().expect("pushed") + h.len() as u32);
         }
+        let excluded = holding.concat();
         let k_per_mass = 0.5 * (OMEGA_H / substep).powi(2);
         let mut sc = SelfContact {
             gap,
@@ -210,13 +204,13 @@ impl SelfContact {
     /// Adds the contact forces at positions `x` to `f` and keeps the potential, the number of
     /// pairs in contact and the closest distance.
     pub fn add_forces(&mut self, x: &[V3], triangles: &[[u32; 3]], f: &mut [V3]) {
+        // Each triangle's box: a node farther than the gap from it is farther from the
+        // triangle (most candidates end here, before the closest-point test).
+        self.fill_boxes(x, triangles);
         if self.needs_listing(x) {
             self.list_pairs(x, triangles);
         }
         let (g, kpm) = (self.gap, self.k_per_mass);
-        // Each triangle's box: a node farther than the gap from it is farther from the
-        // triangle (most candidates end here, before the closest-point test).
-        self.fill_boxes(x, triangles);
         let (mut energy, mut active, mut closest) = (0.0, 0usize, f64::INFINITY);
         for &(i, t) in &self.pairs {
             let i = i as usize;
@@ -282,7 +276,8 @@ impl SelfContact {
         })
     }
 
-    /// Lists the pairs (node, triangle) within g + s, from a uniform grid of triangle boxes.
+    /// Lists the pairs (node, triangle) within g + s, from a uniform grid of the triangle boxes
+    /// (`self.boxes`, filled at `x`).
     fn list_pairs(&mut self, x: &[V3], triangles: &[[u32; 3]]) {
         let reach = self.gap + self.skin;
         let mut lo = [f64::INFINITY; 3];
@@ -317,7 +312,6 @@ impl SelfContact {
         self.tri_cells.clear();
         self.cell_start.clear();
         self.cell_start.resize(n_cells + 1, 0);
-        self.fill_boxes(x, triangles);
         for &[blo, bhi] in &self.boxes {
             let c0 = [0, 1, 2].map(|k| cell_of(blo[k] - reach, k));
             let c1 = [0, 1, 2].map(|k| cell_of(bhi[k] + reach, k));

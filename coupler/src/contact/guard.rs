@@ -189,9 +189,20 @@ pub fn moving_crossing(
 }
 
 impl Guard {
-    /// Starts a new step with the membrane's nodes at `nodes`.
-    pub fn begin_step(&mut self, nodes: &[[f64; 3]], n_triangles: usize) {
+    /// Starts a new step; `nodes`: the membrane's nodes now, for the swept test (None: the
+    /// path test).
+    pub fn begin_step(&mut self, nodes: Option<&[[f64; 3]]>, n_triangles: usize) {
         self.step += 1;
+        if self.tri_stamp.len() != n_triangles {
+            self.tri_stamp.clear();
+            self.tri_stamp.resize(n_triangles, 0);
+        }
+        // Only the swept test needs the mesh's previous positions.
+        let Some(nodes) = nodes else {
+            self.nodes_prev.clear();
+            self.nodes_now.clear();
+            return;
+        };
         if self.nodes_now.len() == nodes.len() {
             std::mem::swap(&mut self.nodes_prev, &mut self.nodes_now);
         } else {
@@ -206,10 +217,6 @@ impl Guard {
             m2 = m2.max(dot(d, d));
         }
         self.motion = m2.sqrt();
-        if self.tri_stamp.len() != n_triangles {
-            self.tri_stamp.clear();
-            self.tri_stamp.resize(n_triangles, 0);
-        }
     }
 
     /// For a particle reported in the previous step: its penetration then and its travel since.

@@ -281,7 +281,8 @@ impl ContactSearch {
         out.node_forces.resize(nodes.len(), [0.0; 3]);
         let mut stats = ContactStats::default();
         self.crossed_ids.clear();
-        self.guard.begin_step(nodes, self.topo.triangles.len());
+        self.guard
+            .begin_step(self.swept_guard.then_some(nodes), self.topo.triangles.len());
         // Resolution is a pure function of (mesh, particle, its previous report): parallel over
         // particles into a reused buffer, then everything order-dependent (reactions, guard)
         // serially in input order, so the bits do not depend on the thread count.
