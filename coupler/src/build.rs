@@ -273,6 +273,27 @@ fn tube_lattice(tank: &Aabb, n: usize, dx: f64, radius: f64, length: f64) -> Vec
 }
 
 /// The tube mesh: generated from the scene, or read from `tube.mesh_file`.
+/// Reduced mass μ of the penalty oscillator: a tank particle against the lightest free node of
+/// the scene's film (the worst case, `contact::penalty_step`), as the run's plan predicts it
+/// from the built structure; None without a tube.
+pub fn penalty_reduced_mass(scene: &Scene) -> Result<Option<f64>, String> {
+    use crate::contact::penalty_step::{lumped_node_masses, reduced_mass};
+    if !scene.tube.enabled {
+        return Ok(None);
+    }
+    let mesh = tube_mesh(scene)?;
+    let lightest = lumped_node_masses(
+        &mesh.positions,
+        &mesh.triangles,
+        &mesh.fixed,
+        scene.film.thickness,
+        scene.film.density,
+    )
+    .into_iter()
+    .fold(f64::INFINITY, f64::min);
+    Ok(Some(reduced_mass(scene.derived().particle_mass, lightest)))
+}
+
 fn tube_mesh(scene: &Scene) -> Result<TriMesh, String> {
     let t = &scene.tube;
     if let Some(path) = &t.mesh_file {

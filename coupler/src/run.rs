@@ -247,6 +247,50 @@ pub fn run(
     summary
 }
 
+/// The plan's lines for the time-step control (`run.dt_scale`) and `run.end_time`.
+fn time_step_plan(scene: &Scene, steps: u64) -> Vec<String> {
+    let r = &scene.run;
+    let mut lines = Vec::new();
+    if let Some(s) = r.dt_scale {
+        let mu = build::penalty_reduced_mass(scene).ok().flatten();
+        lines.push(match mu {
+            Some(mu) => {
+                let limit = penalty_step::stable_dt(mu, scene.contact.penalty);
+                if r.dt == s * limit {
+                    format!(
+                        "time step: dt {:.4e} s = run.dt_scale {s} × the penalty's stable step √(μ/ε) {limit:.4e} s (ω Δt = {s})",
+                        r.dt
+                    )
+                } else {
+                    format!(
+                        "time step: dt {:.4e} s = run.dt, smaller than run.dt_scale {s} × the penalty's stable step √(μ/ε) {limit:.4e} s (ω Δt = {:.3})",
+                        r.dt,
+                        r.dt / limit
+                    )
+                }
+            }
+            None => format!(
+                "time step: no film, so no penalty step for run.dt_scale {s} to follow: dt = run.dt {:.4e} s",
+                r.dt
+            ),
+        });
+    }
+    if let Some(t) = r.end_time {
+        lines.push(if steps == r.steps {
+            format!(
+                "time: run.end_time {t:e} s in {steps} steps of {:.4e} s",
+                r.dt
+            )
+        } else {
+            format!(
+                "time: run.end_time {t:e} s is {} steps of {:.4e} s; this run is told {steps}",
+                r.steps, r.dt
+            )
+        });
+    }
+    lines
+}
+
 /// The plan's lines about gas in the tube (`tube.gas_pressure`), with a warning where the
 /// standard formulation meets particles of very different masses.
 pub fn tube_gas_plan(scene: &Scene, built: &Built) -> Vec<String> {
@@ -315,6 +359,7 @@ fn run_inner(
     let steps = opts.steps.unwrap_or(scene.run.steps);
     let dt = scene.run.dt;
     let mut plan = Vec::new();
+    plan.extend(time_step_plan(scene, steps));
     plan.extend(tube_gas_plan(scene, &built));
 
     // Participants: structure first (its mesh is authoritative for the contact search).
@@ -421,7 +466,7 @@ fn run_inner(
         ));
         if dt * (eps / mu).sqrt() > penalty_step::OMEGA_DT {
             plan.push(format!(
-                "contact: WARNING dt {dt:.3e} s exceeds the penalty's stable step {:.3e} s: rebounds will gain energy (lower run.dt or contact.penalty)",
+                "contact: WARNING dt {dt:.3e} s exceeds the penalty's stable step {:.3e} s: rebounds will gain energy (lower run.dt or contact.penalty, or set run.dt_scale = 0.5 for a step that follows it)",
                 summary.stable_dt_penalty
             ));
         }
@@ -736,7 +781,7 @@ fn guard(step: u64, reports: &[StateReport], penalty: f64, e0: f64) -> Result<()
         return Err(RunError::Unstable {
             step,
             message: format!(
-                "total energy grew to {:.3}× its initial value (penalty energy {penalty:.3e} J): reduce dt or the penalty constant",
+                "total energy grew to {:.3}× its initial value (penalty energy {penalty:.3e} J): reduce run.dt or the penalty constant, or set run.dt_scale (a step that follows the penalty)",
                 e / e0
             ),
         });

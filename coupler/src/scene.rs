@@ -56,10 +56,21 @@ impl std::error::Error for SceneError {}
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Run {
-    /// Coupling steps to run.
+    /// Coupling steps to run (with `end_time` set, after [`Scene::parse`] the steps that
+    /// reach it).
     pub steps: u64,
-    /// Coupling time step [s].
+    /// Coupling time step [s]; with `dt_scale` set its upper bound, and after [`Scene::parse`]
+    /// the step in force.
     pub dt: f64,
+    /// Time-step control (optional, 0 to 1): the coupling step is `dt_scale` × the penalty
+    /// contact's predicted stable step √(μ/ε) (ω Δt = `dt_scale`, μ the reduced mass of a
+    /// particle against the lightest film node, `contact::penalty_step`), at most `dt`. The
+    /// fluid and the membrane sub-cycle to their own stable steps inside it; the penalty
+    /// oscillator is what the coupling step itself must resolve. Unset: `dt` as given.
+    pub dt_scale: Option<f64>,
+    /// Simulated time [s] (optional, instead of `steps`): steps = ⌈end_time/dt⌉ for the dt in
+    /// force, so that a run whose step follows `dt_scale` still covers the same time.
+    pub end_time: Option<f64>,
     /// Steps between rows of history.csv.
     pub history_every: u64,
     /// Steps between ParaView frames (0: none besides the first and last).
@@ -76,6 +87,8 @@ impl Default for Run {
         Run {
             steps: 10_000,
             dt: 1.0e-6,
+            dt_scale: None,
+            end_time: None,
             history_every: 10,
             vtk_every: 500,
             co_locate: true,
@@ -382,7 +395,48 @@ impl Scene {
         if let Some(eps) = scene.contact.budget_penalty(d.particle_mass, v_max) {
             scene.contact.penalty = scene.contact.penalty.max(eps);
         }
+        scene.resolve_time_step(source, file)?;
         Ok(scene)
+    }
+
+    /// The coupling step and the number of steps in force: `run.dt_scale` × the penalty's stable
+    /// step (at most `run.dt`), and `run.end_time` in steps of it. A function of the source
+    /// alone, so a resume (which parses the checkpoint's copy of it) runs the same steps.
+    fn resolve_time_step(&mut self, source: &str, file: &str) -> Result<(), SceneError> {
+        let err = |key: &str, message: String| SceneError {
+            file: file.to_string(),
+            line: line_of_key(source, "run", key),
+            key: format!("run.{key}"),
+            message,
+        };
+        if let Some(scale) = self.run.dt_scale {
+            // Without a film there is no penalty contact to resolve: dt as given.
+            let mu = crate::build::penalty_reduced_mass(self).map_err(|m| {
+                err(
+                    "dt_scale",
+                    format!("cannot predict the penalty's step: {m}"),
+                )
+            })?;
+            if let Some(mu) = mu {
+                let limit =
+                    scale * crate::contact::penalty_step::stable_dt(mu, self.contact.penalty);
+                self.run.dt = self.run.dt.min(limit);
+            }
+        }
+        if let Some(t) = self.run.end_time {
+            let n = steps_to_reach(t, self.run.dt);
+            if n > 1e9 {
+                return Err(err(
+                    "end_time",
+                    format!(
+                        "value {t} s needs {n:.3e} steps of {:.3e} s; allowed at most 1e9 steps",
+                        self.run.dt
+                    ),
+                ));
+            }
+            self.run.steps = n as u64;
+        }
+        Ok(())
     }
 
     /// Read, parse and validate a scene file.
@@ -491,6 +545,26 @@ impl Scene {
         let r = &self.run;
         range("run", "steps", r.steps as f64, 1.0, 1e9, "")?;
         open_low("run", "dt", r.dt, 0.0, 1.0, " s")?;
+        if let Some(s) = r.dt_scale {
+            open_low(
+                "run",
+                "dt_scale",
+                s,
+                0.0,
+                1.0,
+                " (ω Δt of the penalty contact; ≤ 1 keeps an impact within 1.5 % of elastic)",
+            )?;
+        }
+        if let Some(t) = r.end_time {
+            open_low("run", "end_time", t, 0.0, 1e3, " s")?;
+            if line_of_key(source, "run", "steps").is_some() {
+                return Err(err(
+                    "run",
+                    "end_time",
+                    "give run.steps or run.end_time, not both".into(),
+                ));
+            }
+        }
         range("run", "history_every", r.history_every as f64, 1.0, 1e9, "")?;
         range("run", "vtk_every", r.vtk_every as f64, 0.0, 1e9, "")?;
         let g = &self.gas;
@@ -697,7 +771,12 @@ impl Scene {
             // ω dt = v_max dt/δ ≤ 1 for the budget's ε; more than the tube radius is no bound.
             let d = self.derived();
             let v_max = crate::contact::penalty_step::escape_speed(d.sound_speed, g.kappa);
-            let lo = v_max * r.dt;
+            // With dt_scale ≤ 1 the step follows ε/μ ≥ ε/m, which keeps v_max dt ≤ δ.
+            let lo = if r.dt_scale.is_some() {
+                0.0
+            } else {
+                v_max * r.dt
+            };
             let hi = if tb.enabled { tb.radius } else { edge };
             if !(delta.is_finite() && delta >= lo && delta <= hi) {
                 return Err(err(
@@ -764,6 +843,17 @@ impl Scene {
 /// 1-based line number of a byte offset.
 fn line_at(source: &str, offset: usize) -> usize {
     source[..offset.min(source.len())].matches('\n').count() + 1
+}
+
+/// Steps of `dt` that reach `t`: ⌈t/dt⌉, where a quotient within 10⁻⁹ of a whole number counts
+/// as that number (3 ms in steps of 1 µs is 3000 steps, not the 3001 its rounding gives).
+pub fn steps_to_reach(t: f64, dt: f64) -> f64 {
+    let x = t / dt;
+    if (x - x.round()).abs() <= 1e-9 * x {
+        x.round().max(1.0)
+    } else {
+        x.ceil().max(1.0)
+    }
 }
 
 /// Line of `key = …` inside `[section]` (or at the top for section ""), if present.
@@ -954,6 +1044,60 @@ mod tests {
         assert!((r - 1.0).abs() < 1e-9, "{r}");
         // The written penalty is a floor: a budget wider than its penetration keeps it.
         assert_eq!(scene(1e5, 9e-3).contact.penalty, 7000.0);
+    }
+
+    #[test]
+    fn dt_scale_follows_the_penalty_step_and_end_time_counts_its_steps() {
+        use crate::contact::penalty_step::stable_dt;
+        let scene = |p: f64, run: &str| {
+            let src = format!(
+                "name = \"x\"\n[run]\n{run}\n[gas]\npressure = {p:e}\n[contact]\npenetration_budget = 5.0e-3\n"
+            );
+            Scene::parse(&src, "s.toml").unwrap_or_else(|e| panic!("{e}"))
+        };
+        // 100× the paper's pressure: the budget's ε against the lightest node sets the step.
+        let s = scene(1e7, "dt_scale = 0.5\nend_time = 3.0e-3");
+        let mu = crate::build::penalty_reduced_mass(&s).unwrap().unwrap();
+        let limit = stable_dt(mu, s.contact.penalty);
+        assert_eq!(s.run.dt, 0.5 * limit);
+        assert!(s.run.dt < 1e-6 && s.run.dt > 1e-7, "{}", s.run.dt);
+        assert_eq!(s.run.steps as f64, (3.0e-3 / s.run.dt).ceil());
+        // The paper's pressure: the penalty allows more than run.dt, which stays the step.
+        let s = scene(1e5, "dt_scale = 0.5\nend_time = 3.0e-3");
+        assert_eq!((s.run.dt, s.run.steps), (1e-6, 3000));
+        // A whole number of steps is not rounded up by the division's last bit.
+        assert_eq!(steps_to_reach(3.0e-3, 1e-6), 3000.0);
+        assert_eq!(steps_to_reach(3.0e-3 + 1e-9, 1e-6), 3001.0);
+        // Without a film there is no penalty to follow.
+        let src = "name = \"x\"\n[run]\ndt_scale = 0.1\n[tube]\nenabled = false\n";
+        assert_eq!(Scene::parse(src, "s.toml").unwrap().run.dt, 1e-6);
+    }
+
+    #[test]
+    fn dt_scale_and_end_time_out_of_range_name_key_and_range() {
+        let e = |src: &str| Scene::parse(src, "s.toml").unwrap_err().to_string();
+        let m = e("name = \"x\"\n[run]\ndt_scale = 1.5\n");
+        assert!(
+            m.starts_with(
+                "s.toml:3: key 'run.dt_scale': value 1.5 is out of range; allowed > 0 and ≤ 1"
+            ),
+            "{m}"
+        );
+        let m = e("name = \"x\"\n[run]\nsteps = 100\nend_time = 1.0e-3\n");
+        assert!(
+            m.starts_with("s.toml:4: key 'run.end_time': give run.steps or run.end_time, not both"),
+            "{m}"
+        );
+        let m = e("name = \"x\"\n[run]\nend_time = -1.0\n");
+        assert!(
+            m.starts_with("s.toml:3: key 'run.end_time': value -1 is out of range"),
+            "{m}"
+        );
+        let m = e("name = \"x\"\n[run]\ndt = 1.0e-9\nend_time = 10.0\n");
+        assert!(
+            m.starts_with("s.toml:4: key 'run.end_time': value 10 s needs 1.000e10 steps"),
+            "{m}"
+        );
     }
 
     #[test]

@@ -146,7 +146,16 @@ impl<M: FilmForces> ExplicitSolver<M> {
     /// stiffness from the current sub-step (set [`ExplicitSolver::safety`] first) and the node
     /// masses; the sub-step never exceeds the current one after.
     pub fn enable_self_contact(&mut self, gap: f64) -> Result<(), String> {
-        let h = self.safety * self.film.stable_dt();
+        self.enable_self_contact_within(gap, f64::INFINITY)
+    }
+
+    /// [`ExplicitSolver::enable_self_contact`] for coupling steps of `dt`: where `dt` is shorter
+    /// than the sub-step limit, the sub-step is `dt` and the stiffness follows it (k ∝ 1/h²,
+    /// ω h ≤ ½ still). A coupling step that shrinks as the loads grow (the coupler's
+    /// `run.dt_scale` follows the penalty, Δt ∝ 1/√p) so gives a contact as much stiffer as
+    /// the loads are higher.
+    pub fn enable_self_contact_within(&mut self, gap: f64, dt: f64) -> Result<(), String> {
+        let h = (self.safety * self.film.stable_dt()).min(dt);
         self.self_contact = Some(SelfContact::new(
             gap,
             h,

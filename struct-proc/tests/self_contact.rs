@@ -2,7 +2,7 @@
 //! two sheets thrown at each other bounce (and pass through each other without it), with the
 //! energy conserved; a triangle folding over its neighbour is held open; the pairs do not
 //! depend on how often they are listed; a gap the mesh does not allow at rest is refused with
-//! the largest one it does.
+//! the largest one it does; a coupling step shorter than the sub-step limit stiffens it.
 
 use membrane::dynamics::ExplicitSolver;
 use membrane::material::Film;
@@ -285,4 +285,32 @@ fn a_triangle_folding_over_its_neighbour_is_held_open() {
         lowest > 0.3e-3 && lowest < 1.5e-3,
         "held open: lowest {lowest}"
     );
+}
+
+#[test]
+fn a_coupling_step_below_the_sub_step_limit_stiffens_the_contact_as_its_square() {
+    let m = two_sheets(5e-3);
+    let with = |dt: f64| {
+        let mut s = solver(&m);
+        s.enable_self_contact_within(4e-3, dt).unwrap();
+        s
+    };
+    let mut a = solver(&m);
+    a.enable_self_contact(4e-3).unwrap();
+    let sc = |s: &ExplicitSolver<MembraneFilm>| {
+        let c = s.self_contact.as_ref().unwrap();
+        (c.stiffness_per_mass(), c.max_step())
+    };
+    let (k0, h0) = sc(&a);
+    // A longer coupling step: the limit's contact, sub-cycled at the limit.
+    let b = with(3.0 * h0);
+    assert_eq!(sc(&b), (k0, h0));
+    assert_eq!(b.substeps_for(3.0 * h0), a.substeps_for(3.0 * h0));
+    // A quarter of the limit: one sub-step of it, and a contact 16 × stiffer (ω h = ½ kept).
+    let c = with(0.25 * h0);
+    let (k, h) = sc(&c);
+    assert_eq!((h, c.substeps_for(0.25 * h0)), (0.25 * h0, 1));
+    assert!((k / k0 - 16.0).abs() < 1e-9, "{}", k / k0);
+    let stop = |s: &ExplicitSolver<MembraneFilm>| s.self_contact.as_ref().unwrap().stop_speed();
+    assert!((stop(&c) / stop(&a) - 4.0).abs() < 1e-9);
 }

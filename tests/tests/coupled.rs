@@ -36,8 +36,9 @@ fn shipped_scene(name: &str) -> String {
     String::from_utf8(out.stdout).unwrap()
 }
 
-/// Writes scene `text` as `d/name.toml` and runs it for `steps` steps (no visual output) into
-/// `d/name`, with the `extra` flags: the coupler's output and the run's summary.
+/// Writes scene `text` as `d/name.toml` and runs it for `steps` steps (the scene's for "") with
+/// no visual output into `d/name`, with the `extra` flags: the coupler's output and the run's
+/// summary.
 fn run_variant(
     d: &Path,
     name: &str,
@@ -48,15 +49,11 @@ fn run_variant(
     let scene = d.join(format!("{name}.toml"));
     std::fs::write(&scene, text).unwrap();
     let dir = d.join(name);
-    let mut args = vec![
-        "run",
-        scene.to_str().unwrap(),
-        "--steps",
-        steps,
-        "--no-visual",
-        "--out",
-        dir.to_str().unwrap(),
-    ];
+    let mut args = vec!["run", scene.to_str().unwrap()];
+    if !steps.is_empty() {
+        args.extend(["--steps", steps]);
+    }
+    args.extend(["--no-visual", "--out", dir.to_str().unwrap()]);
     args.extend_from_slice(extra);
     let out = run_coupler(&args);
     (out, summary(&dir))
@@ -469,4 +466,50 @@ fn a_five_micron_film_runs_with_its_folds_kept_apart() {
     assert!(a["state_hash"].is_string(), "{a}");
     assert_eq!(a["state_hash"], b["state_hash"], "the two modes differ");
     assert_eq!(a["self_contacts_max"], b["self_contacts_max"]);
+}
+
+/// 300 times the paper's tank pressure (penalty to a penetration budget, crossed particles held,
+/// film self-contact, swept guard): the fixed 1 µs step blows up (ω Δt ≈ 3 of the penalty
+/// against the lightest film node), the step that follows the penalty (`run.dt_scale = 0.5`)
+/// runs the same 0.25 ms (`run.end_time`) sound.
+#[test]
+fn a_step_following_the_penalty_runs_a_pressure_the_fixed_step_blows_up_at() {
+    let _w = Watchdog::new(
+        "a_step_following_the_penalty_runs_a_pressure_the_fixed_step_blows_up_at",
+        Duration::from_secs(180),
+    );
+    let d = scratch_dir("dt-scale");
+    let controlled = with_lines(
+        &shipped_scene("paper"),
+        &[
+            ("steps", "end_time = 2.5e-4"),
+            ("# dt_scale", "dt_scale = 0.5"),
+            ("pressure", "pressure = 3.0e7"),
+            ("# penetration_budget", "penetration_budget = 5.0e-3"),
+            ("hold_crossed", "hold_crossed = true"),
+            ("self_contact", "self_contact = 1.5e-3"),
+            ("swept_guard", "swept_guard = true"),
+        ],
+    );
+    assert!(controlled.contains("\ndt_scale = 0.5\n"), "{controlled}");
+    let fixed = with_lines(&controlled, &[("dt_scale", "")]);
+    let (out, f) = run_variant(&d, "fixed", &fixed, "", &["--in-process"]);
+    assert!(!out.status.success());
+    assert_eq!(f["status"], "unstable", "{f}");
+    assert!(
+        f["message"].as_str().unwrap().contains("total energy grew"),
+        "{f}"
+    );
+    assert_eq!(f["dt"], 1e-6);
+    let a = run_sound(&d, "controlled", &controlled, "", &[]);
+    let dt = a["dt"].as_f64().unwrap();
+    assert!(dt > 1e-7 && dt < 3e-7, "{a}");
+    assert_eq!(a["steps"].as_f64().unwrap(), (2.5e-4 / dt).ceil(), "{a}");
+    let plan = a["plan"].to_string();
+    assert!(
+        plan.contains("= run.dt_scale 0.5 × the penalty's stable step"),
+        "{plan}"
+    );
+    assert!(plan.contains("(ω dt = 0.50;"), "{plan}");
+    assert!(plan.contains("time: run.end_time 2.5e-4 s in"), "{plan}");
 }

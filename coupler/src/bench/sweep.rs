@@ -11,6 +11,7 @@ pub const CASES: &[(&str, &str)] = &[
     ("cylinder-inflation", "closed-end tube under pressure vs thin-shell Δr: mesh resolution"),
     ("penalty-bounce", "particle rebound off a penalty patch, energy error: dt, integrator"),
     ("paper", "the paper scene vs its own finest run (+ energy, mass): dt, integrator, kernel, h mode, viscosity, boundary, exchange mode, resolution"),
+    ("pressure", "the paper scene at 100× its tank pressure (stiff penalty, held, self-contact, swept guard) vs its own finest run: a coupling step that follows the penalty (run.dt_scale) against fixed steps"),
     ("skip", "saving of each optional stage of the run plan (energy equation, wall layers, structure, boundary, output)"),
     ("overhead", "co-simulation overhead: three processes vs in-process, small (paper) and large (20³ tank) run"),
     ("throughput", "SPH particle updates per second (one density + one force evaluation each) in a periodic 3-D box of 10⁵ particles (quick: 8000): scheme (paper / improved), threads (1 / 2)"),
@@ -29,6 +30,7 @@ pub fn configs(case: &str, quick: bool) -> Vec<Config> {
         "cylinder-inflation" => cylinder(quick),
         "penalty-bounce" => bounce(quick),
         "paper" => paper(quick),
+        "pressure" => pressure(quick),
         "skip" => skip(quick),
         "overhead" => overhead(quick),
         "throughput" => throughput(quick),
@@ -362,6 +364,58 @@ fn paper(quick: bool) -> Vec<Config> {
                 scene_labels(c, "improved");
             }),
         );
+    }
+    v
+}
+
+/// The paper scene at 100× its tank pressure with the settings of the stress axis
+/// `pressure-ratio-folded`: the coupling step following the penalty's predicted step
+/// (`run.dt_scale`, ω Δt = s) and fixed steps, each against the first run (s = 0.125, quick
+/// 0.25) by the final mean pressure; the energy drift is in the row too.
+fn pressure(quick: bool) -> Vec<Config> {
+    let t_end = if quick { 0.1e-3 } else { 3e-3 };
+    let base = [
+        "gas.pressure=1e7",
+        "contact.penetration_budget=5e-3",
+        "contact.hold_crossed=true",
+        "film.self_contact=1.5e-3",
+        "contact.swept_guard=true",
+    ];
+    let scaled = |label: &str, scale: f64| {
+        let mut ov: Vec<String> = base.iter().map(|o| o.to_string()).collect();
+        ov.push(format!("run.dt_scale={scale:e}"));
+        ov.push(format!("run.end_time={t_end:e}"));
+        let refs: Vec<&str> = ov.iter().map(|o| o.as_str()).collect();
+        // dt and steps 0: the scene's, as the control resolves them.
+        let mut c = Config::scene("pressure", label, "paper", &refs);
+        c.resolution = 6;
+        scene_labels(&mut c, "paper");
+        c
+    };
+    let fixed = |dt: f64| {
+        scene_cfg(
+            "pressure",
+            "pressure 100× fixed dt",
+            "paper",
+            &base,
+            dt,
+            t_end,
+            "in-process",
+        )
+    };
+    if quick {
+        return vec![
+            scaled("pressure 100× reference (dt_scale 0.25)", 0.25),
+            scaled("pressure 100× dt_scale", 0.5),
+            fixed(1e-6),
+        ];
+    }
+    let mut v = vec![scaled("pressure 100× reference (dt_scale 0.125)", 0.125)];
+    for s in [0.25, 0.5, 1.0] {
+        v.push(scaled("pressure 100× dt_scale", s));
+    }
+    for dt in [0.25e-6, 0.5e-6, 1e-6] {
+        v.push(fixed(dt));
     }
     v
 }

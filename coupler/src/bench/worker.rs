@@ -305,10 +305,14 @@ pub fn scene_with(base: &str, overrides: &[String]) -> Result<(Scene, String), S
                 let entry = table
                     .entry(sec.to_string())
                     .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-                entry
+                let section = entry
                     .as_table_mut()
-                    .ok_or_else(|| format!("override '{o}': '{sec}' is not a section"))?
-                    .insert(k.to_string(), v);
+                    .ok_or_else(|| format!("override '{o}': '{sec}' is not a section"))?;
+                if sec == "run" && k == "end_time" {
+                    // The two are alternatives (a scene may not give both).
+                    section.remove("steps");
+                }
+                section.insert(k.to_string(), v);
             }
             None => {
                 table.insert(key.trim().to_string(), v);

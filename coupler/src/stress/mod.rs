@@ -22,6 +22,7 @@ use std::time::Duration;
 pub const AXES: &[(&str, &str)] = &[
     ("pressure-ratio", "paper scene, tank pressure 100 kPa × r into the evacuated tube (penalty fixed at 7000 N/m: a penetration budget that stiffens it with the particle mass was measured to fail earlier, see the prediction note)"),
     ("pressure-ratio-folded", "as pressure-ratio, with the penalty stiffened with the particle mass (contact.penetration_budget = 5 mm), crossed particles held (contact.hold_crossed), film self-contact (film.self_contact = 1.5e-3 m) and the swept guard (contact.swept_guard)"),
+    ("pressure-ratio-controlled", "as pressure-ratio-folded, with the coupling step following the penalty's predicted stable step (run.dt_scale = 0.5: ω Δt = 0.5 against the lightest film node) over the same 3 ms (run.end_time)"),
     ("tube-gas", "paper scene with gas in the tube: tank 100 kPa, tube 100 kPa / r at the tank's temperature (tube.gas_pressure, sph.formulation = multiphase with sph.volume_cap = 1.75: particles on one lattice, the tube's about r times lighter; contact.hold_crossed = true and contact.swept_guard = true, as in the shipped tube-gas scene); r = ∞ is the evacuated tube, the paper's scene"),
     ("dt-coupled", "paper scene, coupling dt (both participants sub-cycle; the penalty impulse F(t_n)·dt is given at the start of the step)"),
     ("dt-fluid-cfl", "rest tank alone, dt as a multiple k of the fluid's predicted CFL step (courant 0.3), no sub-cycling"),
@@ -237,6 +238,33 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                         "contact.hold_crossed=true".into(),
                         "film.self_contact=1.5e-3".into(),
                         "contact.swept_guard=true".into(),
+                    ],
+                )
+            }),
+        },
+        "pressure-ratio-controlled" => AxisPlan {
+            unit: "× 100 kPa",
+            direction: "up",
+            values: if quick {
+                vec![1.0, 100.0]
+            } else {
+                vec![1.0, 10.0, 34.0, 100.0, 300.0, 1000.0, 3000.0]
+            },
+            bisect: if quick { 0 } else { 2 },
+            past_failure: false,
+            make: Box::new(move |r| {
+                // steps 0: the scene's, ⌈end_time/dt⌉ for the step the control picks.
+                paper(
+                    "pressure-ratio-controlled",
+                    0,
+                    vec![
+                        format!("gas.pressure={:e}", 1e5 * r),
+                        format!("contact.penetration_budget={PRESSURE_AXIS_BUDGET:e}"),
+                        "contact.hold_crossed=true".into(),
+                        "film.self_contact=1.5e-3".into(),
+                        "contact.swept_guard=true".into(),
+                        "run.dt_scale=0.5".into(),
+                        format!("run.end_time={:e}", if quick { 1e-4 } else { 3e-3 }),
                     ],
                 )
             }),
@@ -838,14 +866,18 @@ fn predicted(axis: &str, trials: &[Trial]) -> (Option<f64>, String) {
         "pressure-ratio" => (
             None,
             format!(
-                "no closed-form limit. c0 does not depend on p; the particle mass (∝ p) lengthens the penalty period and deepens the penetration (details: max_penetration, ≈ tube radius at the limit). Bounding the penetration by stiffening ε with the mass (contact.penetration_budget = {PRESSURE_AXIS_BUDGET} m) was measured to make it worse alone (stable only to r = 2.28): particles as heavy as the film's nodes, stopped hard, fold the slack end cap; with crossed particles held and film self-contact as well (axis pressure-ratio-folded) it holds to 44. With the fixed ε the failure at 22.8 is a heavy particle sunk millimetres into the side wall's soft penalty, not the penalty step (details: omega_dt_penalty, reduced_mass)"
+                "no closed-form limit. c0 does not depend on p; the particle mass (∝ p) lengthens the penalty period and deepens the penetration (details: max_penetration, ≈ tube radius at the limit). Bounding the penetration by stiffening ε with the mass (contact.penetration_budget = {PRESSURE_AXIS_BUDGET} m) was measured to make it worse alone (stable only to r = 2.28): particles as heavy as the film's nodes, stopped hard, fold the slack end cap; with crossed particles held and film self-contact as well (axis pressure-ratio-folded) it holds to 34, and with the step following the penalty (pressure-ratio-controlled) further. With the fixed ε the failure at 22.8 is a heavy particle sunk millimetres into the side wall's soft penalty, not the penalty step (details: omega_dt_penalty, reduced_mass)"
             ),
         ),
         "pressure-ratio-folded" => (
             None,
             format!(
-                "no closed-form limit. The budget stops a particle arriving at the escape speed v_max within δ = {PRESSURE_AXIS_BUDGET} m whatever its mass, at ω Δt = v_max Δt/δ (0.34 here: an impact's energy error ≤ 1.5 %, so the drift grows with the number of hard impacts, details: energy_drift); the heavy particles it stops hard fold the end cap, whose folds the self-contact keeps open, and particles seen crossing are held"
+                "no closed-form limit. The budget stops a particle arriving at the escape speed v_max within δ = {PRESSURE_AXIS_BUDGET} m whatever its mass; against the film the oscillator's mass is the reduced mass of particle and node, so ω Δt = (v_max Δt/δ) √(m/μ) grows with the particle mass and passes 1 at ≈ 31× at dt = 1 µs (details: omega_dt_penalty; the drift follows it, details: energy_drift; axis pressure-ratio-controlled lets the step follow it); the heavy particles it stops hard fold the end cap, whose folds the self-contact keeps open, and particles seen crossing are held"
             ),
+        ),
+        "pressure-ratio-controlled" => (
+            None,
+            "no closed-form limit: the step keeps ω Δt = 0.5 of the penalty oscillator at every pressure (details: omega_dt_penalty), so a failure is not the coupling step. Against loads ∝ p the film's self-contact (stiffness fixed by the film's node masses and sub-step) and the film itself are what give way; the steps grow as √p (details: steps)".into(),
         ),
         "tube-gas" => (
             None,

@@ -179,7 +179,7 @@ impl<M: FilmForces> Participant for FilmModel<M> {
             .unwrap_or(crate::dynamics::safety_for(setup.wrinkling));
         if let Some(gap) = options.self_contact {
             solver
-                .enable_self_contact(gap)
+                .enable_self_contact_within(gap, setup.dt)
                 .map_err(|e| ParticipantError::Setup(format!("option self_contact: {e}")))?;
         }
         self.options = options;
