@@ -149,7 +149,11 @@ fn three_steps(setup: &FluidSetup, scalar: bool) -> Vec<Vec<[u64; 3]>> {
 #[test]
 fn the_eight_lane_loops_give_the_bits_of_the_scalar_loops() {
     if !std::arch::is_x86_feature_detected!("avx512f") {
-        eprintln!("no AVX-512 on this CPU: both runs take the scalar loops");
+        if std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX-512 on this CPU: the four-lane AVX2 loops against the scalar loops");
+        } else {
+            eprintln!("no AVX-512 or AVX2 on this CPU: both runs take the scalar loops");
+        }
     }
     let mut periodic = common::periodic_box(13, SchemeChoice::Paper, Integrator::Rk4);
     periodic.scheme.threads = 2;

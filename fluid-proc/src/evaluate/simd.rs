@@ -1,5 +1,6 @@
 //! The two innermost loops of the fixed-h pair passes, eight lanes at a time where the CPU has
-//! AVX-512 (checked at run time; `Workspace::scalar` forces the scalar loops):
+//! AVX-512 and four where it has AVX2 only (checked at run time; `Workspace::scalar` forces the
+//! scalar loops):
 //!
 //! - the candidate scan: r² of every slot of a cell row against the query point, and the slots
 //!   closer than the support compacted in order (one compress-store per eight slots);
@@ -305,11 +306,20 @@ pub(super) fn sweep(
         // checks each fluid slot against `part` before it writes there.
         unsafe {
             use x86::{FLUID, SIDE};
-            match (fo.side, fo.visc.is_some()) {
-                (false, false) => x86::sweep::<FLUID, false>(q, own, part, start),
-                (false, true) => x86::sweep::<FLUID, true>(q, own, part, start),
-                (true, false) => x86::sweep::<SIDE, false>(q, own, part, start),
-                (true, true) => x86::sweep::<SIDE, true>(q, own, part, start),
+            if avx512() {
+                match (fo.side, fo.visc.is_some()) {
+                    (false, false) => x86::sweep::<FLUID, false>(q, own, part, start),
+                    (false, true) => x86::sweep::<FLUID, true>(q, own, part, start),
+                    (true, false) => x86::sweep::<SIDE, false>(q, own, part, start),
+                    (true, true) => x86::sweep::<SIDE, true>(q, own, part, start),
+                }
+            } else {
+                match (fo.side, fo.visc.is_some()) {
+                    (false, false) => avx2::sweep::<FLUID, false>(q, own, part, start),
+                    (false, true) => avx2::sweep::<FLUID, true>(q, own, part, start),
+                    (true, false) => avx2::sweep::<SIDE, false>(q, own, part, start),
+                    (true, true) => avx2::sweep::<SIDE, true>(q, own, part, start),
+                }
             }
         }
         return true;
@@ -359,17 +369,25 @@ impl KConst {
     }
 }
 
-/// True if this CPU runs the eight-lane loops.
+/// True if this CPU runs the vector loops: eight lanes with AVX-512, four with AVX2.
 pub(super) fn available() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("avx512vl")
+        avx512() || std::arch::is_x86_feature_detected!("avx2")
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
         false
     }
+}
+
+/// True if this CPU has the eight-lane loops (AVX-512 F and VL); otherwise `fast` means the
+/// four-lane AVX2 loops (their [`sweep`] keeps i's eight lanes as two halves).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn avx512() -> bool {
+    std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("avx512vl")
 }
 
 /// Appends to `cand[..n]` the slots of `range` closer to `xi` than √`rl2` (r² < rl2), in
@@ -394,7 +412,12 @@ pub(super) fn scan(
         // arrays (slots of the grid built over them); at most `range.len()` slots are stored
         // past `n`, within the capacity, and `set_len` covers only those stored.
         unsafe {
-            let k = x86::scan(xi, range, soa, rl2, cand.as_mut_ptr().add(n));
+            let out = cand.as_mut_ptr().add(n);
+            let k = if avx512() {
+                x86::scan(xi, range, soa, rl2, out)
+            } else {
+                avx2::scan(xi, range, soa, rl2, out)
+            };
             cand.set_len(n + k);
         }
         return cand.len();
@@ -432,7 +455,11 @@ pub(super) fn filter(
         // SAFETY: as in `scan`; every slot of `list` indexes the arrays of `soa`, at most
         // `list.len()` slots are stored, within the capacity, and `set_len` covers those.
         unsafe {
-            let k = x86::filter(xi, list, soa, rl2, out.as_mut_ptr());
+            let k = if avx512() {
+                x86::filter(xi, list, soa, rl2, out.as_mut_ptr())
+            } else {
+                avx2::filter(xi, list, soa, rl2, out.as_mut_ptr())
+            };
             out.set_len(k);
         }
         return;
@@ -462,8 +489,15 @@ pub(super) fn shepard(
         // SAFETY: as in `terms`; `out` has room for the list and `set_len` covers what was
         // stored.
         unsafe {
-            x86::shepard(kc, xi, list, soa, out.as_mut_ptr());
-            out.set_len(list.len());
+            if avx512() {
+                x86::shepard(kc, xi, list, soa, out.as_mut_ptr());
+                out.set_len(list.len());
+            } else {
+                // Whole groups of four are stored: room for them, then cut to the list.
+                out.reserve(list.len().next_multiple_of(4));
+                avx2::shepard(kc, xi, list, soa, out.as_mut_ptr());
+                out.set_len(list.len());
+            }
         }
         return;
     }
@@ -510,16 +544,40 @@ pub(super) fn terms<'t>(
                 side: false,
                 visc: None,
             });
-            let q = (kc, xi, vi, fo, list, soa, &mut *out);
             use x86::{FLUID, NONE, SIDE};
-            match (curl, geo, force.map(|f| (f.side, f.visc.is_some()))) {
-                (true, _, _) => x86::terms::<true, false, NONE, false>(q),
-                (false, false, _) => x86::terms::<false, false, NONE, false>(q),
-                (false, true, None) => x86::terms::<false, true, NONE, false>(q),
-                (false, true, Some((false, false))) => x86::terms::<false, true, FLUID, false>(q),
-                (false, true, Some((true, false))) => x86::terms::<false, true, SIDE, false>(q),
-                (false, true, Some((false, true))) => x86::terms::<false, true, FLUID, true>(q),
-                (false, true, Some((true, true))) => x86::terms::<false, true, SIDE, true>(q),
+            let kind = (curl, geo, force.map(|f| (f.side, f.visc.is_some())));
+            if avx512() {
+                let q = (kc, xi, vi, fo, list, soa, &mut *out);
+                match kind {
+                    (true, _, _) => x86::terms::<true, false, NONE, false>(q),
+                    (false, false, _) => x86::terms::<false, false, NONE, false>(q),
+                    (false, true, None) => x86::terms::<false, true, NONE, false>(q),
+                    (false, true, Some((false, false))) => {
+                        x86::terms::<false, true, FLUID, false>(q)
+                    }
+                    (false, true, Some((true, false))) => x86::terms::<false, true, SIDE, false>(q),
+                    (false, true, Some((false, true))) => x86::terms::<false, true, FLUID, true>(q),
+                    (false, true, Some((true, true))) => x86::terms::<false, true, SIDE, true>(q),
+                }
+            } else {
+                // Whole groups of four are stored: room for them (the rows are cut to n).
+                out.size(n.next_multiple_of(4), curl, geo, force.is_some());
+                let q = (kc, xi, vi, fo, list, soa, &mut *out);
+                match kind {
+                    (true, _, _) => avx2::terms::<true, false, NONE, false>(q),
+                    (false, false, _) => avx2::terms::<false, false, NONE, false>(q),
+                    (false, true, None) => avx2::terms::<false, true, NONE, false>(q),
+                    (false, true, Some((false, false))) => {
+                        avx2::terms::<false, true, FLUID, false>(q)
+                    }
+                    (false, true, Some((true, false))) => {
+                        avx2::terms::<false, true, SIDE, false>(q)
+                    }
+                    (false, true, Some((false, true))) => {
+                        avx2::terms::<false, true, FLUID, true>(q)
+                    }
+                    (false, true, Some((true, true))) => avx2::terms::<false, true, SIDE, true>(q),
+                }
             }
         }
         return out.rows(n, curl, geo, force.is_some());
@@ -1050,6 +1108,482 @@ mod x86 {
             k += 8;
         }
         let st = |a: &mut [f64; 8], v: __m512d| _mm512_storeu_pd(a.as_mut_ptr(), v);
+        st(&mut own.nd, nd);
+        st(&mut own.div, div);
+        st(&mut own.dedt, de);
+        st(&mut own.vsig, vs);
+        for c in 0..3 {
+            st(&mut own.acc[c], acc[c]);
+        }
+    }
+}
+
+/// The loops of [`x86`] four lanes at a time with AVX2, for CPUs without AVX-512: the same
+/// IEEE operations lane by lane (no fused multiply–add), so the same bits as the scalar loops.
+/// Records are loaded slot by slot (AVX2's gathers are no faster than that on the CPUs that
+/// lack AVX-512). The sweep keeps i's eight lanes as two halves of four (entry e in lane
+/// e mod 8, as the scalar loops and the eight-lane sweep) and adds j's halves slot by slot.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::x86::{Query, SweepQuery, FLUID, NONE, SIDE};
+    use super::{ForceOwn, KConst, Own8, Shape, Soa, UAcc};
+    use std::arch::x86_64::*;
+
+    /// Four values of `p` at the slots `i`.
+    #[inline(always)]
+    unsafe fn load(p: &[f64], i: [usize; 4]) -> __m256d {
+        _mm256_setr_pd(
+            *p.get_unchecked(i[0]),
+            *p.get_unchecked(i[1]),
+            *p.get_unchecked(i[2]),
+            *p.get_unchecked(i[3]),
+        )
+    }
+
+    /// Entries `k..k+4` of `list`, slot 0 past its end (present: the list is not empty).
+    #[inline(always)]
+    unsafe fn slots(list: &[u32], k: usize) -> [usize; 4] {
+        let mut i = [0usize; 4];
+        for (j, s) in i.iter_mut().enumerate() {
+            if k + j < list.len() {
+                *s = *list.get_unchecked(k + j) as usize;
+            }
+        }
+        i
+    }
+
+    /// x_ij (i at `b`) and r² of slots `i`, as the scalar loops compute them.
+    #[inline(always)]
+    unsafe fn separation(b: [__m256d; 3], i: [usize; 4], soa: &Soa) -> ([__m256d; 3], __m256d) {
+        let dx = _mm256_sub_pd(b[0], load(&soa.x, i));
+        let dy = _mm256_sub_pd(b[1], load(&soa.y, i));
+        let dz = _mm256_sub_pd(b[2], load(&soa.z, i));
+        let r2 = _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)),
+            _mm256_mul_pd(dz, dz),
+        );
+        ([dx, dy, dz], r2)
+    }
+
+    /// Appends the lanes of `bits` among the first `valid` of `slot`, in order, at `out[k]`;
+    /// returns the new count (one write per lane, the cursor advances for the near ones).
+    #[inline(always)]
+    unsafe fn compact(
+        bits: i32,
+        slot: [u32; 4],
+        valid: usize,
+        out: *mut u32,
+        mut k: usize,
+    ) -> usize {
+        for (j, &s) in slot.iter().enumerate().take(valid) {
+            *out.add(k) = s;
+            k += (bits >> j & 1) as usize;
+        }
+        k
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn scan(
+        xi: [f64; 3],
+        range: std::ops::Range<usize>,
+        soa: &Soa,
+        rl2: f64,
+        out: *mut u32,
+    ) -> usize {
+        let b = [
+            _mm256_set1_pd(xi[0]),
+            _mm256_set1_pd(xi[1]),
+            _mm256_set1_pd(xi[2]),
+        ];
+        let lim = _mm256_set1_pd(rl2);
+        let mut k = 0usize;
+        let mut s = range.start;
+        while s + 4 <= range.end {
+            let dx = _mm256_sub_pd(b[0], _mm256_loadu_pd(soa.x.as_ptr().add(s)));
+            let dy = _mm256_sub_pd(b[1], _mm256_loadu_pd(soa.y.as_ptr().add(s)));
+            let dz = _mm256_sub_pd(b[2], _mm256_loadu_pd(soa.z.as_ptr().add(s)));
+            let r2 = _mm256_add_pd(
+                _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)),
+                _mm256_mul_pd(dz, dz),
+            );
+            let bits = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(r2, lim));
+            let t = s as u32;
+            k = compact(bits, [t, t + 1, t + 2, t + 3], 4, out, k);
+            s += 4;
+        }
+        if s < range.end {
+            let valid = range.end - s;
+            let i = [s, s + (valid > 1) as usize, s + 2 * (valid > 2) as usize, s];
+            let (_, r2) = separation(b, i, soa);
+            let bits = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(r2, lim));
+            let t = s as u32;
+            k = compact(bits, [t, t + 1, t + 2, t + 3], valid, out, k);
+        }
+        k
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn filter(
+        xi: [f64; 3],
+        list: &[u32],
+        soa: &Soa,
+        rl2: f64,
+        out: *mut u32,
+    ) -> usize {
+        let b = [
+            _mm256_set1_pd(xi[0]),
+            _mm256_set1_pd(xi[1]),
+            _mm256_set1_pd(xi[2]),
+        ];
+        let lim = _mm256_set1_pd(rl2);
+        let n = list.len();
+        let (mut k, mut e) = (0usize, 0usize);
+        while e < n {
+            let i = slots(list, e);
+            let (_, r2) = separation(b, i, soa);
+            let bits = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(r2, lim));
+            let slot = i.map(|s| s as u32);
+            k = compact(bits, slot, (n - e).min(4), out, k);
+            e += 4;
+        }
+        k
+    }
+
+    /// The kernel's shape f(q) and f'(q) of `kc`, lane by lane as `Kernel::shape_d`.
+    #[inline(always)]
+    unsafe fn shape(kc: &KConst, q: __m256d) -> (__m256d, __m256d) {
+        let set = |v: f64| _mm256_set1_pd(v);
+        let (zero, one, two) = (set(0.0), set(1.0), set(2.0));
+        if kc.shape == Shape::Cubic {
+            let a = _mm256_max_pd(_mm256_sub_pd(two, q), zero);
+            let b = _mm256_max_pd(_mm256_sub_pd(one, q), zero);
+            let f = _mm256_sub_pd(
+                _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(set(0.25), a), a), a),
+                _mm256_mul_pd(_mm256_mul_pd(b, b), b),
+            );
+            let fp = _mm256_add_pd(
+                _mm256_mul_pd(_mm256_mul_pd(set(-0.75), a), a),
+                _mm256_mul_pd(_mm256_mul_pd(set(3.0), b), b),
+            );
+            (f, fp)
+        } else {
+            let a = _mm256_max_pd(_mm256_sub_pd(one, _mm256_mul_pd(set(0.5), q)), zero);
+            let a3 = _mm256_mul_pd(_mm256_mul_pd(a, a), a);
+            let f = _mm256_mul_pd(
+                _mm256_mul_pd(a3, a),
+                _mm256_add_pd(_mm256_mul_pd(two, q), one),
+            );
+            let fp = _mm256_mul_pd(_mm256_mul_pd(set(-5.0), q), a3);
+            (f, fp)
+        }
+    }
+
+    /// Stores whole groups of four: `out` has room up to the list's length rounded up.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn shepard(
+        kc: &KConst,
+        xi: [f64; 3],
+        list: &[u32],
+        soa: &Soa,
+        out: *mut f64,
+    ) {
+        let set = |v: f64| _mm256_set1_pd(v);
+        let b = [set(xi[0]), set(xi[1]), set(xi[2])];
+        let (s, inv_h) = (set(kc.s), set(kc.inv_h));
+        let mut k = 0usize;
+        while k < list.len() {
+            let (_, r2) = separation(b, slots(list, k), soa);
+            let q = _mm256_mul_pd(_mm256_sqrt_pd(r2), inv_h);
+            let (f, _) = shape(kc, q);
+            _mm256_storeu_pd(out.add(k), _mm256_mul_pd(s, f));
+            k += 4;
+        }
+    }
+
+    /// The pair terms of four lanes, as the scalar loops compute them.
+    struct Lane {
+        w: __m256d,
+        f: __m256d,
+        inv_r: __m256d,
+        mj: __m256d,
+        vd: __m256d,
+        cr: [__m256d; 3],
+        d: [__m256d; 3],
+        r2: __m256d,
+        fi: [__m256d; 3],
+        fj: [__m256d; 3],
+        ei: __m256d,
+        ej: __m256d,
+        vs: __m256d,
+    }
+
+    /// Lanes `i` of `soa` against i at `b` moving at `bv` (`x86::lane`, four lanes).
+    #[inline(always)]
+    unsafe fn lane<const CURL: bool, const FORCE: u8, const VISC: bool>(
+        kc: &KConst,
+        b: [__m256d; 3],
+        bv: [__m256d; 3],
+        fo: &ForceOwn,
+        i: [usize; 4],
+        soa: &Soa,
+    ) -> Lane {
+        let set = |v: f64| _mm256_set1_pd(v);
+        let (zero, one, tiny) = (set(0.0), set(1.0), set(1e-300));
+        let (s, g, h, inv_h) = (set(kc.s), set(kc.g), set(kc.h), set(kc.inv_h));
+        let ([dx, dy, dz], r2) = separation(b, i, soa);
+        let inv_r = _mm256_div_pd(one, _mm256_sqrt_pd(_mm256_max_pd(r2, tiny)));
+        let q = _mm256_mul_pd(_mm256_mul_pd(r2, inv_r), inv_h);
+        let (f, fp) = shape(kc, q);
+        let dvx = _mm256_sub_pd(bv[0], load(&soa.vx, i));
+        let dvy = _mm256_sub_pd(bv[1], load(&soa.vy, i));
+        let dvz = _mm256_sub_pd(bv[2], load(&soa.vz, i));
+        let vd = _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(dvx, dx), _mm256_mul_pd(dvy, dy)),
+            _mm256_mul_pd(dvz, dz),
+        );
+        let mj = load(&soa.m, i);
+        let fk = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(g, fp), h), inv_r);
+        let mut out = Lane {
+            w: _mm256_mul_pd(s, f),
+            f: fk,
+            inv_r,
+            mj,
+            vd,
+            cr: [zero; 3],
+            d: [dx, dy, dz],
+            r2,
+            fi: [zero; 3],
+            fj: [zero; 3],
+            ei: zero,
+            ej: zero,
+            vs: zero,
+        };
+        if CURL {
+            out.cr = [
+                _mm256_sub_pd(_mm256_mul_pd(dvy, dz), _mm256_mul_pd(dvz, dy)),
+                _mm256_sub_pd(_mm256_mul_pd(dvz, dx), _mm256_mul_pd(dvx, dz)),
+                _mm256_sub_pd(_mm256_mul_pd(dvx, dy), _mm256_mul_pd(dvy, dx)),
+            ];
+        }
+        if FORCE != NONE {
+            let half = set(0.5);
+            let cj = load(&soa.c, i);
+            let pv = if VISC {
+                let v = fo.visc.unwrap_or(super::ViscOwn {
+                    alpha: 0.0,
+                    rho: 0.0,
+                    h: 0.0,
+                    beta_ratio: 0.0,
+                });
+                let (ai, aj) = (set(v.alpha), load(&soa.alpha, i));
+                let mean = _mm256_mul_pd(half, _mm256_add_pd(ai, aj));
+                let aij = if FORCE == SIDE {
+                    let wall = _mm256_cmp_pd::<_CMP_LT_OQ>(aj, zero);
+                    _mm256_blendv_pd(mean, ai, wall)
+                } else {
+                    mean
+                };
+                let hb = set(v.h);
+                let cb = _mm256_mul_pd(half, _mm256_add_pd(set(fo.c), cj));
+                let rhob = _mm256_mul_pd(half, _mm256_add_pd(set(v.rho), load(&soa.rho, i)));
+                let mu = _mm256_div_pd(
+                    _mm256_mul_pd(hb, vd),
+                    _mm256_add_pd(r2, _mm256_mul_pd(_mm256_mul_pd(set(0.01), hb), hb)),
+                );
+                // −α_ij by its sign bit, as the scalar negation.
+                let neg = _mm256_xor_pd(aij, set(-0.0));
+                let num = _mm256_add_pd(
+                    _mm256_mul_pd(_mm256_mul_pd(neg, cb), mu),
+                    _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(set(v.beta_ratio), aij), mu), mu),
+                );
+                let approaching = _mm256_cmp_pd::<_CMP_LT_OQ>(vd, zero);
+                _mm256_and_pd(approaching, _mm256_div_pd(num, rhob))
+            } else {
+                zero
+            };
+            let pt = _mm256_add_pd(_mm256_add_pd(set(fo.pterm), load(&soa.pt, i)), pv);
+            let d = [dx, dy, dz];
+            if FORCE == FLUID {
+                let b = _mm256_mul_pd(pt, fk);
+                let (bi, bj) = (_mm256_mul_pd(mj, b), _mm256_mul_pd(set(fo.m), b));
+                for c in 0..3 {
+                    out.fi[c] = _mm256_mul_pd(bi, d[c]);
+                    out.fj[c] = _mm256_mul_pd(bj, d[c]);
+                }
+                out.ei = _mm256_mul_pd(_mm256_mul_pd(half, bi), vd);
+                out.ej = _mm256_mul_pd(_mm256_mul_pd(half, bj), vd);
+            } else {
+                let sc = _mm256_mul_pd(_mm256_mul_pd(mj, pt), fk);
+                for c in 0..3 {
+                    out.fi[c] = _mm256_mul_pd(sc, d[c]);
+                }
+                let vid = _mm256_add_pd(
+                    _mm256_add_pd(
+                        _mm256_mul_pd(set(fo.v[0]), dx),
+                        _mm256_mul_pd(set(fo.v[1]), dy),
+                    ),
+                    _mm256_mul_pd(set(fo.v[2]), dz),
+                );
+                let wall = _mm256_cmp_pd::<_CMP_EQ_OQ>(load(&soa.conducts, i), zero);
+                out.ei = _mm256_blendv_pd(
+                    _mm256_mul_pd(_mm256_mul_pd(half, sc), vd),
+                    _mm256_mul_pd(sc, vid),
+                    wall,
+                );
+            }
+            let w = _mm256_min_pd(_mm256_mul_pd(vd, inv_r), zero);
+            out.vs = _mm256_sub_pd(
+                _mm256_add_pd(set(fo.c), cj),
+                _mm256_mul_pd(set(fo.beta_sig), w),
+            );
+        }
+        out
+    }
+
+    /// Stores whole groups of four: the arrays asked for hold the list's length rounded up.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn terms<
+        const CURL: bool,
+        const GEO: bool,
+        const FORCE: u8,
+        const VISC: bool,
+    >(
+        (kc, xi, vi, fo, list, soa, out): Query,
+    ) {
+        let set = |v: f64| _mm256_set1_pd(v);
+        let b = [set(xi[0]), set(xi[1]), set(xi[2])];
+        let bv = [set(vi[0]), set(vi[1]), set(vi[2])];
+        let n = list.len();
+        let mut k = 0usize;
+        while k < n {
+            let l = lane::<CURL, FORCE, VISC>(kc, b, bv, &fo, slots(list, k), soa);
+            let store = |dst: &mut Vec<f64>, v: __m256d| {
+                debug_assert!(dst.len() >= k + 4);
+                _mm256_storeu_pd(dst.as_mut_ptr().add(k), v)
+            };
+            store(&mut out.w, l.w);
+            store(&mut out.inv_r, l.inv_r);
+            store(&mut out.m, l.mj);
+            store(&mut out.vd, l.vd);
+            if CURL {
+                for (dst, v) in out.cr.iter_mut().zip(l.cr) {
+                    store(dst, v);
+                }
+            }
+            if GEO {
+                for (dst, v) in out.d.iter_mut().zip(l.d) {
+                    store(dst, v);
+                }
+                store(&mut out.r2, l.r2);
+            }
+            if FORCE != NONE {
+                for (dst, v) in out.fi.iter_mut().zip(l.fi) {
+                    store(dst, v);
+                }
+                if FORCE == FLUID {
+                    for (dst, v) in out.fj.iter_mut().zip(l.fj) {
+                        store(dst, v);
+                    }
+                    store(&mut out.ej, l.ej);
+                }
+                store(&mut out.ei, l.ei);
+                store(&mut out.vs, l.vs);
+            }
+            store(&mut out.f, l.f);
+            k += 4;
+        }
+    }
+
+    /// Lanes below `rem` (all for rem ≥ 4), as a mask of whole lanes.
+    #[inline(always)]
+    unsafe fn valid(rem: usize) -> __m256d {
+        let iota = _mm256_setr_epi64x(0, 1, 2, 3);
+        _mm256_castsi256_pd(_mm256_cmpgt_epi64(
+            _mm256_set1_epi64x(rem.min(4) as i64),
+            iota,
+        ))
+    }
+
+    /// [`super::sweep`] of a non-empty list: `x86::sweep`'s sums, i's in two halves of four
+    /// lanes (entries 8g..8g+4 in the low half, 8g+4..8g+8 in the high one), j's (FLUID) slot
+    /// by slot in the order of the list.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn sweep<const FORCE: u8, const VISC: bool>(
+        (kc, xi, vi, fo, list, soa): SweepQuery,
+        own: &mut Own8,
+        part: &mut [UAcc],
+        start: usize,
+    ) {
+        let set = |v: f64| _mm256_set1_pd(v);
+        let zero = set(0.0);
+        let b = [set(xi[0]), set(xi[1]), set(xi[2])];
+        let bv = [set(vi[0]), set(vi[1]), set(vi[2])];
+        let mi = set(fo.m);
+        let ld = |a: &[f64; 8]| {
+            [
+                _mm256_loadu_pd(a.as_ptr()),
+                _mm256_loadu_pd(a.as_ptr().add(4)),
+            ]
+        };
+        let (mut nd, mut div, mut de, mut vs) =
+            (ld(&own.nd), ld(&own.div), ld(&own.dedt), ld(&own.vsig));
+        let mut acc = [ld(&own.acc[0]), ld(&own.acc[1]), ld(&own.acc[2])];
+        let n = list.len();
+        let mut k = 0usize;
+        while k < n {
+            let half = (k >> 2) & 1;
+            let m = valid(n - k);
+            let l = lane::<false, FORCE, VISC>(kc, b, bv, &fo, slots(list, k), soa);
+            // The force terms where r² ≠ 0 (`!=`: true for a NaN too).
+            let nz = _mm256_and_pd(m, _mm256_cmp_pd::<_CMP_NEQ_UQ>(l.r2, zero));
+            let h = half;
+            nd[h] = _mm256_blendv_pd(nd[h], _mm256_add_pd(nd[h], l.w), m);
+            let dv = if FORCE == FLUID {
+                _mm256_mul_pd(l.mj, _mm256_mul_pd(l.f, l.vd))
+            } else {
+                _mm256_mul_pd(_mm256_mul_pd(l.mj, l.f), l.vd)
+            };
+            div[h] = _mm256_blendv_pd(div[h], _mm256_add_pd(div[h], dv), m);
+            for c in 0..3 {
+                acc[c][h] = _mm256_blendv_pd(acc[c][h], _mm256_sub_pd(acc[c][h], l.fi[c]), nz);
+            }
+            de[h] = _mm256_blendv_pd(de[h], _mm256_add_pd(de[h], l.ei), nz);
+            vs[h] = _mm256_blendv_pd(vs[h], _mm256_max_pd(l.vs, vs[h]), nz);
+            if FORCE == FLUID {
+                // j's halves (`UAcc::fluid_density`, `FAcc::fluid_terms`), as the eight-lane
+                // rows: sums, v_sig the larger (MAX: the row's where greater), r² = 0 density
+                // terms and the count only.
+                let dj = _mm256_mul_pd(mi, _mm256_mul_pd(l.f, l.vd));
+                let st = |v: __m256d| {
+                    let mut a = [0.0f64; 4];
+                    _mm256_storeu_pd(a.as_mut_ptr(), v);
+                    a
+                };
+                let (w, dj, ej, vsj) = (st(l.w), st(dj), st(l.ej), st(l.vs));
+                let fj = [st(l.fj[0]), st(l.fj[1]), st(l.fj[2])];
+                let nzb = _mm256_movemask_pd(nz);
+                for j in 0..(n - k).min(4) {
+                    let t = *list.get_unchecked(k + j) as usize - start;
+                    assert!(t < part.len(), "pair slot outside the block's window");
+                    let p = part.get_unchecked_mut(t);
+                    p.nd += w[j];
+                    p.div += dj[j];
+                    p.nn += 1.0;
+                    if nzb >> j & 1 == 1 {
+                        for c in 0..3 {
+                            p.acc[c] += fj[c][j];
+                        }
+                        p.dedt += ej[j];
+                        p.vsig = if vsj[j] > p.vsig { vsj[j] } else { p.vsig };
+                    }
+                }
+            }
+            k += 4;
+        }
+        let st = |a: &mut [f64; 8], v: [__m256d; 2]| {
+            _mm256_storeu_pd(a.as_mut_ptr(), v[0]);
+            _mm256_storeu_pd(a.as_mut_ptr().add(4), v[1]);
+        };
         st(&mut own.nd, nd);
         st(&mut own.div, div);
         st(&mut own.dedt, de);
