@@ -51,7 +51,8 @@ enum Command {
     },
     /// Print a shipped scene as TOML (the default without NAME).
     Scene {
-        /// One of: paper, improved, paper-inviscid, free-expansion, tube-gas, thin-film.
+        /// One of: paper, improved, paper-inviscid, free-expansion, tube-gas, thin-film,
+        /// high-pressure.
         name: Option<String>,
     },
     /// Run the verification cases of SPEC §6 and write DIR/verify.json.

@@ -131,6 +131,7 @@ fn shipped_scenes_pass_the_check() {
         "free-expansion",
         "tube-gas",
         "thin-film",
+        "high-pressure",
     ] {
         let (status, toml, stderr) =
             CouplerProc::run(&["scene", name], &s.dir, &format!("scene-{name}"), LIMIT);
@@ -168,7 +169,7 @@ fn shipped_scenes_pass_the_check() {
     assert_eq!(status.code(), Some(2));
     assert_eq!(
         stderr,
-        "coupler: no shipped scene 'nosuch'; choose one of paper, improved, paper-inviscid, free-expansion, tube-gas, thin-film\n"
+        "coupler: no shipped scene 'nosuch'; choose one of paper, improved, paper-inviscid, free-expansion, tube-gas, thin-film, high-pressure\n"
     );
     let missing = s.path("missing.toml");
     let (status, _, stderr) = CouplerProc::run(
