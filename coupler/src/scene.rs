@@ -21,7 +21,10 @@ pub const SHIPPED: &[(&str, &str)] = &[
     ),
     ("tube-gas", include_str!("../scenes/tube-gas.toml")),
     ("thin-film", include_str!("../scenes/thin-film.toml")),
-    ("high-pressure", include_str!("../scenes/high-pressure.toml")),
+    (
+        "high-pressure",
+        include_str!("../scenes/high-pressure.toml"),
+    ),
 ];
 
 /// The source of a shipped scene by name.

@@ -1504,92 +1504,146 @@ mod avx2 {
         ))
     }
 
+    /// Four of i's eight lanes of the one sweep's sums.
+    struct Half {
+        nd: __m256d,
+        div: __m256d,
+        de: __m256d,
+        vs: __m256d,
+        acc: [__m256d; 3],
+    }
+
+    impl Half {
+        #[inline(always)]
+        unsafe fn load(own: &Own8, at: usize) -> Half {
+            let ld = |a: &[f64; 8]| _mm256_loadu_pd(a.as_ptr().add(at));
+            Half {
+                nd: ld(&own.nd),
+                div: ld(&own.div),
+                de: ld(&own.dedt),
+                vs: ld(&own.vsig),
+                acc: [ld(&own.acc[0]), ld(&own.acc[1]), ld(&own.acc[2])],
+            }
+        }
+
+        #[inline(always)]
+        unsafe fn store(&self, own: &mut Own8, at: usize) {
+            let st = |a: &mut [f64; 8], v: __m256d| _mm256_storeu_pd(a.as_mut_ptr().add(at), v);
+            st(&mut own.nd, self.nd);
+            st(&mut own.div, self.div);
+            st(&mut own.dedt, self.de);
+            st(&mut own.vsig, self.vs);
+            for c in 0..3 {
+                st(&mut own.acc[c], self.acc[c]);
+            }
+        }
+    }
+
+    /// Entries `k..k+4` of the list into `hf` (and j's halves into `part`); `TAIL`: fewer than
+    /// four are left, the lanes past the end keep their sums.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    unsafe fn group<const FORCE: u8, const VISC: bool, const TAIL: bool>(
+        (kc, _, _, fo, list, soa): SweepQuery,
+        b: [__m256d; 3],
+        bv: [__m256d; 3],
+        hf: &mut Half,
+        part: &mut [UAcc],
+        start: usize,
+        k: usize,
+    ) {
+        let zero = _mm256_setzero_pd();
+        let n = list.len();
+        let l = lane::<false, FORCE, VISC>(kc, b, bv, &fo, slots(list, k), soa);
+        // The force terms where r² ≠ 0 (`!=`: true for a NaN too).
+        let nzr = _mm256_cmp_pd::<_CMP_NEQ_UQ>(l.r2, zero);
+        let (m, nz) = if TAIL {
+            let m = valid(n - k);
+            (m, _mm256_and_pd(m, nzr))
+        } else {
+            (zero, nzr)
+        };
+        let dv = if FORCE == FLUID {
+            _mm256_mul_pd(l.mj, _mm256_mul_pd(l.f, l.vd))
+        } else {
+            _mm256_mul_pd(_mm256_mul_pd(l.mj, l.f), l.vd)
+        };
+        let (nd, div) = (_mm256_add_pd(hf.nd, l.w), _mm256_add_pd(hf.div, dv));
+        if TAIL {
+            hf.nd = _mm256_blendv_pd(hf.nd, nd, m);
+            hf.div = _mm256_blendv_pd(hf.div, div, m);
+        } else {
+            hf.nd = nd;
+            hf.div = div;
+        }
+        for c in 0..3 {
+            hf.acc[c] = _mm256_blendv_pd(hf.acc[c], _mm256_sub_pd(hf.acc[c], l.fi[c]), nz);
+        }
+        hf.de = _mm256_blendv_pd(hf.de, _mm256_add_pd(hf.de, l.ei), nz);
+        hf.vs = _mm256_blendv_pd(hf.vs, _mm256_max_pd(l.vs, hf.vs), nz);
+        if FORCE == FLUID {
+            // j's halves (`UAcc::fluid_density`, `FAcc::fluid_terms`), as the eight-lane rows:
+            // sums, v_sig the larger (MAX: the row's where greater), r² = 0 density terms and
+            // the count only.
+            let dj = _mm256_mul_pd(_mm256_set1_pd(fo.m), _mm256_mul_pd(l.f, l.vd));
+            let st = |v: __m256d| {
+                let mut a = [0.0f64; 4];
+                _mm256_storeu_pd(a.as_mut_ptr(), v);
+                a
+            };
+            let (w, dj, ej, vsj) = (st(l.w), st(dj), st(l.ej), st(l.vs));
+            let fj = [st(l.fj[0]), st(l.fj[1]), st(l.fj[2])];
+            let nzb = _mm256_movemask_pd(nz);
+            for j in 0..(n - k).min(4) {
+                let t = *list.get_unchecked(k + j) as usize - start;
+                assert!(t < part.len(), "pair slot outside the block's window");
+                let p = part.get_unchecked_mut(t);
+                p.nd += w[j];
+                p.div += dj[j];
+                p.nn += 1.0;
+                if nzb >> j & 1 == 1 {
+                    for c in 0..3 {
+                        p.acc[c] += fj[c][j];
+                    }
+                    p.dedt += ej[j];
+                    p.vsig = if vsj[j] > p.vsig { vsj[j] } else { p.vsig };
+                }
+            }
+        }
+    }
+
     /// [`super::sweep`] of a non-empty list: `x86::sweep`'s sums, i's in two halves of four
-    /// lanes (entries 8g..8g+4 in the low half, 8g+4..8g+8 in the high one), j's (FLUID) slot
-    /// by slot in the order of the list.
+    /// lanes (entries 8g..8g+4 in the low half, 8g+4..8g+8 in the high one: two sets of
+    /// registers, so no lane is chosen at run time), j's (FLUID) slot by slot in list order.
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn sweep<const FORCE: u8, const VISC: bool>(
-        (kc, xi, vi, fo, list, soa): SweepQuery,
+        q: SweepQuery,
         own: &mut Own8,
         part: &mut [UAcc],
         start: usize,
     ) {
+        let (_, xi, vi, _, list, _) = q;
         let set = |v: f64| _mm256_set1_pd(v);
-        let zero = set(0.0);
         let b = [set(xi[0]), set(xi[1]), set(xi[2])];
         let bv = [set(vi[0]), set(vi[1]), set(vi[2])];
-        let mi = set(fo.m);
-        let ld = |a: &[f64; 8]| {
-            [
-                _mm256_loadu_pd(a.as_ptr()),
-                _mm256_loadu_pd(a.as_ptr().add(4)),
-            ]
-        };
-        let (mut nd, mut div, mut de, mut vs) =
-            (ld(&own.nd), ld(&own.div), ld(&own.dedt), ld(&own.vsig));
-        let mut acc = [ld(&own.acc[0]), ld(&own.acc[1]), ld(&own.acc[2])];
+        let (mut lo, mut hi) = (Half::load(own, 0), Half::load(own, 4));
         let n = list.len();
         let mut k = 0usize;
-        while k < n {
-            let half = (k >> 2) & 1;
-            let m = valid(n - k);
-            let l = lane::<false, FORCE, VISC>(kc, b, bv, &fo, slots(list, k), soa);
-            // The force terms where r² ≠ 0 (`!=`: true for a NaN too).
-            let nz = _mm256_and_pd(m, _mm256_cmp_pd::<_CMP_NEQ_UQ>(l.r2, zero));
-            let h = half;
-            nd[h] = _mm256_blendv_pd(nd[h], _mm256_add_pd(nd[h], l.w), m);
-            let dv = if FORCE == FLUID {
-                _mm256_mul_pd(l.mj, _mm256_mul_pd(l.f, l.vd))
-            } else {
-                _mm256_mul_pd(_mm256_mul_pd(l.mj, l.f), l.vd)
-            };
-            div[h] = _mm256_blendv_pd(div[h], _mm256_add_pd(div[h], dv), m);
-            for c in 0..3 {
-                acc[c][h] = _mm256_blendv_pd(acc[c][h], _mm256_sub_pd(acc[c][h], l.fi[c]), nz);
-            }
-            de[h] = _mm256_blendv_pd(de[h], _mm256_add_pd(de[h], l.ei), nz);
-            vs[h] = _mm256_blendv_pd(vs[h], _mm256_max_pd(l.vs, vs[h]), nz);
-            if FORCE == FLUID {
-                // j's halves (`UAcc::fluid_density`, `FAcc::fluid_terms`), as the eight-lane
-                // rows: sums, v_sig the larger (MAX: the row's where greater), r² = 0 density
-                // terms and the count only.
-                let dj = _mm256_mul_pd(mi, _mm256_mul_pd(l.f, l.vd));
-                let st = |v: __m256d| {
-                    let mut a = [0.0f64; 4];
-                    _mm256_storeu_pd(a.as_mut_ptr(), v);
-                    a
-                };
-                let (w, dj, ej, vsj) = (st(l.w), st(dj), st(l.ej), st(l.vs));
-                let fj = [st(l.fj[0]), st(l.fj[1]), st(l.fj[2])];
-                let nzb = _mm256_movemask_pd(nz);
-                for j in 0..(n - k).min(4) {
-                    let t = *list.get_unchecked(k + j) as usize - start;
-                    assert!(t < part.len(), "pair slot outside the block's window");
-                    let p = part.get_unchecked_mut(t);
-                    p.nd += w[j];
-                    p.div += dj[j];
-                    p.nn += 1.0;
-                    if nzb >> j & 1 == 1 {
-                        for c in 0..3 {
-                            p.acc[c] += fj[c][j];
-                        }
-                        p.dedt += ej[j];
-                        p.vsig = if vsj[j] > p.vsig { vsj[j] } else { p.vsig };
-                    }
-                }
-            }
-            k += 4;
+        while k + 8 <= n {
+            group::<FORCE, VISC, false>(q, b, bv, &mut lo, part, start, k);
+            group::<FORCE, VISC, false>(q, b, bv, &mut hi, part, start, k + 4);
+            k += 8;
         }
-        let st = |a: &mut [f64; 8], v: [__m256d; 2]| {
-            _mm256_storeu_pd(a.as_mut_ptr(), v[0]);
-            _mm256_storeu_pd(a.as_mut_ptr().add(4), v[1]);
-        };
-        st(&mut own.nd, nd);
-        st(&mut own.div, div);
-        st(&mut own.dedt, de);
-        st(&mut own.vsig, vs);
-        for c in 0..3 {
-            st(&mut own.acc[c], acc[c]);
+        match n - k {
+            0 => {}
+            1..=3 => group::<FORCE, VISC, true>(q, b, bv, &mut lo, part, start, k),
+            4 => group::<FORCE, VISC, false>(q, b, bv, &mut lo, part, start, k),
+            _ => {
+                group::<FORCE, VISC, false>(q, b, bv, &mut lo, part, start, k);
+                group::<FORCE, VISC, true>(q, b, bv, &mut hi, part, start, k + 4);
+            }
         }
+        lo.store(own, 0);
+        hi.store(own, 4);
     }
 }
