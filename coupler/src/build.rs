@@ -277,21 +277,18 @@ fn tube_lattice(tank: &Aabb, n: usize, dx: f64, radius: f64, length: f64) -> Vec
 /// the scene's film (the worst case, `contact::penalty_step`), as the run's plan predicts it
 /// from the built structure; None without a tube.
 pub fn penalty_reduced_mass(scene: &Scene) -> Result<Option<f64>, String> {
-    use crate::contact::penalty_step::{lumped_node_masses, reduced_mass};
     if !scene.tube.enabled {
         return Ok(None);
     }
     let mesh = tube_mesh(scene)?;
-    let lightest = lumped_node_masses(
-        &mesh.positions,
-        &mesh.triangles,
-        &mesh.fixed,
-        scene.film.thickness,
-        scene.film.density,
-    )
-    .into_iter()
-    .fold(f64::INFINITY, f64::min);
-    Ok(Some(reduced_mass(scene.derived().particle_mass, lightest)))
+    let f = &scene.film;
+    let m_p = scene.derived().particle_mass;
+    Ok(Some(crate::contact::penalty_step::mesh_reduced_mass(
+        &mesh,
+        f.thickness,
+        f.density,
+        m_p,
+    )))
 }
 
 fn tube_mesh(scene: &Scene) -> Result<TriMesh, String> {

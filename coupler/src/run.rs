@@ -247,12 +247,12 @@ pub fn run(
     summary
 }
 
-/// The plan's lines for the time-step control (`run.dt_scale`) and `run.end_time`.
-fn time_step_plan(scene: &Scene, steps: u64) -> Vec<String> {
+/// The plan's lines for the time-step control (`run.dt_scale`) and `run.end_time`; `mu` the
+/// penalty's reduced mass against the film (None without one).
+fn time_step_plan(scene: &Scene, steps: u64, mu: Option<f64>) -> Vec<String> {
     let r = &scene.run;
     let mut lines = Vec::new();
     if let Some(s) = r.dt_scale {
-        let mu = build::penalty_reduced_mass(scene).ok().flatten();
         lines.push(match mu {
             Some(mu) => {
                 let limit = penalty_step::stable_dt(mu, scene.contact.penalty);
@@ -358,8 +358,14 @@ fn run_inner(
     summary.tube_volume = built.tube_volume;
     let steps = opts.steps.unwrap_or(scene.run.steps);
     let dt = scene.run.dt;
+    // The penalty oscillator's reduced mass: a particle against the lightest film node (the
+    // prediction `Scene::parse` resolved `run.dt_scale` with).
+    let penalty_mu = built
+        .structure
+        .as_ref()
+        .map(|st| penalty_step::film_reduced_mass(st, built.derived.particle_mass));
     let mut plan = Vec::new();
-    plan.extend(time_step_plan(scene, steps));
+    plan.extend(time_step_plan(scene, steps, penalty_mu));
     plan.extend(tube_gas_plan(scene, &built));
 
     // Participants: structure first (its mesh is authoritative for the contact search).
@@ -454,10 +460,7 @@ fn run_inner(
         plan.extend(r.plan.iter().map(|l| format!("structure: {l}")));
         let m = built.derived.particle_mass;
         let eps = scene.contact.penalty;
-        let mu = match &built.structure {
-            Some(st) => penalty_step::film_reduced_mass(st, m),
-            None => m,
-        };
+        let mu = penalty_mu.unwrap_or(m);
         summary.stable_dt_penalty = penalty_step::stable_dt(mu, eps);
         plan.push(format!(
             "contact: penalty ε = {eps} N/m against reduced mass μ = {mu:.3e} kg (particle {m:.3e} kg, lightest film node): stable coupling dt √(μ/ε) = {:.3e} s vs dt {dt:.3e} s (ω dt = {:.2}; one-sided contact: ≤ 1 keeps an impact within 1.5 % of elastic, beyond √2 it gains without bound)",

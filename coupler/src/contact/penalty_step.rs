@@ -106,12 +106,22 @@ pub fn lumped_node_masses(
 /// `st`: the worst case, a contact at a node (inside a face the target is heavier,
 /// [`target_mass`]).
 pub fn film_reduced_mass(st: &protocol::setup::StructureSetup, m_p: f64) -> f64 {
+    mesh_reduced_mass(&st.mesh, st.material.thickness, st.material.density, m_p)
+}
+
+/// [`film_reduced_mass`] of a film `mesh` of `thickness` and `density`.
+pub fn mesh_reduced_mass(
+    mesh: &protocol::geometry::TriMesh,
+    thickness: f64,
+    density: f64,
+    m_p: f64,
+) -> f64 {
     let masses = lumped_node_masses(
-        &st.mesh.positions,
-        &st.mesh.triangles,
-        &st.mesh.fixed,
-        st.material.thickness,
-        st.material.density,
+        &mesh.positions,
+        &mesh.triangles,
+        &mesh.fixed,
+        thickness,
+        density,
     );
     reduced_mass(m_p, masses.iter().copied().fold(f64::INFINITY, f64::min))
 }
