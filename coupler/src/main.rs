@@ -21,7 +21,8 @@ struct Cli {
 enum Command {
     /// Run a scene (default: the paper's tank-and-tube example, built in).
     Run {
-        /// Scene file (TOML); `coupler scene` prints the default to start from.
+        /// Scene file (TOML), or the name of a shipped scene where no such file exists
+        /// (`coupler scene NAME` prints it to start from).
         scene: Option<PathBuf>,
         /// Output folder (default: a new folder runs/<scene>-<timestamp>).
         #[arg(long)]
@@ -154,8 +155,21 @@ fn main() -> ExitCode {
             let (src, file) = match &scene {
                 Some(p) => match std::fs::read_to_string(p) {
                     Ok(s) => (s, p.display().to_string()),
+                    // A file wins; otherwise a shipped scene of that name.
+                    Err(_) if !p.exists() && scene::shipped(&p.to_string_lossy()).is_some() => {
+                        let name = p.to_string_lossy();
+                        (
+                            scene::shipped(&name).unwrap_or_default().to_string(),
+                            format!("<shipped scene {name}>"),
+                        )
+                    }
                     Err(e) => {
-                        eprintln!("coupler: cannot read the scene file {}: {e}", p.display());
+                        let names: Vec<&str> = scene::SHIPPED.iter().map(|(n, _)| *n).collect();
+                        eprintln!(
+                            "coupler: cannot read the scene file {}: {e} (nor is it a shipped scene: {})",
+                            p.display(),
+                            names.join(", ")
+                        );
                         return ExitCode::from(2);
                     }
                 },

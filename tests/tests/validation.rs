@@ -182,10 +182,15 @@ fn shipped_scenes_pass_the_check() {
     assert_eq!(
         stderr,
         format!(
-            "coupler: cannot read the scene file {}: No such file or directory (os error 2)\n",
+            "coupler: cannot read the scene file {}: No such file or directory (os error 2) (nor is it a shipped scene: paper, improved, paper-inviscid, free-expansion, tube-gas, thin-film, high-pressure)\n",
             missing.display()
         )
     );
+    // Where no such file exists, a shipped scene's name runs that scene.
+    let (status, stdout, stderr) =
+        CouplerProc::run(&["run", "thin-film", "--check"], &s.dir, "by-name", LIMIT);
+    assert!(status.success(), "{stderr}");
+    assert!(stdout.starts_with("scene 'thin-film' is valid"), "{stdout}");
 }
 
 /// `coupler scene | head -c0` and `coupler run --check | head -c0`: the reader has closed the
