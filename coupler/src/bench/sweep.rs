@@ -374,15 +374,10 @@ fn paper(quick: bool) -> Vec<Config> {
 /// 0.25) by the final mean pressure; the energy drift is in the row too.
 fn pressure(quick: bool) -> Vec<Config> {
     let t_end = if quick { 0.1e-3 } else { 3e-3 };
-    let base = [
-        "gas.pressure=1e7",
-        "contact.penetration_budget=5e-3",
-        "contact.hold_crossed=true",
-        "film.self_contact=1.5e-3",
-        "contact.swept_guard=true",
-    ];
+    let base = crate::stress::folded_overrides(100.0);
+    let base_refs: Vec<&str> = base.iter().map(|o| o.as_str()).collect();
     let scaled = |label: &str, scale: f64| {
-        let mut ov: Vec<String> = base.iter().map(|o| o.to_string()).collect();
+        let mut ov = base.clone();
         ov.push(format!("run.dt_scale={scale:e}"));
         ov.push(format!("run.end_time={t_end:e}"));
         let refs: Vec<&str> = ov.iter().map(|o| o.as_str()).collect();
@@ -397,7 +392,7 @@ fn pressure(quick: bool) -> Vec<Config> {
             "pressure",
             "pressure 100× fixed dt",
             "paper",
-            &base,
+            &base_refs,
             dt,
             t_end,
             "in-process",

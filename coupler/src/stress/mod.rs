@@ -149,6 +149,19 @@ pub fn penalty_oscillator(overrides: &[String], dt: Option<f64>) -> Option<[f64;
     Some([m_p, m_node, mu, eps, dt * (eps / mu).sqrt()])
 }
 
+/// The paper scene at `r` × its tank pressure with the settings that hold heavy particles and
+/// the folds they make (axis `pressure-ratio-folded`): the penalty to a penetration budget,
+/// crossed particles held, film self-contact, the swept guard.
+pub fn folded_overrides(r: f64) -> Vec<String> {
+    vec![
+        format!("gas.pressure={:e}", 1e5 * r),
+        format!("contact.penetration_budget={PRESSURE_AXIS_BUDGET:e}"),
+        "contact.hold_crossed=true".into(),
+        "film.self_contact=1.5e-3".into(),
+        "contact.swept_guard=true".into(),
+    ]
+}
+
 struct AxisPlan {
     unit: &'static str,
     direction: &'static str,
@@ -228,19 +241,7 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
             },
             bisect: if quick { 0 } else { 2 },
             past_failure: false,
-            make: Box::new(move |r| {
-                paper(
-                    "pressure-ratio-folded",
-                    steps,
-                    vec![
-                        format!("gas.pressure={:e}", 1e5 * r),
-                        format!("contact.penetration_budget={PRESSURE_AXIS_BUDGET:e}"),
-                        "contact.hold_crossed=true".into(),
-                        "film.self_contact=1.5e-3".into(),
-                        "contact.swept_guard=true".into(),
-                    ],
-                )
-            }),
+            make: Box::new(move |r| paper("pressure-ratio-folded", steps, folded_overrides(r))),
         },
         "pressure-ratio-controlled" => AxisPlan {
             unit: "× 100 kPa",
@@ -254,19 +255,13 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
             past_failure: false,
             make: Box::new(move |r| {
                 // steps 0: the scene's, ⌈end_time/dt⌉ for the step the control picks.
-                paper(
-                    "pressure-ratio-controlled",
-                    0,
-                    vec![
-                        format!("gas.pressure={:e}", 1e5 * r),
-                        format!("contact.penetration_budget={PRESSURE_AXIS_BUDGET:e}"),
-                        "contact.hold_crossed=true".into(),
-                        "film.self_contact=1.5e-3".into(),
-                        "contact.swept_guard=true".into(),
-                        "run.dt_scale=0.5".into(),
-                        format!("run.end_time={:e}", if quick { 1e-4 } else { 3e-3 }),
-                    ],
-                )
+                let mut o = folded_overrides(r);
+                o.push("run.dt_scale=0.5".into());
+                o.push(format!(
+                    "run.end_time={:e}",
+                    if quick { 1e-4 } else { 3e-3 }
+                ));
+                paper("pressure-ratio-controlled", 0, o)
             }),
         },
         "tube-gas" => AxisPlan {
