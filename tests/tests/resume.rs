@@ -1,7 +1,8 @@
 //! `coupler resume`: a run continued from its checkpoint ends bit for bit where the
 //! uninterrupted run ends (summary.json state_hash, mass_final, energy_final; history.csv row
 //! for row), through processes and in-process, also after the coupler was killed (-9) at a
-//! random time; resuming a folder without a (valid) checkpoint is a clear error.
+//! random time, and with a step the scene resolved (`run.dt_scale`); resuming a folder without a
+//! (valid) checkpoint is a clear error.
 
 use fsi_tests::harness::Watchdog;
 use fsi_tests::real::{
@@ -304,4 +305,25 @@ fn a_resumed_run_keeps_the_particles_it_held() {
     assert!(held > 0.0, "no particle was held in the run");
     let (sa, sb) = (read_summary(Path::new(a)), read_summary(Path::new(b)));
     assert_eq!(sa["crossed_particles"], sb["crossed_particles"]);
+}
+
+/// A run whose step follows the penalty (`run.dt_scale`, `run.end_time`: the shipped
+/// `high-pressure` scene) resumes to the same bits: the checkpoint's copy of the scene gives
+/// the same step and steps.
+#[test]
+fn a_resumed_run_keeps_the_step_its_scene_resolved() {
+    let _dog = Watchdog::new("resume-dt-scale", Duration::from_secs(120));
+    let s = Scratch::new("resume-dt-scale");
+    let (a, b) = (s.path("A"), s.path("B"));
+    let (a, b) = (a.to_str().unwrap(), b.to_str().unwrap());
+    let mode = ["--in-process"];
+    run_scene(&s, "high-pressure", a, "300", &mode, "A");
+    run_scene(&s, "high-pressure", b, "200", &mode, "B");
+    run_ok(&["resume", b, "--steps", "300"], &s, "resume");
+    assert_same_run(Path::new(a), Path::new(b));
+    let dt = read_summary(Path::new(b))["dt"].as_f64().unwrap();
+    assert!(
+        dt > 2.9e-7 && dt < 2.91e-7,
+        "the step dt_scale resolved: {dt}"
+    );
 }
