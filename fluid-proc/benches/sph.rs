@@ -13,6 +13,9 @@
 //! would give if they were all ours (updates/CPU-s × threads). `SPH_CPU=N` scales the counts.
 //! `SPH_SCALAR=1` runs the pair passes' scalar inner loops where the CPU has AVX-512.
 //! `SPH_ONLY=threads` compares one and two threads over box sizes (where a pool stops paying).
+//! The paper scheme (fixed h) keeps its pair lists while no particle moves more than half a
+//! skin: re-evaluating the resting box measures evaluations between two builds; the
+//! `_fresh_lists` cases (and "lists built afresh") build them at every evaluation.
 
 use criterion::{Criterion, Throughput};
 use fluid::setup::Integrator;
@@ -51,7 +54,15 @@ fn throughput(c: &mut Criterion) {
                     threads.to_string()
                 }
             );
-            g.bench_function(label, |b| b.iter(|| black_box(s.reevaluate().unwrap())));
+            g.bench_function(&label, |b| b.iter(|| black_box(s.reevaluate().unwrap())));
+            if matches!(choice, SchemeChoice::Paper) {
+                // Fixed h keeps its pair lists while the particles stay within a skin (the
+                // evaluations above, at rest); here built afresh at every evaluation.
+                s.ws.fresh_lists = true;
+                g.bench_function(format!("{label}_fresh_lists"), |b| {
+                    b.iter(|| black_box(s.reevaluate().unwrap()))
+                });
+            }
         }
     }
     g.finish();
@@ -148,16 +159,27 @@ fn cpu_report(scale: u32) {
             let mut s = box_solver(choice, threads);
             let n = s.run.cur.len() as f64;
             let reps = 5 * scale;
-            let (cpu, wall) = measure(reps, || black_box(s.reevaluate().unwrap()));
-            let per_cpu_s = n * reps as f64 / cpu;
-            println!(
-                "{name:8} {} particles, {threads} thread(s): {:.3e} updates/CPU-s, {:.3e} updates/s on {threads} free core(s) (CPU {:.1} ms/eval; wall {:.1} ms/eval)",
-                n,
-                per_cpu_s,
-                per_cpu_s * threads as f64,
-                cpu / reps as f64 * 1e3,
-                wall / reps as f64 * 1e3
-            );
+            // Fixed h: with the pair lists kept (as between their builds in a run), then
+            // built afresh at every evaluation.
+            let modes: &[bool] = match choice {
+                SchemeChoice::Paper => &[false, true],
+                _ => &[false],
+            };
+            for &fresh in modes {
+                s.ws.fresh_lists = fresh;
+                let (cpu, wall) = measure(reps, || black_box(s.reevaluate().unwrap()));
+                let per_cpu_s = n * reps as f64 / cpu;
+                println!(
+                    "{name:8} {} particles, {threads} thread(s){}: {:.3e} updates/CPU-s, {:.3e} updates/s on {threads} free core(s) (CPU {:.1} ms/eval; wall {:.1} ms/eval)",
+                    n,
+                    if fresh { ", lists built afresh" } else if modes.len() > 1 { ", lists kept" } else { "" },
+                    per_cpu_s,
+                    per_cpu_s * threads as f64,
+                    cpu / reps as f64 * 1e3,
+                    wall / reps as f64 * 1e3
+                );
+            }
+            s.ws.fresh_lists = false;
             // One step from the evaluated state: the digest checks that a change kept the bits.
             s.advance(&[], &[]).unwrap();
             println!("         digest after one step {:016x}", digest(&s));

@@ -270,6 +270,10 @@ pub struct Workspace {
     /// from the candidates kept while it moves less than a skin (the reference the kept
     /// candidates are tested against: the same bits).
     pub fresh_walls: bool,
+    /// Fixed h: the fluid grid and pair lists built afresh at every evaluation instead of kept
+    /// while the particles move less than a skin (the reference the kept lists are tested
+    /// against: the same pairs, summed in another order).
+    pub fresh_lists: bool,
 }
 
 /// Fixed h and not told to gather: the pair passes.
@@ -282,6 +286,24 @@ impl Workspace {
     /// Number of ghost particles of the last evaluation.
     pub fn ghost_count(&self) -> usize {
         self.ghosts.len()
+    }
+
+    /// Positions at which the kept pair lists were built (empty: none): part of a checkpoint.
+    pub fn lists_at(&self) -> &[[f64; 3]] {
+        &self.pairs.at
+    }
+
+    /// Takes the kept lists' build positions from a checkpoint: the next evaluation builds
+    /// the grid and lists from them (as the run that wrote the checkpoint had them) if they
+    /// still hold.
+    pub fn restore_lists_at(&mut self, at: Vec<[f64; 3]>) {
+        self.pairs.at = at;
+        self.pairs.stale = true;
+    }
+
+    /// Number of times the kept pair lists were built.
+    pub fn list_builds(&self) -> u64 {
+        self.pairs.builds
     }
 }
 
@@ -408,8 +430,13 @@ fn prepare(
     cell: f64,
 ) {
     let n = stage.len();
-    ws.grid_a.build_cells(&stage.x, cell);
-    ws.grid_a.set_cell_max(&stage.h);
+    if pairs_on(phys, ws) {
+        // Kept with the pair lists while the particles stay within their skin.
+        pairs::fluid_grid(phys, ws, stage, cell);
+    } else {
+        ws.grid_a.build_cells(&stage.x, cell);
+        ws.grid_a.set_cell_max(&stage.h);
+    }
     // The pair passes extrapolate the walls from the fluid's own wall lists (pairs::prepare).
     if !phys.wall_used.is_empty() && !pairs_on(phys, ws) {
         let hmin = stage.h.iter().cloned().fold(f64::INFINITY, f64::min);

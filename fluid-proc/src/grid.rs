@@ -1,4 +1,5 @@
-//! Cell list for the neighbour search, rebuilt at every evaluation.
+//! Cell list for the neighbour search (rebuilt at every evaluation, except the fixed-h pair
+//! passes', kept with their pair lists while the particles stay within a skin).
 //!
 //! Points are binned into cubic cells of edge ≥ half the search radius and sorted by cell
 //! (counting sort, stable in point order, so the layout — and hence every neighbour sum's order —

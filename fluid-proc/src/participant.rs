@@ -11,6 +11,10 @@ use protocol::participant::{
 };
 use protocol::Role;
 
+/// Layout of the fluid's checkpoint (format, run state, kept pair lists' build positions);
+/// 2 since the pair lists are kept across evaluations (1: the run state alone).
+pub const CHECKPOINT_FORMAT: u32 = 2;
+
 /// The SPH gas solver as a [`Participant`].
 #[derive(Default)]
 pub struct FluidParticipant {
@@ -220,7 +224,9 @@ impl Participant for FluidParticipant {
 
     fn checkpoint(&self) -> Option<Vec<u8>> {
         let s = self.solver.as_ref()?;
-        protocol::codec::encode(&s.run).ok()
+        // The kept pair lists' build positions with the state: a resumed run builds the same
+        // grid and lists from them (same bits as a run without the resume).
+        protocol::codec::encode(&(CHECKPOINT_FORMAT, &s.run, s.ws.lists_at())).ok()
     }
 
     fn restore(&mut self, bytes: &[u8]) -> Result<(), ParticipantError> {
@@ -228,9 +234,22 @@ impl Participant for FluidParticipant {
             .solver
             .as_mut()
             .ok_or_else(|| ParticipantError::Other("restore before setup".into()))?;
-        let run: RunState = protocol::codec::decode(bytes)
-            .map_err(|e| ParticipantError::Other(format!("fluid checkpoint: {e}")))?;
-        if run.cur.len() != s.run.cur.len() || run.eval.acc.len() != s.run.cur.len() {
+        let (format, run, lists_at): (u32, RunState, Vec<[f64; 3]>) =
+            protocol::codec::decode(bytes).map_err(|e| {
+                ParticipantError::Other(format!(
+                    "fluid checkpoint: {e} (this fluid-proc reads format {CHECKPOINT_FORMAT}; one written by another version cannot be resumed)"
+                ))
+            })?;
+        if format != CHECKPOINT_FORMAT {
+            return Err(ParticipantError::Other(format!(
+                "fluid checkpoint: format {format}, this fluid-proc reads format {CHECKPOINT_FORMAT}"
+            )));
+        }
+        let n = s.run.cur.len();
+        if run.cur.len() != n
+            || run.eval.acc.len() != n
+            || !(lists_at.is_empty() || lists_at.len() == n)
+        {
             return Err(ParticipantError::Other(format!(
                 "fluid checkpoint holds {} particles, the setup has {}",
                 run.cur.len(),
@@ -238,6 +257,7 @@ impl Participant for FluidParticipant {
             )));
         }
         s.run = run;
+        s.ws.restore_lists_at(lists_at);
         Ok(())
     }
 }

@@ -61,3 +61,44 @@ fn restore_continues_bit_identically() {
         );
     }
 }
+
+#[test]
+fn restore_builds_the_kept_pair_lists_of_the_interrupted_run() {
+    // The stirred paper tank (up to ≈50 m/s): its particles change cells and its pair lists
+    // (kept while they move less than a skin, summed in the order of their build) are built
+    // again within the first steps. A run restored at step 17 must build its grid and lists
+    // where the interrupted run had built them, not at the restored positions.
+    let mut setup = fluid::verification::paper_tank(Integrator::Rk4);
+    for p in &mut setup.particles {
+        let [x, y, z] = p.position;
+        p.velocity = [
+            -40.0 * y / 0.01 - 30.0 * x / 0.01,
+            40.0 * x / 0.01,
+            -25.0 * (z + 0.013) / 0.01,
+        ];
+    }
+    let dt = setup.dt;
+    let mut a = FluidParticipant::new();
+    a.setup(setup.clone()).unwrap();
+    for n in 0..17 {
+        step(&mut a, n, dt);
+    }
+    let bytes = a.checkpoint().expect("checkpoint supported");
+    for n in 17..30 {
+        step(&mut a, n, dt);
+    }
+    let mut b = FluidParticipant::new();
+    b.setup(setup).unwrap();
+    b.restore(&bytes).unwrap();
+    for n in 17..30 {
+        step(&mut b, n, dt);
+    }
+    let (mut ra, mut rb) = (StateReport::default(), StateReport::default());
+    a.report(None, &mut ra);
+    b.report(None, &mut rb);
+    assert!(
+        common::bits(&ra.positions) == common::bits(&rb.positions)
+            && common::bits(&ra.velocities) == common::bits(&rb.velocities),
+        "the restored run left the interrupted run's bits"
+    );
+}

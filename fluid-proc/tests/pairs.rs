@@ -306,3 +306,57 @@ fn a_reused_workspace_gives_the_bits_of_a_fresh_one() {
         );
     }
 }
+
+#[test]
+fn kept_pair_lists_hold_every_pair_of_a_fresh_search() {
+    // Forty RK4 steps of the stirred tank (up to ≈50 m/s: 2 mm, past half the 0.2 h list
+    // skin) and of a periodic box drifting across its boundary: after every step, the rates
+    // from the kept lists against the same state evaluated with the lists built afresh — the
+    // same pairs (equal neighbour counts) and the same sums to round-off — and the lists were
+    // both kept and built again on the way.
+    let mut drifting = common::periodic_box(8, SchemeChoice::Paper, Integrator::Rk4);
+    let (dx, dt) = (1.0 / 8.0, drifting.dt);
+    for p in &mut drifting.particles {
+        // A drift and a compression wave (∇·v ≠ 0: every rate far from round-off).
+        p.velocity[0] +=
+            dx / (10.0 * dt) + 0.05 * (2.0 * std::f64::consts::PI * p.position[0]).sin();
+    }
+    for setup in [moving_tank(|_| {}), moving_tank(viscous_only), drifting] {
+        let mut kept = Solver::new(&setup).unwrap();
+        let mut fresh = Solver::new(&setup).unwrap();
+        fresh.ws.fresh_lists = true;
+        let builds0 = kept.ws.list_builds();
+        let mut worst: f64 = 0.0;
+        for step in 0..40 {
+            kept.advance(&[], &[]).unwrap();
+            fresh.run.cur = kept.run.cur.clone();
+            fresh.reevaluate().unwrap();
+            let (a, b) = (&kept.run.eval, &fresh.run.eval);
+            assert_eq!(
+                a.neighbours, b.neighbours,
+                "{}: step {step}: the kept lists miss or add pairs",
+                setup.scene
+            );
+            for e in [
+                rel(&flat(&a.acc), &flat(&b.acc)),
+                rel(&a.dedt, &b.dedt),
+                rel(&a.drhodt, &b.drhodt),
+                rel(&a.vsig, &b.vsig),
+            ] {
+                worst = worst.max(e);
+            }
+        }
+        assert!(
+            worst < 1e-12,
+            "{}: kept lists differ by {worst:e}",
+            setup.scene
+        );
+        // Five evaluations a step: kept through most, built again at least once.
+        let builds = kept.ws.list_builds() - builds0;
+        assert!(
+            (1..=100).contains(&builds),
+            "{}: {builds} list builds in 200 evaluations",
+            setup.scene
+        );
+    }
+}

@@ -13,12 +13,17 @@
 //! and replaces P_i + P_j in B by Hu & Adams' (V_i² + V_j²) p̃_ij/(m_i m_j) with the
 //! inter-particle pressure p̃_ij = (ρ_j p_i + ρ_i p_j)/(ρ_i + ρ_j) ([`Rec::pressure_pair`]).
 //!
-//! Determinism: fluid particles are taken in their cell-sorted order (slots of the fluid grid)
-//! in fixed blocks of `block` slots — a function of the particle layout only, never of the
-//! number of threads. A block adds its contributions into its own partial sums, covering its
-//! slots and the `window` slots after them (a pair reaches no farther forward); a particle's
-//! total is the sum of the blocks' partials in block order. The same positions give the same
-//! bits on any number of threads.
+//! Neighbours: each fluid slot keeps the later slots within the support plus a skin
+//! ([`LIST_SKIN`]) of the positions where the fluid grid and these lists were built, and
+//! filters them at every evaluation; grid and lists are built again when a particle has moved
+//! more than half the skin ([`fluid_grid`]). Between builds no cell is searched.
+//!
+//! Determinism: fluid particles are taken in their cell-sorted order (slots of the fluid grid,
+//! built at the lists' build positions) in fixed blocks of `block` slots — a function of those
+//! positions only, never of the number of threads. A block adds its contributions into its
+//! own partial sums, covering its slots and the `window` slots after them (a pair reaches no
+//! farther forward); a particle's total is the sum of the blocks' partials in block order.
+//! The same positions (and build positions) give the same bits on any number of threads.
 
 use super::simd::{self, Rows, Soa, Terms, UAcc};
 use super::*;
@@ -207,6 +212,22 @@ pub(super) struct PairWork {
     /// walls, support bits).
     near: Vec<Near>,
     near_key: Option<(u64, usize, u64)>,
+    /// Fluid pairs kept from evaluation to evaluation (Verlet lists, [`fluid_grid`]): per
+    /// fluid slot of `grid_a`, the later slots within the support plus [`LIST_SKIN`] of the
+    /// positions `at`, where `grid_a` and these lists were built.
+    kept: Vec<Vec<u32>>,
+    /// Positions (by particle) at which `grid_a` and `kept` were built; empty: none yet.
+    pub(super) at: Vec<[f64; 3]>,
+    /// `grid_a` and `kept` were built from `at` for this (list radius bits, cell bits, n).
+    kept_key: Option<(u64, u64, usize)>,
+    /// `at` was set from a checkpoint: `grid_a` and `kept` are built again from it.
+    pub(super) stale: bool,
+    /// `kept` is to be built from `at` in [`prepare`] (the grid was just built).
+    rebuild: bool,
+    /// Sorted positions `at` (the candidate scan of a build).
+    soa_at: Soa,
+    /// Number of builds of `kept` so far (diagnostics).
+    pub(super) builds: u64,
 }
 
 /// The walls (slots of `grid_w`, ascending) within the support plus [`SKIN`] of `at`.
@@ -228,6 +249,46 @@ impl Default for Near {
 /// The skin of the kept wall candidates, in h: a particle that moved less than this since its
 /// walls were found has every wall now within its support among them.
 const SKIN: f64 = 0.2;
+
+/// The skin of the kept fluid pairs, in h: while no particle moved more than half of it since
+/// the lists were built, every pair now within the support is among them.
+pub(super) const LIST_SKIN: f64 = 0.2;
+
+/// The fluid's cell grid for the pair passes: kept with the pair lists built on it while every
+/// particle stays within half of [`LIST_SKIN`] of where it was at the build (`at`), else built
+/// afresh at the current positions (and the lists with it, in [`prepare`]). Whether the lists
+/// are kept is a function of the positions and `at` alone, and `at` goes into the checkpoint
+/// (a resumed run builds the same grid from it): the same bits with or without a resume.
+/// Built at every evaluation with the mirror boundary (its images search the fluid grid at
+/// the current positions) or when told ([`Workspace::fresh_lists`]).
+pub(super) fn fluid_grid(phys: &Physics, ws: &mut Workspace, stage: &Stage, cell: f64) {
+    let n = stage.len();
+    let h = phys.fixed_h.expect("pair passes need a fixed h");
+    let far = (SUPPORT + LIST_SKIN) * h;
+    let key = (far.to_bits(), cell.to_bits(), n);
+    let pw = &mut ws.pairs;
+    let fresh = ws.fresh_lists || (phys.mirror && !ws.mesh_nodes.is_empty());
+    // Moved less than half the skin, less a margin over the rounding of the distance.
+    let lim = 0.5 * LIST_SKIN * h * 0.99;
+    let holds = !fresh
+        && pw.kept_key == Some(key)
+        && pw.at.len() == n
+        && stage.x.iter().zip(&pw.at).all(|(x, a)| {
+            let d = [x[0] - a[0], x[1] - a[1], x[2] - a[2]];
+            d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= lim * lim
+        });
+    if holds && !pw.stale {
+        return;
+    }
+    if !holds {
+        pw.at.clear();
+        pw.at.extend_from_slice(&stage.x);
+    }
+    ws.grid_a.build_cells(&pw.at, cell);
+    pw.kept_key = Some(key);
+    pw.stale = false;
+    pw.rebuild = true;
+}
 
 /// Block size and forward window for `n` fluid slots of `grid`, query radius `radius`.
 fn blocks(grid: &Grid, n: usize, radius: f64) -> (usize, usize) {
@@ -455,10 +516,23 @@ pub(super) fn prepare(
     });
     pw.soa_f.set_records(&pw.recs_f);
     pw.soa_w.set_records(&pw.recs_w);
-    let (block, window) = blocks(&ws.grid_a, n, SUPPORT * h);
-    pw.block = block;
-    pw.window = window;
-    let nb = n.div_ceil(block).max(1);
+    if pw.rebuild {
+        // The kept lists: each slot's later slots within the list radius at `at`.
+        let far = (SUPPORT + LIST_SKIN) * h;
+        let grid_a = &ws.grid_a;
+        pw.soa_at.set_points(&pw.at, &grid_a.order);
+        let (at, soa_at) = (&pw.at, &pw.soa_at);
+        pw.kept.resize_with(n, Vec::new);
+        for_each(pool, &mut pw.kept, |s, list| {
+            let xi = at[grid_a.order[s] as usize];
+            later_within(grid_a, fast, soa_at, xi, far, far * far, s, list);
+        });
+        // A kept pair reaches no farther forward than the list radius did at the build.
+        (pw.block, pw.window) = blocks(grid_a, n, far);
+        pw.rebuild = false;
+        pw.builds += 1;
+    }
+    let nb = n.div_ceil(pw.block).max(1);
     pw.half.resize_with(n, Nbrs::default);
     pw.side.resize_with(n, Nbrs::default);
     pw.dpart.resize_with(nb, Vec::new);
@@ -853,6 +927,7 @@ fn density_with<const CURL: bool>(
     let grid_a = &ws.grid_a;
     let pw = &mut ws.pairs;
     let (block, window) = (pw.block, pw.window);
+    let kept = &pw.kept;
     let recs_f = &pw.recs_f;
     let (soa_f, soa_w, fast) = (&pw.soa_f, &pw.soa_w, pw.fast);
     let kc = simd::KConst::new(&k, &a);
@@ -870,7 +945,7 @@ fn density_with<const CURL: bool>(
                 for (o, (hl, sl)) in half.iter_mut().zip(side.iter_mut()).enumerate() {
                     let s = start + o;
                     let (xi, mi, vi) = (recs_f[s].x, recs_f[s].m, recs_f[s].v);
-                    later_within(grid_a, fast, soa_f, xi, rad, rl2, s, &mut hl.slot);
+                    simd::filter(fast, xi, &kept[s], soa_f, rl2, &mut hl.slot);
                     let mut own = lanes8(DAcc::own(mi, w0));
                     let tr = simd::terms(
                         fast, CURL, false, None, &kc, xi, vi, &hl.slot, soa_f, &mut *tm,
@@ -950,6 +1025,7 @@ fn both_with<const VISC: bool, const COND: bool>(
     let grid_a = &ws.grid_a;
     let pw = &mut ws.pairs;
     let (block, window) = (pw.block, pw.window);
+    let kept = &pw.kept;
     let (recs_f, recs_w) = (&pw.recs_f, &pw.recs_w);
     let (soa_f, soa_w, fast) = (&pw.soa_f, &pw.soa_w, pw.fast);
     let kc = simd::KConst::new(&k, &a);
@@ -971,7 +1047,7 @@ fn both_with<const VISC: bool, const COND: bool>(
                         let s = start + o;
                         let me = &recs_f[s];
                         let (xi, vi, mi) = (me.x, me.v, me.m);
-                        later_within(grid_a, fast, soa_f, xi, rad, rl2, s, list);
+                        simd::filter(fast, xi, &kept[s], soa_f, rl2, list);
                         let (dn, fo) = (DAcc::own(mi, w0), FAcc::start(me.c));
                         let (mut dn, mut fo) = (lanes8(dn), lanes8(fo));
                         let side = &sl.slot;
