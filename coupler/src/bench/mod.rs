@@ -425,13 +425,13 @@ fn print_throughput(rows: &[Row]) {
     }
     println!("\nSPH throughput (periodic box, one density + one force evaluation per update):");
     println!(
-        "{:<28} {:>10} {:>14} {:>12}",
+        "{:<40} {:>10} {:>14} {:>12}",
         "scheme, threads", "particles", "updates/s", "s/eval"
     );
     for r in &sel {
         let o = &r.outcome;
         println!(
-            "{:<28} {:>10} {:>14.3e} {:>12.4}",
+            "{:<40} {:>10} {:>14.3e} {:>12.4}",
             r.config.label,
             o.get("particles"),
             o.get("updates_per_s"),

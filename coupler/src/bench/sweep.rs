@@ -516,11 +516,16 @@ fn overhead(quick: bool) -> Vec<Config> {
 }
 
 /// The gas solver's throughput: n³ periodic box (46³ = 97 336, quick 20³), evaluations timed
-/// in the worker; h mode "fixed" is the paper scheme, "variable" the improved one.
+/// in the worker; h mode "fixed" is the paper scheme (its pair lists kept, as between two
+/// builds; "fixed-fresh-lists" builds them at every evaluation), "variable" the improved one.
 fn throughput(quick: bool) -> Vec<Config> {
     let (n, reps) = if quick { (20, 3) } else { (46, 10) };
     let mut v = Vec::new();
-    for (scheme, h_mode) in [("paper", "fixed"), ("improved", "variable")] {
+    for (scheme, h_mode) in [
+        ("paper", "fixed"),
+        ("paper, lists built afresh", "fixed-fresh-lists"),
+        ("improved", "variable"),
+    ] {
         for threads in [1.0, 2.0] {
             v.push(
                 Config::new(

@@ -29,16 +29,18 @@ pub fn run_config(c: &Config) -> Outcome {
 }
 
 /// Particle updates per second: `c.steps` evaluations (after one untimed) of the periodic
-/// `c.resolution`³ box on `c.param` threads, paper scheme (h mode "fixed") or improved
-/// ("variable"). No exact answer: the figure is in `extra.updates_per_s`.
+/// `c.resolution`³ box on `c.param` threads, paper scheme (h mode "fixed": the pair lists kept,
+/// as between two of their builds in a run; "fixed-fresh-lists": built at every evaluation)
+/// or improved ("variable"). No exact answer: the figure is in `extra.updates_per_s`.
 fn throughput(c: &Config) -> Result<Outcome, String> {
     use fluid::verification::SchemeChoice;
-    let choice = match c.h_mode.as_str() {
-        "fixed" => SchemeChoice::Paper,
-        "variable" => SchemeChoice::Improved,
+    let (choice, fresh_lists) = match c.h_mode.as_str() {
+        "fixed" => (SchemeChoice::Paper, false),
+        "fixed-fresh-lists" => (SchemeChoice::Paper, true),
+        "variable" => (SchemeChoice::Improved, false),
         o => {
             return Err(format!(
-                "h mode '{o}': allowed fixed (paper scheme), variable (improved)"
+                "h mode '{o}': allowed fixed (paper scheme), fixed-fresh-lists (the same, pair lists built at every evaluation), variable (improved)"
             ))
         }
     };
@@ -46,6 +48,7 @@ fn throughput(c: &Config) -> Result<Outcome, String> {
     let mut setup = fv::energy::energy_setup(n, choice.scheme(1.2, integrator(&c.integrator)?));
     setup.scheme.threads = c.param.max(1.0) as u32;
     let mut s = fluid::solver::Solver::new(&setup)?;
+    s.ws.fresh_lists = fresh_lists;
     s.reevaluate()?;
     let reps = c.steps.max(1);
     let t0 = std::time::Instant::now();
