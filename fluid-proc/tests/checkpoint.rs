@@ -1,7 +1,7 @@
 //! A run restored from a checkpoint continues with exactly the bits of the uninterrupted run.
 
 mod common;
-use fluid::setup::Integrator;
+use fluid::setup::{FluidSetup, Integrator};
 use fluid::verification::SchemeChoice;
 use fluid::FluidParticipant;
 use protocol::participant::{Participant, StateReport, StepInput};
@@ -18,6 +18,35 @@ fn step(p: &mut FluidParticipant, n: u64, dt: f64) {
     p.advance(&input).unwrap();
 }
 
+/// `setup` run for `total` steps without a stop, and restored into a new participant from
+/// the checkpoint at step `split` and run to `total`: both final reports, and the checkpoint.
+fn interrupted_and_restored(
+    setup: &FluidSetup,
+    split: u64,
+    total: u64,
+) -> (StateReport, StateReport, Vec<u8>, FluidParticipant) {
+    let dt = setup.dt;
+    let mut a = FluidParticipant::new();
+    a.setup(setup.clone()).unwrap();
+    for n in 0..split {
+        step(&mut a, n, dt);
+    }
+    let bytes = a.checkpoint().expect("checkpoint supported");
+    for n in split..total {
+        step(&mut a, n, dt);
+    }
+    let mut b = FluidParticipant::new();
+    b.setup(setup.clone()).unwrap();
+    b.restore(&bytes).unwrap();
+    for n in split..total {
+        step(&mut b, n, dt);
+    }
+    let (mut ra, mut rb) = (StateReport::default(), StateReport::default());
+    a.report(None, &mut ra);
+    b.report(None, &mut rb);
+    (ra, rb, bytes, b)
+}
+
 #[test]
 fn restore_continues_bit_identically() {
     for (choice, integ) in [
@@ -25,25 +54,7 @@ fn restore_continues_bit_identically() {
         (SchemeChoice::Paper, Integrator::Rk4),
     ] {
         let setup = common::periodic_box(5, choice, integ);
-        let dt = setup.dt;
-        let mut a = FluidParticipant::new();
-        a.setup(setup.clone()).unwrap();
-        for n in 0..4 {
-            step(&mut a, n, dt);
-        }
-        let bytes = a.checkpoint().expect("checkpoint supported");
-        for n in 4..8 {
-            step(&mut a, n, dt);
-        }
-        let mut b = FluidParticipant::new();
-        b.setup(setup).unwrap();
-        b.restore(&bytes).unwrap();
-        for n in 4..8 {
-            step(&mut b, n, dt);
-        }
-        let (mut ra, mut rb) = (StateReport::default(), StateReport::default());
-        a.report(None, &mut ra);
-        b.report(None, &mut rb);
+        let (ra, rb, bytes, mut b) = interrupted_and_restored(&setup, 4, 8);
         assert_eq!(
             common::bits(&ra.positions),
             common::bits(&rb.positions),
@@ -68,34 +79,7 @@ fn restore_builds_the_kept_pair_lists_of_the_interrupted_run() {
     // (kept while they move less than a skin, summed in the order of their build) are built
     // again within the first steps. A run restored at step 17 must build its grid and lists
     // where the interrupted run had built them, not at the restored positions.
-    let mut setup = fluid::verification::paper_tank(Integrator::Rk4);
-    for p in &mut setup.particles {
-        let [x, y, z] = p.position;
-        p.velocity = [
-            -40.0 * y / 0.01 - 30.0 * x / 0.01,
-            40.0 * x / 0.01,
-            -25.0 * (z + 0.013) / 0.01,
-        ];
-    }
-    let dt = setup.dt;
-    let mut a = FluidParticipant::new();
-    a.setup(setup.clone()).unwrap();
-    for n in 0..17 {
-        step(&mut a, n, dt);
-    }
-    let bytes = a.checkpoint().expect("checkpoint supported");
-    for n in 17..30 {
-        step(&mut a, n, dt);
-    }
-    let mut b = FluidParticipant::new();
-    b.setup(setup).unwrap();
-    b.restore(&bytes).unwrap();
-    for n in 17..30 {
-        step(&mut b, n, dt);
-    }
-    let (mut ra, mut rb) = (StateReport::default(), StateReport::default());
-    a.report(None, &mut ra);
-    b.report(None, &mut rb);
+    let (ra, rb, _, _) = interrupted_and_restored(&common::moving_tank(|_| {}), 17, 30);
     assert!(
         common::bits(&ra.positions) == common::bits(&rb.positions)
             && common::bits(&ra.velocities) == common::bits(&rb.velocities),

@@ -6,7 +6,7 @@ mod common;
 use fluid::evaluate::Workspace;
 use fluid::setup::*;
 use fluid::solver::Solver;
-use fluid::verification::{paper_tank, SchemeChoice};
+use fluid::verification::SchemeChoice;
 
 /// Largest difference of `a` and `b` relative to the largest magnitude of `b`.
 fn rel(a: &[f64], b: &[f64]) -> f64 {
@@ -50,28 +50,12 @@ fn pairs_match_gather(setup: &FluidSetup) {
     assert!((a.dt_stable - b.dt_stable).abs() <= 1e-12 * b.dt_stable);
 }
 
-/// A walled tank whose gas moves (a swirl and a compression), so that every pair term works.
-fn moving_tank(scheme: impl Fn(&mut Scheme)) -> FluidSetup {
-    let mut s = paper_tank(Integrator::Rk4);
-    for p in &mut s.particles {
-        let [x, y, z] = p.position;
-        p.velocity = [
-            -40.0 * y / 0.01 - 30.0 * x / 0.01,
-            40.0 * x / 0.01,
-            -25.0 * (z + 0.013) / 0.01,
-        ];
-        p.internal_energy *= 1.0 + 0.2 * (x / 0.01).sin();
-    }
-    scheme(&mut s.scheme);
-    s
-}
-
 #[test]
 fn the_pair_passes_equal_the_gather_passes() {
     // The paper's scheme: walls, continuity density, no viscosity.
-    pairs_match_gather(&moving_tank(|_| {}));
+    pairs_match_gather(&common::moving_tank(|_| {}));
     // Viscosity with the Balsara switch (|∇×v|), conductivity, summation density.
-    pairs_match_gather(&moving_tank(|s| {
+    pairs_match_gather(&common::moving_tank(|s| {
         s.viscosity = Viscosity {
             alpha: 1.0,
             beta: 2.0,
@@ -96,7 +80,7 @@ fn the_pair_passes_equal_the_gather_passes() {
 fn the_pair_passes_give_the_same_bits_on_one_and_two_threads() {
     for setup in [
         common::periodic_box(13, SchemeChoice::Paper, Integrator::Rk4),
-        moving_tank(|_| {}),
+        common::moving_tank(|_| {}),
     ] {
         let mut out = Vec::new();
         for threads in [1, 2] {
@@ -159,9 +143,9 @@ fn the_eight_lane_loops_give_the_bits_of_the_scalar_loops() {
     periodic.scheme.threads = 2;
     for setup in [
         periodic,
-        moving_tank(|_| {}),
+        common::moving_tank(|_| {}),
         // |∇×v| for the Balsara switch.
-        moving_tank(|s| {
+        common::moving_tank(|s| {
             s.viscosity = Viscosity {
                 alpha: 1.0,
                 beta: 2.0,
@@ -169,9 +153,9 @@ fn the_eight_lane_loops_give_the_bits_of_the_scalar_loops() {
                 conductivity: 0.5,
             };
         }),
-        moving_tank(|s| s.kernel = KernelKind::WendlandC2),
+        common::moving_tank(|s| s.kernel = KernelKind::WendlandC2),
         // Viscosity without conductivity (Π_ij in the lanes), fluid pairs and walls.
-        moving_tank(viscous_only),
+        common::moving_tank(viscous_only),
     ] {
         assert!(
             three_steps(&setup, false) == three_steps(&setup, true),
@@ -217,7 +201,10 @@ fn kept_wall_candidates_give_the_bits_of_fresh_searches() {
     // Forty RK4 steps of the stirred tank (up to ≈50 m/s: 2 mm, past the 0.2 h skin): the
     // walls filtered from kept candidates, and refreshed as particles move out of the skin,
     // against every evaluation searching its walls afresh; one sweep and two passes.
-    for setup in [moving_tank(|_| {}), moving_tank(viscous_only)] {
+    for setup in [
+        common::moving_tank(|_| {}),
+        common::moving_tank(viscous_only),
+    ] {
         for unfused in [false, true] {
             let kept = rates_after(&setup, 40, |w| w.unfused = unfused);
             let fresh = rates_after(&setup, 40, |w| {
@@ -257,14 +244,14 @@ fn one_sweep_gives_the_bits_of_the_two_passes() {
         periodic,
         viscous,
         viscous_periodic,
-        moving_tank(|_| {}),
-        moving_tank(|s| {
+        common::moving_tank(|_| {}),
+        common::moving_tank(|s| {
             s.viscosity.alpha = 1.0;
             s.viscosity.beta = 2.0;
             s.viscosity.conductivity = 0.5;
         }),
         // Viscosity without conductivity: Π_ij with the pair terms, eight lanes.
-        moving_tank(viscous_only),
+        common::moving_tank(viscous_only),
     ] {
         assert!(
             rates_after(&setup, 3, |_| {}) == rates_after(&setup, 3, |w| w.unfused = true),
@@ -280,7 +267,7 @@ fn a_reused_workspace_gives_the_bits_of_a_fresh_one() {
     // evaluate another state first, then this one, against a fresh solver at this one.
     for setup in [
         common::periodic_box(13, SchemeChoice::Paper, Integrator::Rk4),
-        moving_tank(|_| {}),
+        common::moving_tank(|_| {}),
     ] {
         let mut fresh = Solver::new(&setup).unwrap();
         let mut warm = Solver::new(&setup).unwrap();
@@ -321,7 +308,11 @@ fn kept_pair_lists_hold_every_pair_of_a_fresh_search() {
         p.velocity[0] +=
             dx / (10.0 * dt) + 0.05 * (2.0 * std::f64::consts::PI * p.position[0]).sin();
     }
-    for setup in [moving_tank(|_| {}), moving_tank(viscous_only), drifting] {
+    for setup in [
+        common::moving_tank(|_| {}),
+        common::moving_tank(viscous_only),
+        drifting,
+    ] {
         let mut kept = Solver::new(&setup).unwrap();
         let mut fresh = Solver::new(&setup).unwrap();
         fresh.ws.fresh_lists = true;
