@@ -29,6 +29,12 @@ use std::cell::RefCell;
 mod pairs;
 mod simd;
 
+/// Fixed h: the skin of the kept fluid pair lists, in h. While no particle has moved more than
+/// half of it since the lists were built, every pair now within the support is among them;
+/// past it grid and lists are built again (0.2 h: 8.07·10⁹ instructions for the default run's
+/// first 1000 steps, 8.21·10⁹ at 0.1 h, 8.03·10⁹ at 0.3 h).
+pub const LIST_SKIN: f64 = 0.2;
+
 thread_local! {
     /// Per-thread scratch of the density pass: (r², r, m) of each listed neighbour, so the
     /// smoothing-length iteration sums contiguous values (no allocation once grown).

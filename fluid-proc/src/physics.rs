@@ -169,6 +169,17 @@ impl Physics {
         if s.periodic.iter().any(|p| p.is_some()) {
             plan.push("periodic boundaries by image particles".into());
         }
+        if let Some(h) = fixed_h {
+            plan.push(if mirror && s.mesh.is_some() {
+                "pair lists: built at every evaluation (the mirror particles search the fluid grid at the current positions)".into()
+            } else {
+                format!(
+                    "pair lists: kept across evaluations, built again when a particle has moved {:.3e} m (half the skin of {} h)",
+                    0.5 * crate::evaluate::LIST_SKIN * h,
+                    crate::evaluate::LIST_SKIN
+                )
+            });
+        }
         let multiphase = s.scheme.formulation.is_multiphase();
         let mut volume_cap = f64::INFINITY;
         if let Formulation::Multiphase { volume_cap: cap } = s.scheme.formulation {

@@ -14,7 +14,7 @@
 //! inter-particle pressure p̃_ij = (ρ_j p_i + ρ_i p_j)/(ρ_i + ρ_j) ([`Rec::pressure_pair`]).
 //!
 //! Neighbours: each fluid slot keeps the later slots within the support plus a skin
-//! ([`LIST_SKIN`]) of the positions where the fluid grid and these lists were built, and
+//! ([`super::LIST_SKIN`]) of the positions where the fluid grid and these lists were built, and
 //! filters them at every evaluation; grid and lists are built again when a particle has moved
 //! more than half the skin ([`fluid_grid`]). Between builds no cell is searched.
 //!
@@ -213,7 +213,7 @@ pub(super) struct PairWork {
     near: Vec<Near>,
     near_key: Option<(u64, usize, u64)>,
     /// Fluid pairs kept from evaluation to evaluation (Verlet lists, [`fluid_grid`]): per
-    /// fluid slot of `grid_a`, the later slots within the support plus [`LIST_SKIN`] of the
+    /// fluid slot of `grid_a`, the later slots within the support plus [`super::LIST_SKIN`] of the
     /// positions `at`, where `grid_a` and these lists were built.
     kept: Vec<Vec<u32>>,
     /// Positions (by particle) at which `grid_a` and `kept` were built; empty: none yet.
@@ -250,12 +250,8 @@ impl Default for Near {
 /// walls were found has every wall now within its support among them.
 const SKIN: f64 = 0.2;
 
-/// The skin of the kept fluid pairs, in h: while no particle moved more than half of it since
-/// the lists were built, every pair now within the support is among them.
-pub(super) const LIST_SKIN: f64 = 0.2;
-
 /// The fluid's cell grid for the pair passes: kept with the pair lists built on it while every
-/// particle stays within half of [`LIST_SKIN`] of where it was at the build (`at`), else built
+/// particle stays within half of [`super::LIST_SKIN`] of where it was at the build (`at`), else built
 /// afresh at the current positions (and the lists with it, in [`prepare`]). Whether the lists
 /// are kept is a function of the positions and `at` alone, and `at` goes into the checkpoint
 /// (a resumed run builds the same grid from it): the same bits with or without a resume.
