@@ -61,8 +61,9 @@ pub trait Endpoint {
     fn capabilities(&self) -> Vec<String>;
     /// Send the setup (codec bytes of the participant's setup type) and wait for the reply.
     fn setup(&mut self, payload: &[u8], report_box: Option<Aabb>) -> Result<SetupReply, RunError>;
-    /// Restore a checkpoint written by [`Endpoint::checkpoint`], after setup.
-    fn restore(&mut self, payload: &[u8]) -> Result<(), RunError>;
+    /// Restore a checkpoint written by [`Endpoint::checkpoint`] at `step`, after setup (an
+    /// error names that step).
+    fn restore(&mut self, step: u64, payload: &[u8]) -> Result<(), RunError>;
     /// The state at the current time (step 0 after setup, or after restore).
     fn initial_report(&mut self, step: u64, out: &mut StateReport) -> Result<(), RunError>;
     /// Hand over the step input; a remote participant starts computing at once.
@@ -127,10 +128,10 @@ impl<P: Participant> Endpoint for InProcess<P> {
         self.participant.setup(setup).map_err(|e| self.error(0, e))
     }
 
-    fn restore(&mut self, payload: &[u8]) -> Result<(), RunError> {
+    fn restore(&mut self, step: u64, payload: &[u8]) -> Result<(), RunError> {
         self.participant
             .restore(payload)
-            .map_err(|e| self.error(0, e))
+            .map_err(|e| self.error(step, e))
     }
 
     fn initial_report(&mut self, step: u64, out: &mut StateReport) -> Result<(), RunError> {

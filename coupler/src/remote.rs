@@ -362,7 +362,8 @@ impl Endpoint for Remote {
         r.map_err(|e| self.err(e))
     }
 
-    fn restore(&mut self, payload: &[u8]) -> Result<(), RunError> {
+    fn restore(&mut self, step: u64, payload: &[u8]) -> Result<(), RunError> {
+        self.step = step;
         let timeout = self.timeout.max(Duration::from_secs(60));
         let r = with_alive!(self, |link, a| link.restore(payload.to_vec(), timeout, a));
         r.map_err(|e| self.err(e))

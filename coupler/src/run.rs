@@ -500,9 +500,10 @@ fn run_inner(
 
     let mut start_step = 0u64;
     if let Some(cp) = &resume {
-        session.endpoints[FLUID].restore(&cp.fluid)?;
+        let at = cp.coupler.step;
+        session.endpoints[FLUID].restore(at, &cp.fluid)?;
         if let (Some(bytes), Some(_)) = (&cp.structure, session.endpoints.get(STRUCT)) {
-            session.endpoints[STRUCT].restore(bytes)?;
+            session.endpoints[STRUCT].restore(at, bytes)?;
         }
         coupler_state = cp.coupler.clone();
         start_step = cp.coupler.step;

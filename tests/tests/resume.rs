@@ -248,6 +248,34 @@ fn resume_without_a_valid_checkpoint_is_a_clear_error() {
     std::fs::write(empty_file.join("checkpoint.bin"), b"").unwrap();
     let e = resume(&empty_file, "100", "zero");
     assert!(e.contains("damaged checkpoint"), "{e}");
+
+    // A sound checkpoint whose fluid part is damaged (or of another fluid-proc's format): the
+    // run fails at the restore, and summary.json names the participant and the checkpoint's step.
+    let mut cp = coupler::run::read_checkpoint(&run).unwrap();
+    cp.fluid.truncate(cp.fluid.len() / 2);
+    let bad = s.path("bad-fluid");
+    std::fs::create_dir_all(&bad).unwrap();
+    std::fs::write(
+        bad.join("checkpoint.bin"),
+        protocol::codec::encode(&cp).unwrap(),
+    )
+    .unwrap();
+    let (status, stdout, stderr) = CouplerProc::run(
+        &["resume", bad.to_str().unwrap(), "--steps", "100"],
+        &s.dir,
+        "bad-fluid",
+        Duration::from_secs(20),
+    );
+    assert_eq!(status.code(), Some(1), "{status}\n{stdout}\n{stderr}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(bad.join("summary.json")).unwrap()).unwrap();
+    let message = summary["message"].as_str().unwrap_or_default();
+    assert_eq!(summary["status"], "failed", "{summary}");
+    assert!(
+        message.starts_with("fluid participant")
+            && message.contains("at step 50: fluid checkpoint"),
+        "{message}"
+    );
 }
 
 /// With `contact.hold_crossed` the contact search remembers which particles are behind the
