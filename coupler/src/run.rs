@@ -506,7 +506,7 @@ fn run_inner(
             session.endpoints[STRUCT].restore(at, bytes)?;
         }
         coupler_state = cp.coupler.clone();
-        start_step = cp.coupler.step;
+        start_step = at;
     }
     let n_eps = session.endpoints.len();
     let mut reports: Vec<StateReport> = vec![StateReport::default(); n_eps];

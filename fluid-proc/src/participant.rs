@@ -246,14 +246,16 @@ impl Participant for FluidParticipant {
             )));
         }
         let n = s.run.cur.len();
-        if run.cur.len() != n
-            || run.eval.acc.len() != n
-            || !(lists_at.is_empty() || lists_at.len() == n)
-        {
+        if run.cur.len() != n || run.eval.acc.len() != n {
             return Err(ParticipantError::Other(format!(
-                "fluid checkpoint holds {} particles, the setup has {}",
-                run.cur.len(),
-                s.run.cur.len()
+                "fluid checkpoint holds {} particles, the setup has {n}",
+                run.cur.len()
+            )));
+        }
+        if !(lists_at.is_empty() || lists_at.len() == n) {
+            return Err(ParticipantError::Other(format!(
+                "fluid checkpoint holds {} pair-list build positions for {n} particles",
+                lists_at.len()
             )));
         }
         s.run = run;

@@ -250,6 +250,11 @@ impl Default for Near {
 /// walls were found has every wall now within its support among them.
 const SKIN: f64 = 0.2;
 
+/// Radius of the kept pair lists: the support plus the skin.
+fn list_radius(h: f64) -> f64 {
+    (SUPPORT + LIST_SKIN) * h
+}
+
 /// The fluid's cell grid for the pair passes: kept with the pair lists built on it while every
 /// particle stays within half of [`super::LIST_SKIN`] of where it was at the build (`at`), else built
 /// afresh at the current positions (and the lists with it, in [`prepare`]). Whether the lists
@@ -260,7 +265,7 @@ const SKIN: f64 = 0.2;
 pub(super) fn fluid_grid(phys: &Physics, ws: &mut Workspace, stage: &Stage, cell: f64) {
     let n = stage.len();
     let h = phys.fixed_h.expect("pair passes need a fixed h");
-    let far = (SUPPORT + LIST_SKIN) * h;
+    let far = list_radius(h);
     let key = (far.to_bits(), cell.to_bits(), n);
     let pw = &mut ws.pairs;
     let fresh = ws.fresh_lists || (phys.mirror && !ws.mesh_nodes.is_empty());
@@ -514,7 +519,7 @@ pub(super) fn prepare(
     pw.soa_w.set_records(&pw.recs_w);
     if pw.rebuild {
         // The kept lists: each slot's later slots within the list radius at `at`.
-        let far = (SUPPORT + LIST_SKIN) * h;
+        let far = list_radius(h);
         let grid_a = &ws.grid_a;
         pw.soa_at.set_points(&pw.at, &grid_a.order);
         let (at, soa_at) = (&pw.at, &pw.soa_at);
