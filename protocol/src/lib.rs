@@ -31,7 +31,7 @@ pub mod wire;
 
 /// Version of the exchange protocol. Bumped on any change to a wire type, a control message
 /// or the step sequence; participants and coupler refuse a peer with another version.
-pub const PROTOCOL_VERSION: u32 = 3;
+pub const PROTOCOL_VERSION: u32 = 4;
 
 /// The two participant roles of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

@@ -170,6 +170,17 @@ pub struct StepInput {
     pub mesh_positions: Vec<[f64; 3]>,
     /// Fluid only: report only particles inside this box next time (None: report all).
     pub report_box: Option<Aabb>,
+    /// Fluid only: the coupler's collision response at t_n (see `docs/physics.md`, "Contact"):
+    /// particle `set_ids[k]` takes the position `set_positions[k]` and the velocity
+    /// `set_velocities[k]`, and gains the specific internal energy `set_heat[k]` [J/kg], before
+    /// the step's impulse. The coupler found its path over the previous step entering the
+    /// film's back and returned it to the gas side with an impulse whose reaction is in the
+    /// structure's `forces` of this step; an inelastic impact's lost kinetic energy is the heat.
+    /// The energy this adds (kinetic + m·heat) counts as external work.
+    pub set_ids: Vec<u32>,
+    pub set_positions: Vec<[f64; 3]>,
+    pub set_velocities: Vec<[f64; 3]>,
+    pub set_heat: Vec<f64>,
 }
 
 impl StepInput {
@@ -177,6 +188,10 @@ impl StepInput {
         self.forces.clear();
         self.force_ids.clear();
         self.mesh_positions.clear();
+        self.set_ids.clear();
+        self.set_positions.clear();
+        self.set_velocities.clear();
+        self.set_heat.clear();
     }
 }
 

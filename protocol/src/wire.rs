@@ -6,9 +6,11 @@ use iceoryx2::prelude::*;
 
 /// Header of a coupler → participant step sample ([`crate::participant::StepInput`]).
 ///
-/// Slice layout: `n_forces` forces, then `n_mesh` mesh positions, then `ceil(n_ids / 6)`
-/// elements carrying the force ids as raw `u32` bits (six per element, native byte order,
-/// zero padded).
+/// Slice layout: `n_forces` forces, then `n_mesh` mesh positions, then `n_set` set positions,
+/// `n_set` set velocities and `ceil(n_set / 3)` elements holding the set heats (three per
+/// element, zero padded), then `ceil(n_ids / 6)` elements carrying the force ids and
+/// `ceil(n_set / 6)` carrying the set ids, as raw `u32` bits (six per element, native byte
+/// order, zero padded).
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
 #[repr(C)]
 pub struct StepHeader {
@@ -23,6 +25,7 @@ pub struct StepHeader {
     pub n_forces: u64,
     pub n_ids: u64,
     pub n_mesh: u64,
+    pub n_set: u64,
 }
 
 /// Header of a participant → coupler state sample ([`crate::participant::StateReport`]).

@@ -240,6 +240,18 @@ impl CouplerLink {
                 input.force_ids.len()
             )));
         }
+        let ns = input.set_ids.len();
+        if input.set_positions.len() != ns
+            || input.set_velocities.len() != ns
+            || input.set_heat.len() != ns
+        {
+            return Err(send_err(format!(
+                "{ns} set ids but {} set positions, {} set velocities and {} set heats",
+                input.set_positions.len(),
+                input.set_velocities.len(),
+                input.set_heat.len()
+            )));
+        }
         let mut sample = self
             .end
             .ports

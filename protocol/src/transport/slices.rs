@@ -19,7 +19,12 @@ pub(crate) fn id_elements(n: usize) -> usize {
 
 /// Slice length of a step sample.
 pub(crate) fn step_len(input: &StepInput) -> usize {
-    input.forces.len() + input.mesh_positions.len() + id_elements(input.force_ids.len())
+    input.forces.len()
+        + input.mesh_positions.len()
+        + 2 * input.set_ids.len()
+        + input.set_ids.len().div_ceil(3)
+        + id_elements(input.force_ids.len())
+        + id_elements(input.set_ids.len())
 }
 
 /// Slice length of a state sample.
@@ -77,7 +82,11 @@ pub(crate) fn write_step(
     header: &mut StepHeader,
     slice: &mut [MaybeUninit<[f64; 3]>],
 ) {
-    let (nf, nm) = (input.forces.len(), input.mesh_positions.len());
+    let (nf, nm, ns) = (
+        input.forces.len(),
+        input.mesh_positions.len(),
+        input.set_ids.len(),
+    );
     *header = StepHeader {
         run_id,
         step: input.step,
@@ -90,10 +99,21 @@ pub(crate) fn write_step(
         n_forces: nf as u64,
         n_ids: input.force_ids.len() as u64,
         n_mesh: nm as u64,
+        n_set: ns as u64,
     };
+    let (a, b, h) = (nf + nm, nf + nm + ns, nf + nm + 2 * ns);
+    let c = h + ns.div_ceil(3);
+    let d = c + id_elements(input.force_ids.len());
     write_points(&mut slice[..nf], &input.forces);
-    write_points(&mut slice[nf..nf + nm], &input.mesh_positions);
-    write_ids(&mut slice[nf + nm..], &input.force_ids);
+    write_points(&mut slice[nf..a], &input.mesh_positions);
+    write_points(&mut slice[a..b], &input.set_positions);
+    write_points(&mut slice[b..h], &input.set_velocities);
+    for (k, e) in slice[h..c].iter_mut().enumerate() {
+        let at = |j: usize| input.set_heat.get(3 * k + j).copied().unwrap_or(0.0);
+        e.write([at(0), at(1), at(2)]);
+    }
+    write_ids(&mut slice[c..d], &input.force_ids);
+    write_ids(&mut slice[d..], &input.set_ids);
 }
 
 /// Decodes a step sample into `out` (buffers reused). Checks that the slice length matches
@@ -103,19 +123,25 @@ pub(crate) fn read_step(
     slice: &[[f64; 3]],
     out: &mut StepInput,
 ) -> Result<(), String> {
-    let (nf, nm, ni) = (
+    let (nf, nm, ni, ns) = (
         header.n_forces as usize,
         header.n_mesh as usize,
         header.n_ids as usize,
+        header.n_set as usize,
     );
-    let expected = nf
-        .checked_add(nm)
+    let expected = ns
+        .checked_mul(2)
+        .and_then(|v| v.checked_add(ns.div_ceil(3)))
+        .and_then(|v| v.checked_add(nf))
+        .and_then(|v| v.checked_add(nm))
         .and_then(|v| v.checked_add(id_elements(ni)))
+        .and_then(|v| v.checked_add(id_elements(ns)))
         .ok_or_else(|| "step header counts overflow".to_string())?;
     if slice.len() != expected {
         return Err(format!(
             "step sample holds {} elements, its header announces {nf} forces + {nm} mesh \
-             positions + {ni} ids = {expected}",
+             positions + {ns} set states (position, velocity, heat) + {ni} force ids + {ns} set ids \
+             = {expected}",
             slice.len()
         ));
     }
@@ -135,9 +161,19 @@ pub(crate) fn read_step(
     });
     out.forces.clear();
     out.forces.extend_from_slice(&slice[..nf]);
+    let (a, b, h) = (nf + nm, nf + nm + ns, nf + nm + 2 * ns);
+    let c = h + ns.div_ceil(3);
+    let d = c + id_elements(ni);
     out.mesh_positions.clear();
-    out.mesh_positions.extend_from_slice(&slice[nf..nf + nm]);
-    read_ids(&slice[nf + nm..], ni, &mut out.force_ids)
+    out.mesh_positions.extend_from_slice(&slice[nf..a]);
+    out.set_positions.clear();
+    out.set_positions.extend_from_slice(&slice[a..b]);
+    out.set_velocities.clear();
+    out.set_velocities.extend_from_slice(&slice[b..h]);
+    out.set_heat.clear();
+    out.set_heat.extend(slice[h..c].iter().flatten().take(ns));
+    read_ids(&slice[c..d], ni, &mut out.force_ids)?;
+    read_ids(&slice[d..], ns, &mut out.set_ids)
 }
 
 /// Fills a state header and its slice of length [`state_len`]. The caller checked
@@ -234,6 +270,26 @@ mod tests {
             forces: vec![[1.0, -0.0, f64::MIN_POSITIVE], [3.5, 1e300, -2.25]],
             force_ids: vec![4, 0, u32::MAX, 17],
             mesh_positions: vec![[0.1, 0.2, 0.3]],
+            set_ids: vec![3, 9, 1, 2, 5, 6, 7],
+            set_positions: vec![
+                [0.5; 3],
+                [-1.5, 2.0, 1e-300],
+                [1.0; 3],
+                [2.0; 3],
+                [3.0; 3],
+                [4.0; 3],
+                [5.0; 3],
+            ],
+            set_velocities: vec![
+                [7.0; 3],
+                [-0.0, 1.0, 2.0],
+                [1.0; 3],
+                [2.0; 3],
+                [3.0; 3],
+                [4.0; 3],
+                [-5.0; 3],
+            ],
+            set_heat: vec![0.5, 0.0, -0.0, 1e-300, 2.0, 3.0, 4.0],
             report_box: Some(Aabb {
                 min: [-1.0; 3],
                 max: [2.0; 3],
