@@ -1145,9 +1145,8 @@ fn pair_sums<const FIXED: bool, const VISC: bool, const COND: bool>(
             // equation and the viscosity switch). The symmetric ½ (v_i − v_j) form
             // would let the walls heat or cool the gas.
             dedt += s * (vi[0] * d[0] + vi[1] * d[1] + vi[2] * d[2]);
-        } else if FIXED {
-            dedt += 0.5 * s * vr;
         } else {
+            // i's own p dV (+ half the viscous heat): both formulations' energy equation.
             dedt += (coef_i + 0.5 * coef_v) * vr;
         }
         if COND {

@@ -32,7 +32,7 @@ pub struct WallSite {
 }
 
 /// A circular opening in one face of the box (the tank's outlet).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct WallHole {
     /// Axis normal to the face (0, 1, 2).
     pub axis: usize,
@@ -41,6 +41,11 @@ pub struct WallHole {
     /// Centre in the face: the other two coordinates in increasing axis order.
     pub center: [f64; 2],
     pub radius: f64,
+    /// The opening as the wall guard sees it, when it is not the circle: a polygon in the face's
+    /// coordinates (the ring of the tube's mesh glued on the outlet, whose chords lie inside the
+    /// circle: between them and the circle gas would leave the tank outside the tube). Empty: the
+    /// circle. Wall particles are removed inside the circle either way.
+    pub polygon: Vec<[f64; 2]>,
 }
 
 /// Wall particles around the box [min, max] whose inner surfaces are the box faces: `layers`
@@ -164,6 +169,7 @@ mod tests {
             positive_side: true,
             center: [0.0, 0.0],
             radius: 1.5,
+            polygon: Vec::new(),
         };
         let wh = box_walls([-3.0, -3.0, -6.0], [3.0, 3.0, 0.0], dx, 3, &[hole]);
         // The 4 sites at (±0.5, ±0.5) and 8 at distance √2.5 ≈ 1.58 > 1.5? no: (±0.5, ±1.5) is

@@ -80,9 +80,15 @@ impl Participant for FluidParticipant {
                 let r: Vec<String> = setup
                     .openings
                     .iter()
-                    .map(|h| format!("{} m", h.radius))
+                    .map(|h| {
+                        if h.polygon.len() >= 3 {
+                            format!("the {}-gon of the film's ring", h.polygon.len())
+                        } else {
+                            format!("the circle of radius {} m", h.radius)
+                        }
+                    })
                     .collect();
-                format!("outside the circular opening(s) of radius {}", r.join(", "))
+                format!("outside the opening(s) {}", r.join(", "))
             };
             plan.push(format!(
                 "fluid: wall guard on {} wall faces: a particle crossing a wall surface {holes} \
@@ -160,6 +166,36 @@ impl Participant for FluidParticipant {
                 return Err(bad(format!("forces[{k}] = {f:?} is not finite")));
             }
         }
+        let ns = input.set_ids.len();
+        if input.set_positions.len() != ns
+            || input.set_velocities.len() != ns
+            || input.set_heat.len() != ns
+        {
+            return Err(bad(format!(
+                "set_ids has {ns} entries but set_positions {}, set_velocities {} and set_heat {}",
+                input.set_positions.len(),
+                input.set_velocities.len(),
+                input.set_heat.len()
+            )));
+        }
+        for (k, &id) in input.set_ids.iter().enumerate() {
+            if id as usize >= n {
+                return Err(bad(format!(
+                    "set_ids[{k}] = {id} is out of range 0..{}",
+                    n - 1
+                )));
+            }
+            let (x, v, q) = (
+                input.set_positions[k],
+                input.set_velocities[k],
+                input.set_heat[k],
+            );
+            if !x.iter().chain(&v).all(|c| c.is_finite()) || !(q.is_finite() && q >= 0.0) {
+                return Err(bad(format!(
+                    "set state {k} (particle {id}) is not finite or its heat is negative: position {x:?}, velocity {v:?}, heat {q:e} J/kg"
+                )));
+            }
+        }
         if s.phys.mirror {
             if input.mesh_positions.len() != s.phys.mesh_nodes {
                 return Err(bad(format!(
@@ -177,7 +213,13 @@ impl Participant for FluidParticipant {
             s.ws.mesh_nodes.clear();
             s.ws.mesh_nodes.extend_from_slice(&input.mesh_positions);
         }
-        s.advance(&input.force_ids, &input.forces)
+        let set = crate::solver::Collisions {
+            ids: &input.set_ids,
+            positions: &input.set_positions,
+            velocities: &input.set_velocities,
+            heat: &input.set_heat,
+        };
+        s.advance_with(&set, &input.force_ids, &input.forces)
             .map_err(|message| ParticipantError::Unstable { step, message })
     }
 

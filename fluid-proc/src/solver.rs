@@ -50,6 +50,28 @@ pub struct RunState {
     pub retried_steps: u64,
 }
 
+/// The continuity density of a particle never falls below this fraction of m_i Σ_j W_ij (its
+/// kernel sum; the summation density of its neighbourhood). Integrated as ln ρ it stays
+/// positive, but a particle whose continuity density has drifted far below its
+/// neighbourhood's runs away: its pressure term p_i/ρ_i² pushes it from its neighbours, which
+/// lowers ρ_i further (seen at the film, where the contact holds it beside them). Half: below
+/// what a particle at a free surface or at the film (half its kernel empty) has, so a sound
+/// flow never meets it; it acts only on that runaway. Mass, momentum and the energy equation
+/// are untouched (the pressure of that one particle is raised).
+pub const DENSITY_FLOOR: f64 = 0.5;
+
+/// The coupler's collision response for particles whose path crossed the film: particle
+/// `ids[k]` is set to `positions[k]`, `velocities[k]` and gains `heat[k]` (see
+/// [`Solver::set_states`]).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Collisions<'a> {
+    pub ids: &'a [u32],
+    pub positions: &'a [[f64; 3]],
+    pub velocities: &'a [[f64; 3]],
+    /// Specific internal energy gained [J/kg].
+    pub heat: &'a [f64],
+}
+
 /// The SPH solver: constants, run state, scratch and the thread pool.
 pub struct Solver {
     pub phys: Physics,
@@ -232,10 +254,22 @@ impl Solver {
     /// Integrates one coupling step [t_n, t_n + dt): the penalty forces' impulse f_i dt is
     /// given at the start ([`Solver::kick`]), then the gas's own rates are integrated.
     pub fn advance(&mut self, ids: &[u32], forces: &[[f64; 3]]) -> Result<(), String> {
+        self.advance_with(&Collisions::default(), ids, forces)
+    }
+
+    /// [`Solver::advance`] after the coupler's collision response `set` (positions and
+    /// velocities of the particles it returned to the gas side, [`Solver::set_states`]).
+    pub fn advance_with(
+        &mut self,
+        set: &Collisions<'_>,
+        ids: &[u32],
+        forces: &[[f64; 3]],
+    ) -> Result<(), String> {
+        let moved = self.set_states(set);
         // The sub-step count is chosen at the pre-kick state with the penalty acceleration
         // included (as if it acted over the step): a conservative bound on the step.
         let mut nsub = self.substeps_for(ids, forces)?;
-        if self.kick(ids, forces) {
+        if self.kick(ids, forces) | moved {
             evaluate(
                 &self.phys,
                 self.pool.as_ref(),
@@ -311,6 +345,35 @@ impl Solver {
         Ok(())
     }
 
+    /// Sets the state of the particles in `set` (the coupler's collision response): position and
+    /// velocity replaced, the heat added to the internal energy; the energy this adds (kinetic
+    /// and m·heat) counted as external work (the film's kinetic energy loses the rest). Returns
+    /// whether any particle was set.
+    pub fn set_states(&mut self, set: &Collisions<'_>) -> bool {
+        let mut work = 0.0;
+        for (((&id, x), v), &q) in set
+            .ids
+            .iter()
+            .zip(set.positions)
+            .zip(set.velocities)
+            .zip(set.heat)
+        {
+            let i = id as usize;
+            let m = self.phys.mass[i];
+            let old = self.run.cur.v[i];
+            let (e0, e1): (f64, f64) = (
+                old.iter().map(|c| c * c).sum(),
+                v.iter().map(|c| c * c).sum(),
+            );
+            work += 0.5 * m * (e1 - e0) + m * q;
+            self.run.cur.e[i] += q;
+            self.run.cur.x[i] = *x;
+            self.run.cur.v[i] = *v;
+        }
+        self.run.external_work += work;
+        !set.ids.is_empty()
+    }
+
     /// The penalty impulse of one coupling step: v_i ← v_i + f_i dt / m_i for the particles in
     /// `ids`, with the external work W += f_i·v_i dt + |f_i dt|²/(2 m_i) (the kinetic energy
     /// added, exactly). Records the total force. Returns whether any velocity changed.
@@ -339,7 +402,9 @@ impl Solver {
         kicked
     }
 
-    /// dst = base + c·k, k the rates of (`src`, `ev`).
+    /// dst = base + c·k, k the rates of (`dst`, `ev`) (the stage state `dst` held when `ev` was
+    /// evaluated; read before it is overwritten). The continuity density advances in ln ρ:
+    /// ρ = ρ_base exp(c ρ̇/ρ_stage) (see [`Solver::rk4`]).
     fn combine(phys: &Physics, dst: &mut Stage, base: &Stage, c: f64, ev: &Eval) {
         let n = base.len();
         for i in 0..n {
@@ -351,22 +416,23 @@ impl Solver {
             }
             dst.e[i] = base.e[i] + c * ev.dedt[i];
             if !phys.summation {
-                dst.rho[i] = base.rho[i] + c * ev.drhodt[i];
+                let r = base.rho[i] * (c * ev.drhodt[i] / dst.rho[i]).exp();
+                dst.rho[i] = r.max(DENSITY_FLOOR * phys.mass[i] * ev.number_density[i]);
             }
             dst.alpha[i] = base.alpha[i] + c * ev.dalphadt[i];
         }
     }
 
-    /// sum += w·k.
-    fn accumulate(sum: &mut Stage, w: f64, v: &[[f64; 3]], ev: &Eval) {
-        for i in 0..v.len() {
+    /// sum += w·k for the stage state `st` and its rates `ev` (the density's as d ln ρ/dt).
+    fn accumulate(sum: &mut Stage, w: f64, st: &Stage, ev: &Eval) {
+        for i in 0..st.v.len() {
             let a = ev.acc[i];
             for k in 0..3 {
-                sum.x[i][k] += w * v[i][k];
+                sum.x[i][k] += w * st.v[i][k];
                 sum.v[i][k] += w * a[k];
             }
             sum.e[i] += w * ev.dedt[i];
-            sum.rho[i] += w * ev.drhodt[i];
+            sum.rho[i] += w * ev.drhodt[i] / st.rho[i];
             sum.alpha[i] += w * ev.dalphadt[i];
         }
     }
@@ -384,7 +450,7 @@ impl Solver {
             b.resize(n, 0.0);
         }
         // k1
-        Self::accumulate(sum, 1.0, &cur.v, &self.run.eval);
+        Self::accumulate(sum, 1.0, cur, &self.run.eval);
         self.tmp.copy_from(cur);
         Self::combine(&self.phys, &mut self.tmp, cur, 0.5 * dt, &self.run.eval);
         for (stage, (w, c)) in [(2.0, 0.5), (2.0, 1.0), (1.0, 0.0)].into_iter().enumerate() {
@@ -396,7 +462,7 @@ impl Solver {
                 &mut self.tmp_eval,
             )
             .map_err(|m| format!("RK4 stage {}: {m}", stage + 2))?;
-            Self::accumulate(sum, w, &self.tmp.v, &self.tmp_eval);
+            Self::accumulate(sum, w, &self.tmp, &self.tmp_eval);
             if c > 0.0 {
                 // tmp = cur + c dt k (k from tmp itself: combine reads tmp.v before writing it).
                 Self::combine(&self.phys, &mut self.tmp, cur, c * dt, &self.tmp_eval);
@@ -410,7 +476,8 @@ impl Solver {
             }
             cur.e[i] += w * sum.e[i];
             if !self.phys.summation {
-                cur.rho[i] += w * sum.rho[i];
+                let floor = DENSITY_FLOOR * self.phys.mass[i] * self.run.eval.number_density[i];
+                cur.rho[i] = (cur.rho[i] * (w * sum.rho[i]).exp()).max(floor);
             }
             cur.alpha[i] += w * sum.alpha[i];
         }
@@ -435,7 +502,7 @@ impl Solver {
                 self.tmp.v[i][k] = cur.v[i][k] + half * ev.acc[i][k];
             }
             self.tmp.e[i] = cur.e[i] + half * ev.dedt[i];
-            self.tmp.rho[i] = cur.rho[i] + half * ev.drhodt[i];
+            self.tmp.rho[i] = cur.rho[i] * (half * ev.drhodt[i] / cur.rho[i]).exp();
             self.tmp.alpha[i] = cur.alpha[i] + half * ev.dalphadt[i];
         }
         // Drift, and predict the rest at n+1 for the evaluation.
@@ -446,7 +513,8 @@ impl Solver {
             }
             cur.e[i] = self.tmp.e[i] + half * ev.dedt[i];
             if !self.phys.summation {
-                cur.rho[i] = self.tmp.rho[i] + half * ev.drhodt[i];
+                let r = self.tmp.rho[i] * (half * ev.drhodt[i] / cur.rho[i]).exp();
+                cur.rho[i] = r.max(DENSITY_FLOOR * self.phys.mass[i] * ev.number_density[i]);
             }
             cur.alpha[i] = self.tmp.alpha[i] + half * ev.dalphadt[i];
         }
@@ -465,7 +533,8 @@ impl Solver {
             }
             cur.e[i] = self.tmp.e[i] + half * ev.dedt[i];
             if !self.phys.summation {
-                cur.rho[i] = self.tmp.rho[i] + half * ev.drhodt[i];
+                let r = self.tmp.rho[i] * (half * ev.drhodt[i] / cur.rho[i]).exp();
+                cur.rho[i] = r.max(DENSITY_FLOOR * self.phys.mass[i] * ev.number_density[i]);
             }
             cur.alpha[i] = self.tmp.alpha[i] + half * ev.dalphadt[i];
         }

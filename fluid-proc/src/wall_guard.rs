@@ -34,6 +34,40 @@
 
 use crate::setup::WallParticle;
 
+/// An exact opening of a face, in the face's coordinates.
+#[derive(Debug, Clone, PartialEq)]
+enum Opening {
+    Circle([f64; 2], f64),
+    /// Vertices in order around it.
+    Polygon(Vec<[f64; 2]>),
+}
+
+impl Opening {
+    /// Whether `p` lies inside (even–odd rule for the polygon).
+    fn contains(&self, p: [f64; 2]) -> bool {
+        match self {
+            Opening::Circle(c, r) => {
+                let (a, b) = (p[0] - c[0], p[1] - c[1]);
+                a * a + b * b < r * r
+            }
+            Opening::Polygon(v) => {
+                let mut inside = false;
+                let mut j = v.len() - 1;
+                for i in 0..v.len() {
+                    let (a, b) = (v[i], v[j]);
+                    if (a[1] > p[1]) != (b[1] > p[1])
+                        && p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0]
+                    {
+                        inside = !inside;
+                    }
+                    j = i;
+                }
+                inside
+            }
+        }
+    }
+}
+
 /// One planar face of the walls: the tiles of its first-layer sites.
 #[derive(Debug, Clone, PartialEq)]
 struct Face {
@@ -50,9 +84,9 @@ struct Face {
     cells: [usize; 2],
     /// Whether tile (i, j) is wall (index i + cells[0] j).
     covered: Vec<bool>,
-    /// Exact circular openings of this face (centre in `u` coordinates, radius); when given,
-    /// they and not the missing tiles decide where the face is open.
-    openings: Vec<([f64; 2], f64)>,
+    /// Exact openings of this face (in `u` coordinates): circles (centre, radius) or polygons;
+    /// when given, they and not the missing tiles decide where the face is open.
+    openings: Vec<Opening>,
 }
 
 impl Face {
@@ -72,11 +106,7 @@ impl Face {
     /// tile, and not in the half of it that faces an open (hole) neighbour tile.
     fn covers(&self, p: [f64; 2]) -> bool {
         if !self.openings.is_empty() {
-            return self.within(p)
-                && !self.openings.iter().any(|(c, r)| {
-                    let (a, b) = (p[0] - c[0], p[1] - c[1]);
-                    a * a + b * b < r * r
-                });
+            return self.within(p) && !self.openings.iter().any(|o| o.contains(p));
         }
         let mut idx = [0usize; 2];
         let mut frac = [0.0; 2];
@@ -227,7 +257,13 @@ impl WallGuard {
             let openings = openings
                 .iter()
                 .filter(|h| h.axis == axis && h.positive_side == (s < 0.0))
-                .map(|h| (h.center, h.radius))
+                .map(|h| {
+                    if h.polygon.len() >= 3 {
+                        Opening::Polygon(h.polygon.clone())
+                    } else {
+                        Opening::Circle(h.center, h.radius)
+                    }
+                })
                 .collect();
             faces.push(Face {
                 openings,
@@ -313,9 +349,10 @@ mod tests {
             positive_side: true,
             center: [0.5, 0.5],
             radius: 0.3,
+            polygon: Vec::new(),
         };
-        let tiles = WallGuard::new(&walls(&[hole]), &[]);
-        let exact = WallGuard::new(&walls(&[hole]), &[hole]);
+        let tiles = WallGuard::new(&walls(&[hole.clone()]), &[]);
+        let exact = WallGuard::new(&walls(&[hole.clone()]), &[hole]);
         let v0 = [0.0, 0.0, 50.0];
         // r = 0.32 from the centre: on the open staircase of tiles, but outside the circle.
         let prev = [[0.82, 0.5, 0.98]];
@@ -342,8 +379,9 @@ mod tests {
             positive_side: true,
             center: [0.5, 0.5],
             radius: 0.3,
+            polygon: Vec::new(),
         };
-        let g = WallGuard::new(&walls(&[hole]), &[]);
+        let g = WallGuard::new(&walls(&[hole.clone()]), &[]);
         // Through the bottom face: mirrored, normal velocity reversed, speed kept.
         let prev = [[0.3, 0.6, 0.05]];
         let mut x = [[0.32, 0.6, -0.04]];

@@ -724,8 +724,11 @@ impl FAcc {
             self.dedt += rec.m * ((si * pp + hv) * f) * vr;
             *other.dedt += mi * (((1.0 - si) * pp + hv) * f) * vr;
         } else {
-            self.dedt += 0.5 * bi * vr;
-            *other.dedt += 0.5 * bj * vr;
+            // Each particle's own p dV: e_i gains P_i (+ half the viscous heat), so a
+            // particle's internal energy changes in proportion to itself in pure compression
+            // or expansion and cannot be driven negative by a neighbour's pressure.
+            self.dedt += rec.m * ((me.pterm + 0.5 * pi_visc) * f) * vr;
+            *other.dedt += mi * ((rec.pterm + 0.5 * pi_visc) * f) * vr;
         }
         if COND {
             let rhob = 0.5 * (me.rho + rec.rho);
@@ -789,7 +792,7 @@ impl FAcc {
             let pp = me.pressure_pair(rec, true, ctx.vcap);
             self.dedt += rec.m * ((si * pp + 0.5 * pi_visc) * f) * vr;
         } else {
-            self.dedt += 0.5 * s * vr;
+            self.dedt += rec.m * ((me.pterm + 0.5 * pi_visc) * f) * vr;
         }
         if COND {
             let rhob = 0.5 * (me.rho + rec.rho);

@@ -620,7 +620,7 @@ pub(super) fn terms<'t>(
                 out.ei[k] = if soa.conducts[t] == 0.0 {
                     s * (vi[0] * d[0] + vi[1] * d[1] + vi[2] * d[2])
                 } else {
-                    0.5 * s * vr
+                    soa.m[t] * ((fo.pterm + 0.5 * pv) * out.f[k]) * vr
                 };
             } else {
                 let b = (fo.pterm + soa.pt[t] + pv) * out.f[k];
@@ -629,8 +629,9 @@ pub(super) fn terms<'t>(
                     out.fi[c][k] = bi * d[c];
                     out.fj[c][k] = bj * d[c];
                 }
-                out.ei[k] = 0.5 * bi * vr;
-                out.ej[k] = 0.5 * bj * vr;
+                // Each particle's own p dV: e_i gains P_i (+ half the viscous heat).
+                out.ei[k] = soa.m[t] * ((fo.pterm + 0.5 * pv) * out.f[k]) * vr;
+                out.ej[k] = fo.m * ((soa.pt[t] + 0.5 * pv) * out.f[k]) * vr;
             }
             let w = vr * inv_r;
             out.vs[k] = fo.c + soa.c[t] - fo.beta_sig * w.min(0.0);
@@ -920,8 +921,11 @@ mod x86 {
                     out.fi[c] = _mm512_mul_pd(bi, d[c]);
                     out.fj[c] = _mm512_mul_pd(bj, d[c]);
                 }
-                out.ei = _mm512_mul_pd(_mm512_mul_pd(half, bi), vd);
-                out.ej = _mm512_mul_pd(_mm512_mul_pd(half, bj), vd);
+                let hv = _mm512_mul_pd(half, pv);
+                let own_i = _mm512_mul_pd(_mm512_add_pd(set(fo.pterm), hv), fk);
+                let own_j = _mm512_mul_pd(_mm512_add_pd(gather(soa.pt.as_ptr()), hv), fk);
+                out.ei = _mm512_mul_pd(_mm512_mul_pd(mj, own_i), vd);
+                out.ej = _mm512_mul_pd(_mm512_mul_pd(set(fo.m), own_j), vd);
             } else {
                 let sc = _mm512_mul_pd(_mm512_mul_pd(mj, pt), fk);
                 for c in 0..3 {
@@ -935,9 +939,11 @@ mod x86 {
                     _mm512_mul_pd(set(fo.v[2]), dz),
                 );
                 let wall = _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(gather(soa.conducts.as_ptr()), zero);
+                let own_i =
+                    _mm512_mul_pd(_mm512_add_pd(set(fo.pterm), _mm512_mul_pd(half, pv)), fk);
                 out.ei = _mm512_mask_blend_pd(
                     wall,
-                    _mm512_mul_pd(_mm512_mul_pd(half, sc), vd),
+                    _mm512_mul_pd(_mm512_mul_pd(mj, own_i), vd),
                     _mm512_mul_pd(sc, vid),
                 );
             }
@@ -1410,8 +1416,11 @@ mod avx2 {
                     out.fi[c] = _mm256_mul_pd(bi, d[c]);
                     out.fj[c] = _mm256_mul_pd(bj, d[c]);
                 }
-                out.ei = _mm256_mul_pd(_mm256_mul_pd(half, bi), vd);
-                out.ej = _mm256_mul_pd(_mm256_mul_pd(half, bj), vd);
+                let hv = _mm256_mul_pd(half, pv);
+                let own_i = _mm256_mul_pd(_mm256_add_pd(set(fo.pterm), hv), fk);
+                let own_j = _mm256_mul_pd(_mm256_add_pd(load(&soa.pt, i), hv), fk);
+                out.ei = _mm256_mul_pd(_mm256_mul_pd(mj, own_i), vd);
+                out.ej = _mm256_mul_pd(_mm256_mul_pd(set(fo.m), own_j), vd);
             } else {
                 let sc = _mm256_mul_pd(_mm256_mul_pd(mj, pt), fk);
                 for c in 0..3 {
@@ -1425,8 +1434,10 @@ mod avx2 {
                     _mm256_mul_pd(set(fo.v[2]), dz),
                 );
                 let wall = _mm256_cmp_pd::<_CMP_EQ_OQ>(load(&soa.conducts, i), zero);
+                let own_i =
+                    _mm256_mul_pd(_mm256_add_pd(set(fo.pterm), _mm256_mul_pd(half, pv)), fk);
                 out.ei = _mm256_blendv_pd(
-                    _mm256_mul_pd(_mm256_mul_pd(half, sc), vd),
+                    _mm256_mul_pd(_mm256_mul_pd(mj, own_i), vd),
                     _mm256_mul_pd(sc, vid),
                     wall,
                 );
