@@ -34,17 +34,18 @@ use protocol::participant::Diagnostics;
 use protocol::setup::PressureLoad;
 use serde::{Deserialize, Serialize};
 
-/// Default safety factor on the stable step: 0.9 for an elastic film; 0.25 with the
+/// Default safety factor on the stable step: 0.9 for an elastic film; 0.1 with the
 /// wrinkle/slack model. Each state's tangent is no stiffer than the elastic one, but elements
 /// switching between taut and wrinkled act like a unilateral spring, and the explicit scheme
-/// pumps energy into that chatter unless ω h is small. Measured: a sheared, wrinkled square
-/// blows up at 0.7 × h_min/c (fixed step) and stays bounded at 0.5 ×; the paper's tube
-/// (24 × 30, control-volume inflation from 100 kPa, 10 ms) gains 21 % energy at 0.5 ×, 3.5 % at
-/// 0.35 × and 0.8 % at 0.25 × (strain + kinetic against pressure work). The option
-/// `safety=` overrides it.
+/// pumps energy into that chatter unless ω h is small; the gain falls as (ω h)². Measured: a
+/// sheared, wrinkled square blows up at 0.7 × h_min/c (fixed step) and stays bounded at 0.5 ×;
+/// the paper's tube (24 × 30, control-volume inflation from 100 kPa, 10 ms) gains 21 % energy
+/// at 0.5 ×, 3.5 % at 0.35 × and 0.8 % at 0.25 × (strain + kinetic against pressure work); the
+/// paper's scene at 5 × its pressure, the film hit by the gas, gains 0.25 % in 4 ms at 0.25 × and
+/// 0.056 % at 0.1 ×. The option `safety=` overrides it.
 pub fn safety_for(wrinkling: bool) -> f64 {
     if wrinkling {
-        0.25
+        0.1
     } else {
         0.9
     }

@@ -124,6 +124,22 @@ impl SelfContact {
                 mass.len()
             ));
         }
+        let mut sc = SelfContact::unchecked(gap, substep, mass, triangles);
+        let mut f = vec![[0.0; 3]; n];
+        sc.add_forces(x0, triangles, &mut f);
+        if sc.active > 0 {
+            return Err(format!(
+                "self-contact gap = {gap} m: at rest a node is already {:.4e} m from a triangle \
+                 that is not its own; allowed gap (0, {:.4e}) m for this mesh",
+                sc.closest, sc.closest
+            ));
+        }
+        Ok(sc)
+    }
+
+    /// The contact without the at-rest check (inputs checked by the caller).
+    fn unchecked(gap: f64, substep: f64, mass: &[f64], triangles: &[[u32; 3]]) -> SelfContact {
+        let n = mass.len();
         // The triangles holding each node (in ascending order, as they are visited).
         let mut holding: Vec<Vec<u32>> = vec![Vec::new(); n];
         for (t, tri) in triangles.iter().enumerate() {
@@ -138,7 +154,7 @@ impl SelfContact {
         }
         let excluded = holding.concat();
         let k_per_mass = 0.5 * (OMEGA_H / substep).powi(2);
-        let mut sc = SelfContact {
+        SelfContact {
             gap,
             k_per_mass,
             mass: mass.to_vec(),
@@ -158,21 +174,36 @@ impl SelfContact {
             energy: 0.0,
             active: 0,
             closest: f64::INFINITY,
-        };
-        let mut f = vec![[0.0; 3]; n];
-        sc.add_forces(x0, triangles, &mut f);
-        if sc.active > 0 {
-            return Err(format!(
-                "self-contact gap = {gap} m: at rest a node is already {:.4e} m from a triangle \
-                 that is not its own; allowed gap (0, {:.4e}) m for this mesh",
-                sc.closest, sc.closest
-            ));
         }
-        Ok(sc)
     }
 
     pub fn gap(&self) -> f64 {
         self.gap
+    }
+
+    /// The film's clearance at rest: the smallest distance from a node of `x0` to a triangle
+    /// that is not its own (∞ for a single triangle). A self-contact gap must stay below it
+    /// ([`SelfContact::new`] refuses one that does not), so a gap derived from the mesh is a
+    /// fraction of it.
+    pub fn clearance(x0: &[V3], triangles: &[[u32; 3]]) -> f64 {
+        let mut longest: f64 = 0.0;
+        for t in triangles {
+            for k in 0..3 {
+                let d = sub(x0[t[(k + 1) % 3] as usize], x0[t[k] as usize]);
+                longest = longest.max(dot(d, d).sqrt());
+            }
+        }
+        // Every node lies within one edge of a triangle of its neighbours: a probe gap of two
+        // longest edges finds the closest one.
+        let probe = 2.0 * longest;
+        if !(probe > 0.0 && probe.is_finite()) {
+            return f64::INFINITY;
+        }
+        let mass = vec![1.0; x0.len()];
+        let mut sc = SelfContact::unchecked(probe, 1.0, &mass, triangles);
+        let mut f = vec![[0.0; 3]; x0.len()];
+        sc.add_forces(x0, triangles, &mut f);
+        sc.closest
     }
 
     /// k / m of a pair [1/s²]: its k is this times the smallest mass of its four nodes (the
