@@ -83,6 +83,7 @@ pub fn build(scene: &Scene) -> Result<Built, String> {
             positive_side: true,
             center: [0.0, 0.0],
             radius: scene.tank.outlet_radius,
+            polygon: mesh.as_ref().map(outlet_polygon).unwrap_or_default(),
         }]
     } else {
         Vec::new()
@@ -273,25 +274,7 @@ fn tube_lattice(tank: &Aabb, n: usize, dx: f64, radius: f64, length: f64) -> Vec
 }
 
 /// The tube mesh: generated from the scene, or read from `tube.mesh_file`.
-/// Reduced mass μ of the penalty oscillator: a tank particle against the lightest free node of
-/// the scene's film (the worst case, `contact::penalty_step`), as the run's plan predicts it
-/// from the built structure; None without a tube.
-pub fn penalty_reduced_mass(scene: &Scene) -> Result<Option<f64>, String> {
-    if !scene.tube.enabled {
-        return Ok(None);
-    }
-    let mesh = tube_mesh(scene)?;
-    let f = &scene.film;
-    let m_p = scene.derived().particle_mass;
-    Ok(Some(crate::contact::penalty_step::mesh_reduced_mass(
-        &mesh,
-        f.thickness,
-        f.density,
-        m_p,
-    )))
-}
-
-fn tube_mesh(scene: &Scene) -> Result<TriMesh, String> {
+pub fn tube_mesh(scene: &Scene) -> Result<TriMesh, String> {
     let t = &scene.tube;
     if let Some(path) = &t.mesh_file {
         let p = std::path::Path::new(path);
@@ -314,6 +297,30 @@ fn tube_mesh(scene: &Scene) -> Result<TriMesh, String> {
         t.closed_end,
         [0.0, 0.0, 0.0],
     ))
+}
+
+/// The opening the film's ring leaves in the tank's top face (z = 0): its nodes in order of
+/// angle about their centroid, in (x, y); empty when the ring is not in that plane (the circle
+/// of the outlet then stands for it).
+fn outlet_polygon(mesh: &TriMesh) -> Vec<[f64; 2]> {
+    let ring = ring_nodes(mesh);
+    let pts: Vec<[f64; 3]> = ring.iter().map(|&i| mesh.positions[i as usize]).collect();
+    let scale = pts
+        .iter()
+        .fold(0.0f64, |a, p| a.max(p[0].abs()).max(p[1].abs()));
+    if pts.len() < 3 || pts.iter().any(|p| p[2].abs() > 1e-9 * scale.max(1e-300)) {
+        return Vec::new();
+    }
+    let n = pts.len() as f64;
+    let c = pts
+        .iter()
+        .fold([0.0; 2], |c, p| [c[0] + p[0] / n, c[1] + p[1] / n]);
+    let mut v: Vec<(f64, [f64; 2])> = pts
+        .iter()
+        .map(|p| ((p[1] - c[1]).atan2(p[0] - c[0]), [p[0], p[1]]))
+        .collect();
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    v.into_iter().map(|(_, p)| p).collect()
 }
 
 /// The fixed nodes (the ring glued to the outlet), in mesh order.

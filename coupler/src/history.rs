@@ -1,6 +1,7 @@
 //! `history.csv`: one row per output interval, also kept in memory for the run's plots.
 //! Each row is flushed as it is written, so a run that fails keeps what it had.
 
+use crate::contact::collide::CollisionStats;
 use crate::contact::ContactForces;
 use crate::output::csv::CsvWriter;
 use protocol::participant::StateReport;
@@ -33,8 +34,8 @@ pub const COLUMNS: &[&str] = &[
     "contacts",
     "fallback_contacts",
     "max_penetration",
-    "crossed",
-    "held_crossed",
+    "collisions",
+    "unresolved_crossings",
     "tracked_pressure",
     "tracked_number_density",
     "tracked_x",
@@ -86,6 +87,7 @@ impl History {
         time: f64,
         reports: &[StateReport],
         contact: &ContactForces,
+        collisions: &CollisionStats,
         penalty_energy: f64,
         energy_initial: f64,
     ) {
@@ -128,8 +130,8 @@ impl History {
             st.contacts as f64,
             st.fallback_contacts as f64,
             st.max_penetration,
-            st.crossed as f64,
-            st.held_crossed as f64,
+            collisions.returned as f64,
+            collisions.unresolved as f64,
             f.tracked_pressure,
             f.tracked_number_density,
             f.tracked_position[0],

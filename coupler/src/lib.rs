@@ -2,6 +2,7 @@
 //! the contact search between fluid particles and the membrane mesh.
 //!
 //! - [`scene`]: the scene format (TOML), validation, shipped scenes;
+//! - [`numerics`]: the numerical parameters a scene does not give, derived from its physics;
 //! - [`build`]: from a scene to the participants' setups (tank lattice, walls, tube mesh);
 //! - [`driver`]: the one [`driver::Endpoint`] interface, and the in-process implementation;
 //! - [`remote`]: participants as processes over iceoryx2;
@@ -16,6 +17,7 @@ pub mod build;
 pub mod contact;
 pub mod driver;
 pub mod history;
+pub mod numerics;
 pub mod output;
 pub mod plots;
 pub mod progress;

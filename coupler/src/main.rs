@@ -431,6 +431,9 @@ fn check_scene(sc: &Scene) -> ExitCode {
                 coupler::contact::penalty_step::stable_dt(mu, sc.contact.penalty),
                 mu
             );
+            for d in &sc.derivations {
+                println!("{d}");
+            }
             ExitCode::SUCCESS
         }
         Err(e) => {

@@ -6,14 +6,18 @@
 //!  fluid ──particles near film──┘   at t_n         └──sparse forces──▶ fluid advances to t_{n+1}
 //! ```
 //!
-//! Both participants hold the penalty forces constant over [t_n, t_{n+1}). The loop is written
-//! once against [`Endpoint`], so a run through processes and a run in-process execute the same
+//! Both participants apply the step's penalty forces as one impulse at its start. When the
+//! states at t_{n+1} are in, the collision response (`contact::collide`) returns every particle
+//! whose path entered the film's back to the gas side: its new state and the elastic impulse's
+//! reaction on the film nodes travel with the inputs of step n+1. The loop is written once
+//! against [`Endpoint`], so a run through processes and a run in-process execute the same
 //! sequence on the same values and must agree bit for bit.
 
 use crate::build::{self, Built};
+use crate::contact::collide::{Collider, CollisionStats, Collisions};
 use crate::contact::domain::GasDomain;
 use crate::contact::penalty_step;
-use crate::contact::{ContactForces, ContactParams, ContactSearch, FallbackRule};
+use crate::contact::{ContactForces, ContactModel, ContactParams, ContactSearch, FallbackRule};
 use crate::driver::{Endpoint, RunError};
 use crate::history::History;
 use crate::scene::Scene;
@@ -84,7 +88,11 @@ pub struct CouplerState {
     pub mass_initial: f64,
     pub energy_initial: f64,
     pub max_penetration: f64,
-    pub crossed: u64,
+    /// The collision response so far.
+    pub collisions: CollisionStats,
+    /// The response at `step` (made from the states at t_step, delivered with that step's
+    /// inputs): a resumed run applies it to the restored states instead of recomputing it.
+    pub pending: Collisions,
     /// Most sub-steps the fluid took in one coupling step so far.
     pub fluid_substeps_max: u64,
     /// Film self-contact so far: most pairs in contact at once, and the smallest distance of
@@ -102,9 +110,8 @@ pub struct Checkpoint {
     pub in_process: bool,
     pub structure_command: Option<String>,
     pub coupler: CouplerState,
-    /// The contact search's crossing guard (which particles are behind the film: held with
-    /// `contact.hold_crossed`, counted in `crossed` otherwise); None without a membrane.
-    pub contact_guard: Option<crate::contact::guard::Guard>,
+    /// The collision response's memory of the previous report; None without a membrane.
+    pub contact_collider: Option<Collider>,
     pub fluid: Vec<u8>,
     pub structure: Option<Vec<u8>>,
 }
@@ -247,46 +254,16 @@ pub fn run(
     summary
 }
 
-/// The plan's lines for the time-step control (`run.dt_scale`) and `run.end_time`; `mu` the
-/// penalty's reduced mass against the film (None without one).
-fn time_step_plan(scene: &Scene, steps: u64, mu: Option<f64>) -> Vec<String> {
+/// The plan's lines for the numerical keys the scene does not give (`numerics::resolve`) and
+/// for `run.end_time`.
+fn derivation_plan(scene: &Scene, steps: u64) -> Vec<String> {
+    let mut lines: Vec<String> = scene.derivations.iter().map(|d| d.to_string()).collect();
     let r = &scene.run;
-    let mut lines = Vec::new();
-    if let Some(s) = r.dt_scale {
-        lines.push(match mu {
-            Some(mu) => {
-                let limit = penalty_step::stable_dt(mu, scene.contact.penalty);
-                if r.dt == s * limit {
-                    format!(
-                        "time step: dt {:.4e} s = run.dt_scale {s} × the penalty's stable step √(μ/ε) {limit:.4e} s (ω Δt = {s})",
-                        r.dt
-                    )
-                } else {
-                    format!(
-                        "time step: dt {:.4e} s = run.dt, smaller than run.dt_scale {s} × the penalty's stable step √(μ/ε) {limit:.4e} s (ω Δt = {:.3})",
-                        r.dt,
-                        r.dt / limit
-                    )
-                }
-            }
-            None => format!(
-                "time step: no film, so no penalty step for run.dt_scale {s} to follow: dt = run.dt {:.4e} s",
-                r.dt
-            ),
-        });
-    }
-    if let Some(t) = r.end_time {
-        lines.push(if steps == r.steps {
-            format!(
-                "time: run.end_time {t:e} s in {steps} steps of {:.4e} s",
-                r.dt
-            )
-        } else {
-            format!(
-                "time: run.end_time {t:e} s is {} steps of {:.4e} s; this run is told {steps}",
-                r.steps, r.dt
-            )
-        });
+    if let (Some(t), true) = (r.end_time, steps != r.steps) {
+        lines.push(format!(
+            "time: run.end_time {t:e} s is {} steps of {:.4e} s; this run is told {steps}",
+            r.steps, r.dt
+        ));
     }
     lines
 }
@@ -308,19 +285,15 @@ pub fn tube_gas_plan(scene: &Scene, built: &Built) -> Vec<String> {
     )];
     if scene.sph.formulation == "standard" && ratio > 2.0 {
         lines.push(format!(
-            "WARNING: sph.formulation = \"standard\" weighs neighbours by mass: beside particles {ratio:.3} times heavier a tube particle's density and energy rates are that much too large (measured: negative within a few steps from 10:1); set sph.formulation = \"multiphase\""
+            "note: sph.formulation = \"standard\" weighs neighbours by mass: beside particles {ratio:.3} times heavier a tube particle's density and energy rates are that much too large (its density held by the continuity floor, fluid::solver::DENSITY_FLOOR); sph.formulation = \"multiphase\" weighs them by volume"
         ));
     }
     let pressure_ratio = scene.gas.pressure / scene.tube.gas_pressure;
     if scene.sph.formulation == "multiphase" && pressure_ratio > 25.0 {
         if scene.sph.volume_cap == f64::INFINITY {
             lines.push(format!(
-                "WARNING: tank : tube pressure {pressure_ratio:.0}:1 with the multiphase sums uncapped: the paper's scene stops from about 30:1 (the jet's front outruns its kernel); set sph.volume_cap = {} and contact.hold_crossed = true as the tube-gas scene does",
+                "WARNING: tank : tube pressure {pressure_ratio:.0}:1 with the multiphase sums uncapped: the paper's scene stops from about 30:1 (the jet's front outruns its kernel); set sph.volume_cap = {} as the tube-gas scene does",
                 fluid::setup::TUBE_GAS_VOLUME_CAP
-            ));
-        } else if !scene.contact.hold_crossed {
-            lines.push(format!(
-                "note: tank : tube pressure {pressure_ratio:.0}:1 without contact.hold_crossed: the hot light gas crosses the film often (measured at 1000:1: 1114 crossings not held in 600 steps, one particle lost); the tube-gas scene holds them, and is measured stable to 10⁵:1"
             ));
         }
     }
@@ -365,7 +338,7 @@ fn run_inner(
         .as_ref()
         .map(|st| penalty_step::film_reduced_mass(st, built.derived.particle_mass));
     let mut plan = Vec::new();
-    plan.extend(time_step_plan(scene, steps, penalty_mu));
+    plan.extend(derivation_plan(scene, steps));
     plan.extend(tube_gas_plan(scene, &built));
 
     // Participants: structure first (its mesh is authoritative for the contact search).
@@ -399,6 +372,10 @@ fn run_inner(
                 &m.triangles,
                 m.positions.len(),
                 ContactParams {
+                    model: match scene.contact.model {
+                        crate::scene::ContactModelKey::Band => ContactModel::Band,
+                        crate::scene::ContactModelKey::Paper => ContactModel::Paper,
+                    },
                     penalty: scene.contact.penalty,
                     offset: scene.contact.offset,
                     // Reach of the search: twice the penetration of a particle arriving at the
@@ -409,6 +386,7 @@ fn run_inner(
                         scene.contact.penalty,
                     ),
                     fallback: FallbackRule::ClosestFeature,
+                    restitution: scene.contact.restitution,
                 },
             )
             .map_err(|e| RunError::Other(format!("contact search setup: {e}")))?,
@@ -418,12 +396,30 @@ fn run_inner(
     if let Some(c) = contact.as_mut() {
         let masses: Vec<f64> = built.fluid.particles.iter().map(|p| p.mass).collect();
         c.set_particle_masses(&masses);
-        c.set_hold_crossed(scene.contact.hold_crossed);
-        c.set_swept_guard(scene.contact.swept_guard);
-        if let Some(g) = resume.as_ref().and_then(|cp| cp.contact_guard.clone()) {
-            c.restore_guard(g);
+        if let Some(g) = resume.as_ref().and_then(|cp| cp.contact_collider.clone()) {
+            c.restore_collider(g);
         }
     }
+    // The collision response needs the masses its impulse moves: 1/m of every particle, and
+    // of every film node as the film lumps them (0 for the fixed ring; all 0 for a rigid film).
+    let particle_inv_mass: Vec<f64> = built.fluid.particles.iter().map(|p| 1.0 / p.mass).collect();
+    let node_inv_mass: Vec<f64> = match (&mesh, &built.structure) {
+        (Some(m), Some(st)) if scene.structure_model() != "rigid" => {
+            penalty_step::lumped_node_masses(
+                &m.positions,
+                &m.triangles,
+                &m.fixed,
+                st.material.thickness,
+                st.material.density,
+            )
+            .into_iter()
+            .map(|m| 1.0 / m)
+            .collect()
+        }
+        (Some(m), _) => vec![0.0; m.positions.len()],
+        _ => Vec::new(),
+    };
+    let respond = scene.contact.model == crate::scene::ContactModelKey::Band;
     let domain = match &mesh {
         Some(m) => Some(
             GasDomain::new(built.tank, &m.triangles, &build::ring_nodes(m))
@@ -473,12 +469,14 @@ fn run_inner(
                 summary.stable_dt_penalty
             ));
         }
-        if scene.contact.hold_crossed {
-            plan.push("contact: particles seen crossing a triangle are held by its penalty until back on the gas side (hold_crossed = true)".into());
-        }
-        if scene.contact.swept_guard {
-            plan.push("contact: the crossing guard's test is continuous in time: a film sweeping over a particle is a crossing too (swept_guard = true)".into());
-        }
+        plan.push(if respond {
+            format!(
+                "contact: band model: the penalty acts within {:.3e} m of the film on its gas side; every particle whose path over a step enters the film's back (a test continuous in time against the moving film) is returned to the gas side by an elastic impulse, its reaction on the film nodes",
+                scene.contact.offset
+            )
+        } else {
+            "contact: the paper's signed penalty below the film, no collision response (particles that go through the film are counted as unresolved crossings)".to_string()
+        });
         plan.push(if scene.contact.restrict_to_membrane_box {
             format!(
                 "contact: only particles inside the membrane's box grown by {margin:.3e} m are sent and searched"
@@ -552,10 +550,38 @@ fn run_inner(
     let mut step = start_step;
     let mut report_box = initial_box;
     let mut penalty_energy;
+    let mut collisions = Collisions::default();
     loop {
-        // Contact search on the states at t_n.
+        // Collision response, then contact search, on the states at t_n.
         let tc = Instant::now();
         if let Some(c) = contact.as_mut() {
+            let (fl, st) = reports.split_at_mut(STRUCT);
+            let (fluid_r, struct_r) = (&mut fl[FLUID], &st[0]);
+            match resume.as_ref().filter(|_| step == start_step) {
+                // The response of this step was made before the checkpoint: apply it again.
+                Some(cp) => {
+                    collisions.clone_from(&cp.coupler.pending);
+                    apply_collisions(&collisions, fluid_r);
+                }
+                None => {
+                    c.respond(
+                        &struct_r.positions,
+                        &struct_r.velocities,
+                        &node_inv_mass,
+                        &mut fluid_r.positions,
+                        &mut fluid_r.velocities,
+                        &fluid_r.ids,
+                        &particle_inv_mass,
+                        respond,
+                        &mut collisions,
+                    )
+                    .map_err(|e| RunError::Unstable {
+                        step,
+                        message: format!("collision response: {e}"),
+                    })?;
+                    coupler_state.collisions.add(&collisions.stats);
+                }
+            }
             c.compute(
                 &reports[STRUCT].positions,
                 &reports[FLUID].positions,
@@ -569,10 +595,6 @@ fn run_inner(
             coupler_state.max_penetration = coupler_state
                 .max_penetration
                 .max(forces.stats.max_penetration);
-            // A resumed run repeats the search of its checkpoint's step, already counted.
-            if resume.is_none() || step > start_step {
-                coupler_state.crossed += forces.stats.crossed as u64;
-            }
             report_box = scene
                 .contact
                 .restrict_to_membrane_box
@@ -590,6 +612,7 @@ fn run_inner(
                 step as f64 * dt,
                 &reports,
                 &forces,
+                &collisions.stats,
                 penalty_energy,
                 coupler_state.energy_initial,
             );
@@ -599,11 +622,12 @@ fn run_inner(
                 || last
                 || (scene.run.vtk_every > 0 && step % scene.run.vtk_every == 0)
             {
-                let frames: Vec<OutputFrame> = session
+                let mut frames: Vec<OutputFrame> = session
                     .endpoints
                     .iter_mut()
                     .map(|ep| ep.output_frame(step))
                     .collect::<Result<_, _>>()?;
+                apply_collisions_to_frame(&collisions, &mut frames[FLUID]);
                 v.write(step, step as f64 * dt, &frames)
                     .map_err(|e| RunError::Other(format!("cannot write VTK output: {e}")))?;
             }
@@ -612,6 +636,7 @@ fn run_inner(
             if k > 0 && step > start_step && step % k == 0 && !last {
                 coupler_state.step = step;
                 coupler_state.report_box = report_box;
+                coupler_state.pending.clone_from(&collisions);
                 write_checkpoint(
                     &opts.out_dir,
                     scene_source,
@@ -632,7 +657,8 @@ fn run_inner(
         session.reports.clone_from(&reports);
         session.penalty_energy = penalty_energy;
         summary.max_penetration = coupler_state.max_penetration;
-        summary.crossed_particles = coupler_state.crossed;
+        summary.collisions = coupler_state.collisions.returned;
+        summary.unresolved_crossings = coupler_state.collisions.unresolved;
         let fd = &reports[FLUID].diagnostics;
         coupler_state.fluid_substeps_max = coupler_state.fluid_substeps_max.max(fd.substeps as u64);
         summary.fluid_substeps_max = coupler_state.fluid_substeps_max;
@@ -674,6 +700,10 @@ fn run_inner(
             fin.force_ids.extend_from_slice(&forces.particle_ids);
             fin.forces.extend_from_slice(&forces.particle_forces);
             fin.report_box = report_box;
+            fin.set_ids.extend_from_slice(&collisions.ids);
+            fin.set_positions.extend_from_slice(&collisions.positions);
+            fin.set_velocities.extend_from_slice(&collisions.velocities);
+            fin.set_heat.extend_from_slice(&collisions.heat);
             if mirror {
                 fin.mesh_positions
                     .extend_from_slice(&reports[STRUCT].positions);
@@ -684,7 +714,15 @@ fn run_inner(
                 sin.time = step as f64 * dt;
                 sin.dt = dt;
                 sin.flags = flags_now;
+                // The penalty's reactions and the collision impulses' (as forces of the step).
                 sin.forces.extend_from_slice(&forces.node_forces);
+                if !collisions.ids.is_empty() {
+                    for (f, j) in sin.forces.iter_mut().zip(&collisions.node_impulses) {
+                        for k in 0..3 {
+                            f[k] += j[k] / dt;
+                        }
+                    }
+                }
             }
         }
         let tx = Instant::now();
@@ -725,9 +763,13 @@ fn run_inner(
         0.0
     };
     summary.max_penetration = coupler_state.max_penetration;
-    summary.crossed_particles = coupler_state.crossed;
+    summary.collisions = coupler_state.collisions.returned;
+    summary.unresolved_crossings = coupler_state.collisions.unresolved;
     summary.mean_pressure_final = reports[FLUID].diagnostics.pressure_mean;
-    let frame = session.endpoints[FLUID].output_frame(step)?;
+    // The response of the last step is the fluid's next step's input: the state as it stands
+    // has it applied.
+    let mut frame = session.endpoints[FLUID].output_frame(step)?;
+    apply_collisions_to_frame(&collisions, &mut frame);
     // A particle behind the film but still under penalty force is being pushed back (its depth
     // is in max_penetration); leaked are the particles outside the gas domain with no force
     // holding them.
@@ -757,6 +799,41 @@ fn run_inner(
     summary.state_hash = state_hash(&reports, &frame);
     session.history = Some(history);
     Ok(())
+}
+
+/// Applies a collision response to the fluid's report (the particles it lists that the report
+/// holds get their new state).
+fn apply_collisions(c: &Collisions, fluid: &mut StateReport) {
+    for (k, &id) in c.ids.iter().enumerate() {
+        if let Ok(i) = fluid.ids.binary_search(&id) {
+            fluid.positions[i] = c.positions[k];
+            fluid.velocities[i] = c.velocities[k];
+        }
+    }
+}
+
+/// Applies a collision response to a fluid output frame (positions and the velocity field):
+/// the state the fluid takes at the start of its next step.
+fn apply_collisions_to_frame(c: &Collisions, frame: &mut OutputFrame) {
+    if c.ids.is_empty() {
+        return;
+    }
+    let vel = frame
+        .point_fields
+        .iter_mut()
+        .find(|f| f.name == "velocity" && f.components == 3);
+    let mut vel = vel.map(|f| &mut f.values);
+    for (k, &id) in c.ids.iter().enumerate() {
+        let i = id as usize;
+        if let Some(p) = frame.positions.get_mut(i) {
+            *p = c.positions[k];
+        }
+        if let Some(v) = vel.as_mut() {
+            if let Some(s) = v.get_mut(3 * i..3 * i + 3) {
+                s.copy_from_slice(&c.velocities[k]);
+            }
+        }
+    }
 }
 
 /// Total energy: gas internal + gas kinetic + membrane strain + membrane kinetic + penalty.
@@ -886,7 +963,7 @@ fn write_checkpoint(
         in_process: opts.mode == Mode::InProcess,
         structure_command,
         coupler: state.clone(),
-        contact_guard: contact.map(|c| c.guard().clone()),
+        contact_collider: contact.map(|c| c.collider().clone()),
         fluid,
         structure,
     };

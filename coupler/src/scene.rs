@@ -63,17 +63,12 @@ pub struct Run {
     /// Coupling steps to run (with `end_time` set, after [`Scene::parse`] the steps that
     /// reach it).
     pub steps: u64,
-    /// Coupling time step [s]; with `dt_scale` set its upper bound, and after [`Scene::parse`]
-    /// the step in force.
+    /// Coupling time step [s]. Derived where not given (`numerics::coupling_dt`): the paper's
+    /// 1 µs, less where the gas's escape speed would carry a particle more than half a spacing
+    /// or half the tube's radius in a step.
     pub dt: f64,
-    /// Time-step control (optional, 0 to 1): the coupling step is `dt_scale` × the penalty
-    /// contact's predicted stable step √(μ/ε) (ω Δt = `dt_scale`, μ the reduced mass of a
-    /// particle against the lightest film node, `contact::penalty_step`), at most `dt`. The
-    /// fluid and the membrane sub-cycle to their own stable steps inside it; the penalty
-    /// oscillator is what the coupling step itself must resolve. Unset: `dt` as given.
-    pub dt_scale: Option<f64>,
     /// Simulated time [s] (optional, instead of `steps`): steps = ⌈end_time/dt⌉ for the dt in
-    /// force, so that a run whose step follows `dt_scale` still covers the same time.
+    /// force. Neither given: 10 ms (`numerics::END_TIME`).
     pub end_time: Option<f64>,
     /// Steps between rows of history.csv.
     pub history_every: u64,
@@ -91,7 +86,6 @@ impl Default for Run {
         Run {
             steps: 10_000,
             dt: 1.0e-6,
-            dt_scale: None,
             end_time: None,
             history_every: 10,
             vtk_every: 500,
@@ -247,8 +241,8 @@ impl Default for SphSection {
             h_factor: 1.2,
             density: "continuity".into(),
             integrator: "rk4".into(),
-            viscosity_alpha: 0.0,
-            viscosity_switch: "none".into(),
+            viscosity_alpha: 1.0,
+            viscosity_switch: "morris-monaghan".into(),
             conductivity: 0.0,
             energy_equation: true,
             courant: 0.3,
@@ -261,56 +255,47 @@ impl Default for SphSection {
     }
 }
 
+/// The contact model (`contact.model`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ContactModelKey {
+    /// A penalty band on the gas side of the film, every particle kept on that side by the
+    /// collision response (`contact::collide`).
+    Band,
+    /// The paper's signed penalty below the film, no collision response.
+    Paper,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ContactSection {
-    /// Penalty constant ε [N/m]. With `penetration_budget` set it is the smallest ε used, and
-    /// after [`Scene::parse`] this field holds the ε in force (see [`ContactSection::budget_penalty`]).
+    /// `"band"` (default) or `"paper"`.
+    pub model: ContactModelKey,
+    /// Penalty constant ε [N/m]. Derived where not given (`numerics::penalty`): ω Δt = 0.3 for
+    /// the reduced mass of a particle and the lightest film node.
     pub penalty: f64,
+    /// Band contact: the band δ [m] on the gas side in which the penalty acts, derived where not
+    /// given (`numerics::band`: half a particle spacing, at most a quarter of the tube's
+    /// radius). Paper contact: the surface offset (a particle radius, the paper's 0).
     pub offset: f64,
-    /// Penetration budget δ [m] (optional): raise ε to m (v_max/δ)² so that a particle arriving
-    /// at the escape speed v_max = 2c₀/(κ−1) of the gas penetrates at most δ, whatever its mass
-    /// (the particle mass grows with the tank pressure, c₀ does not). The penalty oscillator then
-    /// has √(m/ε) = δ/v_max, so the coupling step needs δ ≥ v_max·dt (ω dt ≤ 1, see
-    /// `contact::penalty_step`); allowed v_max·dt ≤ δ ≤ tube.radius. Unset: ε = `penalty`.
-    /// Measured on the paper scene it does not extend the pressure range (the light film, not the
-    /// penetration, limits it there; `coupler stress pressure-ratio` note).
-    pub penetration_budget: Option<f64>,
+    /// Band contact: restitution of the collision response, 0 to 1. 1 (default): elastic, as
+    /// the tank's wall guard is; below 1 the kinetic energy the impact takes turns into the
+    /// particle's heat (0: its velocity normal to the film becomes the film's).
+    pub restitution: f64,
     /// Only particles inside the membrane's box (grown by 2h) are reported by the fluid and
     /// searched; `false` sends and searches every particle (to measure what the box saves).
     pub restrict_to_membrane_box: bool,
-    /// Hold the particles the crossing guard saw pass through a triangle (and that the
-    /// closest-feature search does not hold) with that triangle's penalty until they are back
-    /// on the gas side (`ContactSearch::set_hold_crossed`). Off: the paper's search alone.
-    /// Thin films need it: their folds defeat the closest-feature sign (see the
-    /// `film-thickness-held` stress axis).
-    pub hold_crossed: bool,
-    /// The crossing guard's test continuous in time (a film sweeping over a particle is a
-    /// crossing; `ContactSearch::set_swept_guard`). Off: the particle's path against the
-    /// triangles where they are now. Measured to hold the tube's light gas (`tube-gas`) and,
-    /// with film self-contact, thin films; without self-contact a held 15 µm film does worse.
-    pub swept_guard: bool,
 }
 
 impl Default for ContactSection {
     fn default() -> Self {
         ContactSection {
+            model: ContactModelKey::Band,
             penalty: 7000.0,
             offset: 0.0,
-            penetration_budget: None,
+            restitution: 1.0,
             restrict_to_membrane_box: true,
-            hold_crossed: false,
-            swept_guard: false,
         }
-    }
-}
-
-impl ContactSection {
-    /// ε = m (v_max/δ)² of the penetration budget for particles of mass `mass` and escape
-    /// speed `v_max` (None without a budget).
-    pub fn budget_penalty(&self, mass: f64, v_max: f64) -> Option<f64> {
-        self.penetration_budget
-            .map(|d| crate::contact::penalty_step::penalty_for_budget(mass, v_max, d))
     }
 }
 
@@ -350,6 +335,10 @@ pub struct Scene {
     pub contact: ContactSection,
     #[serde(default)]
     pub structure: StructureSection,
+    /// The numerical keys the scene file does not give, derived from its physics when it was
+    /// parsed (`numerics::resolve`), with their reasons for the run plan.
+    #[serde(skip)]
+    pub derivations: Vec<crate::numerics::Derivation>,
 }
 
 /// Quantities derived from a scene (SPEC §5 "Derived").
@@ -393,54 +382,18 @@ impl Scene {
         })?;
         let mut scene = scene;
         scene.validate(source, file)?;
-        // The penalty in force: raised to the penetration budget's ε where that is stiffer.
-        let d = scene.derived();
-        let v_max = crate::contact::penalty_step::escape_speed(d.sound_speed, scene.gas.kappa);
-        if let Some(eps) = scene.contact.budget_penalty(d.particle_mass, v_max) {
-            scene.contact.penalty = scene.contact.penalty.max(eps);
-        }
-        scene.resolve_time_step(source, file)?;
-        Ok(scene)
-    }
-
-    /// The coupling step and the number of steps in force: `run.dt_scale` × the penalty's stable
-    /// step (at most `run.dt`), and `run.end_time` in steps of it. A function of the source
-    /// alone, so a resume (which parses the checkpoint's copy of it) runs the same steps.
-    fn resolve_time_step(&mut self, source: &str, file: &str) -> Result<(), SceneError> {
-        let err = |key: &str, message: String| SceneError {
-            file: file.to_string(),
-            line: line_of_key(source, "run", key),
-            key: format!("run.{key}"),
-            message,
-        };
-        if let Some(scale) = self.run.dt_scale {
-            // Without a film there is no penalty contact to resolve: dt as given.
-            let mu = crate::build::penalty_reduced_mass(self).map_err(|m| {
-                err(
-                    "dt_scale",
-                    format!("cannot predict the penalty's step: {m}"),
-                )
+        // The keys the file gives: a table parse of the same source (it parsed above).
+        let given: toml::Table = toml::from_str(source).unwrap_or_default();
+        scene.derivations =
+            crate::numerics::resolve(&mut scene, &given).map_err(|message| SceneError {
+                file: file.to_string(),
+                line: None,
+                key: String::new(),
+                message,
             })?;
-            if let Some(mu) = mu {
-                let limit =
-                    scale * crate::contact::penalty_step::stable_dt(mu, self.contact.penalty);
-                self.run.dt = self.run.dt.min(limit);
-            }
-        }
-        if let Some(t) = self.run.end_time {
-            let n = steps_to_reach(t, self.run.dt);
-            if n > 1e9 {
-                return Err(err(
-                    "end_time",
-                    format!(
-                        "value {t} s needs {n:.3e} steps of {:.3e} s; allowed at most 1e9 steps",
-                        self.run.dt
-                    ),
-                ));
-            }
-            self.run.steps = n as u64;
-        }
-        Ok(())
+        // The derived values are checked as given ones are.
+        scene.validate(source, file)?;
+        Ok(scene)
     }
 
     /// Read, parse and validate a scene file.
@@ -549,16 +502,6 @@ impl Scene {
         let r = &self.run;
         range("run", "steps", r.steps as f64, 1.0, 1e9, "")?;
         open_low("run", "dt", r.dt, 0.0, 1.0, " s")?;
-        if let Some(s) = r.dt_scale {
-            open_low(
-                "run",
-                "dt_scale",
-                s,
-                0.0,
-                1.0,
-                " (ω Δt of the penalty contact; ≤ 1 keeps an impact within 1.5 % of elastic)",
-            )?;
-        }
         if let Some(t) = r.end_time {
             open_low("run", "end_time", t, 0.0, 1e3, " s")?;
             if line_of_key(source, "run", "steps").is_some() {
@@ -606,7 +549,9 @@ impl Scene {
                 0.5 * edge,
                 " m (half the tank edge)",
             )?;
-            if (tb.radius - t.outlet_radius).abs() > 1e-9 * edge {
+            // Not given, the outlet is the tube's (`numerics::resolve`).
+            let given = line_of_key(source, "tank", "outlet_radius").is_some();
+            if given && (tb.radius - t.outlet_radius).abs() > 1e-9 * edge {
                 return Err(err(
                     "tube",
                     "radius",
@@ -771,29 +716,7 @@ impl Scene {
         let c = &self.contact;
         open_low("contact", "penalty", c.penalty, 0.0, 1e15, " N/m")?;
         range("contact", "offset", c.offset, 0.0, edge, " m")?;
-        if let Some(delta) = c.penetration_budget {
-            // ω dt = v_max dt/δ ≤ 1 for the budget's ε; more than the tube radius is no bound.
-            let d = self.derived();
-            let v_max = crate::contact::penalty_step::escape_speed(d.sound_speed, g.kappa);
-            // With dt_scale ≤ 1 the step follows ε/μ ≥ ε/m, which keeps v_max dt ≤ δ.
-            let lo = if r.dt_scale.is_some() {
-                0.0
-            } else {
-                v_max * r.dt
-            };
-            let hi = if tb.enabled { tb.radius } else { edge };
-            if !(delta.is_finite() && delta >= lo && delta <= hi) {
-                return Err(err(
-                    "contact",
-                    "penetration_budget",
-                    format!(
-                        "value {delta} is out of range; allowed {lo:.4e} to {hi} m (at least the escape speed 2c₀/(κ−1) = {v_max:.1} m/s × run.dt = {} s, for a stable penalty oscillator; at most {})",
-                        r.dt,
-                        if tb.enabled { "tube.radius" } else { "the tank edge" }
-                    ),
-                ));
-            }
-        }
+        range("contact", "restitution", c.restitution, 0.0, 1.0, "")?;
         let st = &self.structure;
         if let Some(m) = &st.model {
             choice(
@@ -1027,66 +950,8 @@ mod tests {
     }
 
     #[test]
-    fn penetration_budget_follows_the_particle_mass() {
-        // Unset: the paper's ε, exactly.
-        assert_eq!(Scene::default_scene().contact.penalty, 7000.0);
-        let scene = |p: f64, delta: f64| {
-            let src = format!(
-                "name = \"x\"\n[gas]\npressure = {p:e}\n[contact]\npenetration_budget = {delta:e}\n"
-            );
-            Scene::parse(&src, "s.toml").unwrap_or_else(|e| panic!("{e}"))
-        };
-        let (lo, hi) = (scene(1e5, 5e-3), scene(1e7, 5e-3));
-        let d = hi.derived();
-        let v = crate::contact::penalty_step::escape_speed(d.sound_speed, 1.4);
-        // At 100× the pressure: ε = m (v/δ)², the penetration at v is δ, the step limit is the
-        // same as at 1× (√(m/ε) = δ/v).
-        let eps = hi.contact.penalty;
-        assert!((v * (d.particle_mass / eps).sqrt() - 5e-3).abs() < 1e-12);
-        let dl = lo.derived();
-        let r = (d.particle_mass / eps).sqrt() / (dl.particle_mass / lo.contact.penalty).sqrt();
-        assert!((r - 1.0).abs() < 1e-9, "{r}");
-        // The written penalty is a floor: a budget wider than its penetration keeps it.
-        assert_eq!(scene(1e5, 9e-3).contact.penalty, 7000.0);
-    }
-
-    #[test]
-    fn dt_scale_follows_the_penalty_step_and_end_time_counts_its_steps() {
-        use crate::contact::penalty_step::stable_dt;
-        let scene = |p: f64, run: &str| {
-            let src = format!(
-                "name = \"x\"\n[run]\n{run}\n[gas]\npressure = {p:e}\n[contact]\npenetration_budget = 5.0e-3\n"
-            );
-            Scene::parse(&src, "s.toml").unwrap_or_else(|e| panic!("{e}"))
-        };
-        // 100× the paper's pressure: the budget's ε against the lightest node sets the step.
-        let s = scene(1e7, "dt_scale = 0.5\nend_time = 3.0e-3");
-        let mu = crate::build::penalty_reduced_mass(&s).unwrap().unwrap();
-        let limit = stable_dt(mu, s.contact.penalty);
-        assert_eq!(s.run.dt, 0.5 * limit);
-        assert!(s.run.dt < 1e-6 && s.run.dt > 1e-7, "{}", s.run.dt);
-        assert_eq!(s.run.steps as f64, (3.0e-3 / s.run.dt).ceil());
-        // The paper's pressure: the penalty allows more than run.dt, which stays the step.
-        let s = scene(1e5, "dt_scale = 0.5\nend_time = 3.0e-3");
-        assert_eq!((s.run.dt, s.run.steps), (1e-6, 3000));
-        // A whole number of steps is not rounded up by the division's last bit.
-        assert_eq!(steps_to_reach(3.0e-3, 1e-6), 3000.0);
-        assert_eq!(steps_to_reach(3.0e-3 + 1e-9, 1e-6), 3001.0);
-        // Without a film there is no penalty to follow.
-        let src = "name = \"x\"\n[run]\ndt_scale = 0.1\n[tube]\nenabled = false\n";
-        assert_eq!(Scene::parse(src, "s.toml").unwrap().run.dt, 1e-6);
-    }
-
-    #[test]
-    fn dt_scale_and_end_time_out_of_range_name_key_and_range() {
+    fn end_time_out_of_range_names_key_and_range() {
         let e = |src: &str| Scene::parse(src, "s.toml").unwrap_err().to_string();
-        let m = e("name = \"x\"\n[run]\ndt_scale = 1.5\n");
-        assert!(
-            m.starts_with(
-                "s.toml:3: key 'run.dt_scale': value 1.5 is out of range; allowed > 0 and ≤ 1"
-            ),
-            "{m}"
-        );
         let m = e("name = \"x\"\n[run]\nsteps = 100\nend_time = 1.0e-3\n");
         assert!(
             m.starts_with("s.toml:4: key 'run.end_time': give run.steps or run.end_time, not both"),
@@ -1102,18 +967,6 @@ mod tests {
             m.starts_with("s.toml:4: key 'run.end_time': value 10 s needs 1.000e10 steps"),
             "{m}"
         );
-    }
-
-    #[test]
-    fn penetration_budget_out_of_range_names_key_and_range() {
-        let src = "name = \"x\"\n[contact]\npenalty = 7000.0\npenetration_budget = 1.0e-4\n";
-        let e = Scene::parse(src, "s.toml").unwrap_err();
-        assert_eq!(e.line, Some(4));
-        let m = e.to_string();
-        assert!(m.starts_with("s.toml:4: key 'contact.penetration_budget': value 0.0001 is out of range; allowed 1.7"), "{m}");
-        assert!(m.contains("to 0.01 m"), "{m}");
-        let src = "name = \"x\"\n[contact]\npenetration_budget = 0.02\n";
-        assert!(Scene::parse(src, "s.toml").is_err());
     }
 
     #[test]

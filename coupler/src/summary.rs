@@ -48,8 +48,11 @@ pub struct Summary {
     /// Particles behind the film at the end but under penalty force (being pushed back).
     pub penetrating_particles: u64,
     pub max_penetration: f64,
-    /// Particles that crossed the film within one step (collision guard), over the run.
-    pub crossed_particles: u64,
+    /// Collision response over the run (`contact::collide`): particles whose path entered the
+    /// film's back and were returned to the gas side, and those left behind it (0 in a sound
+    /// run; with the paper's contact, every particle that went through the film).
+    pub collisions: u64,
+    pub unresolved_crossings: u64,
     /// Most sub-steps the fluid took in one coupling step, and the coupling steps it took
     /// again with more sub-steps after an attempt failed (its retry), over the run.
     pub fluid_substeps_max: u64,

@@ -3,13 +3,17 @@
 
 use coupler::contact::testmesh::{flat_patch, icosphere};
 use coupler::contact::vec3::{add, dot, norm, normalize, scale, sub, tri_normal};
-use coupler::contact::{ContactError, ContactForces, ContactParams, ContactSearch, FallbackRule};
+use coupler::contact::{
+    ContactError, ContactForces, ContactModel, ContactParams, ContactSearch, FallbackRule,
+};
 use protocol::geometry::TriMesh;
 
 const EPS: f64 = 7000.0;
 
 fn params(rule: FallbackRule) -> ContactParams {
     ContactParams {
+        model: ContactModel::Paper,
+        restitution: 1.0,
         penalty: EPS,
         offset: 0.0,
         max_depth: 2e-3,
@@ -295,6 +299,8 @@ fn bad_meshes_and_inputs_are_errors() {
     let e = ContactSearch::new(&[[0, 1, 1]], 3, params(FallbackRule::ClosestFeature));
     assert!(matches!(e, Err(ContactError::RepeatedNode { .. })));
     let bad = ContactParams {
+        model: ContactModel::Paper,
+        restitution: 1.0,
         penalty: -1.0,
         ..params(FallbackRule::ClosestFeature)
     };

@@ -1,10 +1,12 @@
-//! `closed-mesh-leak`: no particle crosses a closed mesh; the collision guard sees a particle
-//! that jumps through the membrane; the gas-domain inside test.
+//! `closed-mesh-leak`: no particle crosses a closed mesh; the collision response returns a
+//! particle that jumps through the membrane or that the membrane sweeps over; the gas-domain
+//! inside test.
 
+use coupler::contact::collide::Collisions;
 use coupler::contact::domain::GasDomain;
 use coupler::contact::testmesh::{icosphere, tube};
 use coupler::contact::verification::closed_mesh_leak;
-use coupler::contact::{ContactError, ContactForces, ContactParams, ContactSearch};
+use coupler::contact::{ContactError, ContactModel, ContactParams, ContactSearch, FallbackRule};
 use protocol::geometry::Aabb;
 
 #[test]
@@ -22,75 +24,80 @@ fn closed_mesh_leak_quick_has_no_crossing() {
     assert!(extra("energy_drift_sphere") < 0.05, "{r:?}");
 }
 
-#[test]
-fn guard_counts_a_particle_that_jumps_through_the_membrane() {
+/// The band contact of the paper's penalty on a sphere of radius 10 mm (band 1 mm).
+fn sphere_search() -> (protocol::geometry::TriMesh, ContactSearch) {
     let m = icosphere(2, 10e-3, [0.0; 3]);
-    let mut s =
-        ContactSearch::new(&m.triangles, m.positions.len(), ContactParams::paper(1e-3)).unwrap();
-    let mut out = ContactForces::default();
-    // particle 4 stays inside, particle 9 penetrates a little, particle 2 jumps far outside
-    s.compute(
-        &m.positions,
-        &[[0.0; 3], [0.0, 0.0, 9.5e-3], [0.0, 9.0e-3, 0.0]],
-        &[4, 9, 2],
-        &mut out,
-    )
-    .unwrap();
-    assert_eq!(out.stats.crossed, 0);
-    s.compute(
-        &m.positions,
-        &[[1e-4, 0.0, 0.0], [0.0, 0.0, 10.2e-3], [0.0, 16e-3, 0.0]],
-        &[4, 9, 2],
-        &mut out,
-    )
-    .unwrap();
-    assert_eq!(out.stats.contacts, 1, "particle 9 is held by the penalty");
-    assert_eq!(out.stats.crossed, 1);
-    assert_eq!(s.crossed_ids(), &[2]);
-    assert!((out.stats.crossed_max_depth - 6e-3).abs() < 0.5e-3);
-    // coming back inside clears it
-    s.compute(
-        &m.positions,
-        &[[1e-4, 0.0, 0.0], [0.0, 0.0, 9.9e-3], [0.0, 5e-3, 0.0]],
-        &[4, 9, 2],
-        &mut out,
-    )
-    .unwrap();
-    assert_eq!(out.stats.crossed, 0);
+    let params = ContactParams {
+        model: ContactModel::Band,
+        penalty: 7000.0,
+        offset: 1e-3,
+        max_depth: 0.0,
+        fallback: FallbackRule::ClosestFeature,
+        restitution: 1.0,
+    };
+    let s = ContactSearch::new(&m.triangles, m.positions.len(), params).unwrap();
+    (m, s)
 }
 
-/// The swept guard's test is continuous in time: a membrane that sweeps over a resting
-/// particle has crossed it; the path test (the default) does not see it.
-#[test]
-fn guard_sees_a_membrane_swept_over_a_resting_particle() {
-    for swept in [false, true] {
-        swept_over(swept);
-    }
+/// One step of the collision response for particles `ids` moving to `x` (velocity `v`) on the
+/// film at `nodes` (fixed: infinite node masses).
+fn step(
+    s: &mut ContactSearch,
+    nodes: &[[f64; 3]],
+    x: &mut [[f64; 3]],
+    v: &mut [[f64; 3]],
+    ids: &[u32],
+) -> Collisions {
+    let mut c = Collisions::default();
+    let still = vec![[0.0; 3]; nodes.len()];
+    let fixed = vec![0.0; nodes.len()];
+    let inv_m = vec![1.0 / 1e-7; 16];
+    s.respond(nodes, &still, &fixed, x, v, ids, &inv_m, true, &mut c)
+        .unwrap();
+    c
 }
 
-fn swept_over(swept: bool) {
-    let m = icosphere(2, 10e-3, [0.0; 3]);
-    let mut s =
-        ContactSearch::new(&m.triangles, m.positions.len(), ContactParams::paper(1e-3)).unwrap();
-    s.set_swept_guard(swept);
-    let mut out = ContactForces::default();
-    let p = [[0.0, 0.0, 8e-3]];
-    s.compute(&m.positions, &p, &[7], &mut out).unwrap();
-    assert_eq!((out.stats.contacts, out.stats.crossed), (0, 0));
-    // The sphere shrinks to 5 mm in one step: the particle, at rest, is 3 mm outside now,
-    // beyond the penalty's 1 mm reach.
+/// A particle that jumps from inside a sphere to 6 mm outside in one step is returned inside,
+/// mirrored, its normal velocity reversed; the others are left alone.
+#[test]
+fn a_particle_that_jumps_through_the_membrane_is_returned() {
+    let (m, mut s) = sphere_search();
+    let ids = [4, 9, 2];
+    let mut x = [[0.0; 3], [0.0, 0.0, 9.5e-3], [0.0, 9.0e-3, 0.0]];
+    let mut v = [[0.0; 3]; 3];
+    let c = step(&mut s, &m.positions, &mut x, &mut v, &ids);
+    assert_eq!(c.stats.returned, 0, "the first report only records");
+    let mut x = [[1e-4, 0.0, 0.0], [0.0, 0.0, 9.8e-3], [0.0, 16e-3, 0.0]];
+    let mut v = [[0.0; 3], [0.0, 0.0, 300.0], [0.0, 7000.0, 0.0]];
+    let c = step(&mut s, &m.positions, &mut x, &mut v, &ids);
+    assert_eq!((c.stats.returned, c.stats.unresolved), (1, 0));
+    assert_eq!(c.ids, vec![2]);
+    assert!(x[2][1] > 0.0 && x[2][1] < 10e-3, "{:?}", x[2]);
+    assert!(
+        (x[2][1] - 4e-3).abs() < 0.4e-3,
+        "mirrored ≈ 6 mm inside: {:?}",
+        x[2]
+    );
+    assert!(v[2][1] < -6900.0, "{:?}", v[2]);
+    assert_eq!(x[1], [0.0, 0.0, 9.8e-3], "inside: untouched");
+    let d = GasDomain::new(Aabb::EMPTY, &m.triangles, &[]).unwrap();
+    assert_eq!(d.count_outside(&m.positions, &x).unwrap(), 0);
+}
+
+/// The test is continuous in time: a membrane that sweeps over a resting particle has crossed
+/// it, and the particle is returned to the gas side (it ends in front of the shrunken sphere).
+#[test]
+fn a_membrane_swept_over_a_resting_particle_returns_it() {
+    let (m, mut s) = sphere_search();
+    let p = [0.0, 0.0, 8e-3];
+    let (mut x, mut v) = ([p], [[0.0; 3]]);
+    step(&mut s, &m.positions, &mut x, &mut v, &[7]);
+    // The sphere shrinks to 5 mm in one step: the particle, at rest, would be 3 mm outside.
     let small: Vec<[f64; 3]> = m.positions.iter().map(|x| x.map(|v| 0.5 * v)).collect();
-    s.compute(&small, &p, &[7], &mut out).unwrap();
-    assert_eq!(out.stats.contacts, 0);
-    if !swept {
-        assert_eq!(out.stats.crossed, 0, "the path test does not see a sweep");
-        return;
-    }
-    assert_eq!(out.stats.crossed, 1);
-    assert_eq!(s.crossed_ids(), &[7]);
-    // Grown back over it, the particle is on the gas side again.
-    s.compute(&m.positions, &p, &[7], &mut out).unwrap();
-    assert_eq!(out.stats.crossed, 0);
+    let c = step(&mut s, &small, &mut x, &mut v, &[7]);
+    assert_eq!((c.stats.returned, c.stats.unresolved), (1, 0));
+    let d = GasDomain::new(Aabb::EMPTY, &m.triangles, &[]).unwrap();
+    assert!(d.contains(&small, x[0]).unwrap(), "{:?}", x[0]);
 }
 
 #[test]

@@ -5,7 +5,7 @@
 use coupler::contact::rng::SplitMix64;
 use coupler::contact::testmesh::{icosphere, perturb, tube};
 use coupler::contact::vec3::{add, cross, norm, normalize, scale, sub, tri_normal};
-use coupler::contact::{ContactForces, ContactParams, ContactSearch, FallbackRule};
+use coupler::contact::{ContactForces, ContactModel, ContactParams, ContactSearch, FallbackRule};
 use protocol::geometry::TriMesh;
 
 /// Random particles near the surface: a random point of a random triangle moved along the
@@ -59,6 +59,8 @@ fn check_balance(m: &TriMesh, x: &[[f64; 3]], out: &ContactForces, about: [f64; 
 fn run(mut m: TriMesh, rule: FallbackRule, seed: u64) {
     let mut rng = SplitMix64::new(seed);
     let params = ContactParams {
+        model: ContactModel::Paper,
+        restitution: 1.0,
         penalty: 7000.0,
         offset: 0.0,
         max_depth: 3e-3,

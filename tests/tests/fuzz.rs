@@ -111,12 +111,13 @@ fn seeds() -> &'static Seeds {
                 mass_initial: 2.3e-5,
                 energy_initial: 4.9,
                 max_penetration: 1e-4,
-                crossed: 0,
+                collisions: Default::default(),
+                pending: Default::default(),
                 fluid_substeps_max: 2,
                 self_contacts_max: 0,
                 self_contact_closest: 0.0,
             },
-            contact_guard: Some(coupler::contact::guard::Guard::default()),
+            contact_collider: Some(coupler::contact::collide::Collider::default()),
             fluid: fp.checkpoint().expect("fluid checkpoint"),
             structure: Some(vec![1, 2, 3]),
         };
@@ -761,6 +762,10 @@ fn fluid_input(step: u64, dt: f64, v: f64, n: usize) -> StepInput {
             min: [v; 3],
             max: [-v; 3],
         }),
+        set_ids: vec![1, (n as u32).wrapping_add(v as u32)],
+        set_positions: vec![[v; 3]; 2],
+        set_velocities: vec![[-v, 0.0, v]; 2],
+        set_heat: vec![v, -v],
     }
 }
 

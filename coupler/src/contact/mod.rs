@@ -20,14 +20,16 @@
 //!   faces and continuous across edges and vertices; the paper's average of the element
 //!   reactions is [`FallbackRule::PaperAverage`], kept for comparison.
 //!
-//! A collision guard ([`guard`]) tests every particle's path since its previous report against
-//! the triangles and counts particles that went through the membrane and are not held by the
-//! penalty. [`domain`] gives the robust inside test of the closed gas domain (tank ∪ tube).
+//! The collision response ([`collide`]) tests every particle's path over a step against the
+//! moving triangles, continuously in time, and returns a particle that entered the film's back
+//! to the gas side with an elastic impulse: no particle ends a step behind the film. With it the
+//! penalty is a band on the gas side ([`ContactModel::Band`]), its sign never read from a
+//! normal. [`domain`] gives the robust inside test of the closed gas domain (tank ∪ tube).
 
+pub mod collide;
 pub mod domain;
 mod error;
 pub mod grid;
-pub mod guard;
 pub mod penalty;
 pub mod penalty_step;
 pub mod rng;
@@ -53,12 +55,26 @@ pub enum FallbackRule {
     PaperAverage,
 }
 
+/// Which penalty the search applies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ContactModel {
+    /// A band on the gas side: ε (δ − d) along S − C for a particle closer than δ = `offset`
+    /// to the film (d the unsigned distance to the closest point C), with the collision
+    /// response ([`collide`]) keeping every particle on the gas side.
+    Band,
+    /// The paper's signed gap g = s_d − offset below the film (step 4 by the closest feature's
+    /// pseudo-normal), penetration resolved up to `max_depth`; no collision response.
+    Paper,
+}
+
 /// Parameters of the penalty contact.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactParams {
+    pub model: ContactModel,
     /// Penalty constant ε [N/m] (paper: 7000). A stable explicit step needs dt ≪ 2 √(m/ε).
     pub penalty: f64,
-    /// Contact surface offset [m] (a particle radius); the gap is g = s − offset (paper: 0).
+    /// Band contact: the band δ [m] on the gas side within which the penalty acts. Paper
+    /// contact: the surface offset (a particle radius); the gap is g = s − offset (paper: 0).
     pub offset: f64,
     /// Deepest penetration the search must still resolve [m]: candidate elements are looked
     /// for within `offset + max_depth` of a particle (less when its previous report bounds it);
@@ -67,6 +83,9 @@ pub struct ContactParams {
     /// twice the largest such depth (see [`ContactParams::depth_for`]).
     pub max_depth: f64,
     pub fallback: FallbackRule,
+    /// Band contact: restitution r ∈ [0, 1] of the collision response (1: elastic; below, the
+    /// kinetic energy the impact takes becomes the particle's heat).
+    pub restitution: f64,
 }
 
 impl ContactParams {
@@ -74,10 +93,12 @@ impl ContactParams {
     /// closest-feature fallback.
     pub fn paper(max_depth: f64) -> Self {
         ContactParams {
+            model: ContactModel::Paper,
             penalty: 7000.0,
             offset: 0.0,
             max_depth,
             fallback: FallbackRule::ClosestFeature,
+            restitution: 1.0,
         }
     }
 
@@ -103,11 +124,21 @@ impl ContactParams {
                 allowed: "finite, >= 0 m",
             });
         }
-        if !(self.max_depth.is_finite() && self.max_depth > 0.0) {
+        let paper = self.model == ContactModel::Paper;
+        if !(self.max_depth.is_finite()
+            && (self.max_depth > 0.0 || !paper && self.max_depth == 0.0))
+        {
             return Err(ContactError::Parameter {
                 name: "max_depth",
                 value: self.max_depth,
-                allowed: "finite, > 0 m",
+                allowed: "finite, > 0 m (the band contact: ≥ 0, unused)",
+            });
+        }
+        if !(0.0..=1.0).contains(&self.restitution) {
+            return Err(ContactError::Parameter {
+                name: "restitution",
+                value: self.restitution,
+                allowed: "0 to 1",
             });
         }
         Ok(())
@@ -121,18 +152,11 @@ pub struct ContactStats {
     pub contacts: usize,
     /// Of those, the ones whose closest point is on an edge or vertex (paper step 4).
     pub fallback_contacts: usize,
-    /// Largest −g over the contacts [m].
+    /// Largest −g over the contacts [m]: the band contact's deepest compression of the band,
+    /// the paper contact's deepest penetration behind the film.
     pub max_penetration: f64,
     /// Σ ½ ε g² over the contacts [J].
     pub penalty_energy: f64,
-    /// Particles that went through the membrane (their path since the previous report crossed
-    /// a triangle from the gas side to the back) and are not held by the penalty now.
-    pub crossed: usize,
-    /// Largest depth behind the crossed triangle's plane among those [m].
-    pub crossed_max_depth: f64,
-    /// Particles held by the plane of the triangle they crossed (counted in `contacts`; only
-    /// with `ContactSearch::set_hold_crossed`).
-    pub held_crossed: usize,
 }
 
 /// Result of one contact evaluation, reused across steps (no allocation after warm-up).
@@ -142,6 +166,7 @@ pub struct ContactForces {
     pub particle_ids: Vec<u32>,
     /// Penalty force on each of them [N].
     pub particle_forces: Vec<[f64; 3]>,
+    pub particle_energies: Vec<f64>,
     /// Reaction on every mesh node [N] (length = number of nodes).
     pub node_forces: Vec<[f64; 3]>,
     pub stats: ContactStats,

@@ -24,17 +24,25 @@
 //!    glued to the tank) give no contact: a particle beside a free edge has not gone through the
 //!    sheet.
 //!
+//! The band contact ([`ContactModel::Band`], the default) replaces step 4's sign by the side a
+//! particle is known to be on: the collision response ([`super::collide`]) returns every
+//! particle whose path entered the film's back, so at the start of a step every particle is
+//! on the gas side, and the penalty ε (δ − d) acts along S − C on a particle closer than the
+//! band δ = `offset` to the closest point C of any face, edge or vertex (unsigned distance d).
+//! The paper's signed contact ([`ContactModel::Paper`]) keeps steps 1–4 as above, with
+//! g = s_d − offset.
+//!
 //! Node reactions are accumulated serially in particle input order (deterministic).
 
+use super::collide::{Collider, Collisions, Film, Particles};
 use super::grid::CellGrid;
-use super::guard::Guard;
 use super::penalty::{
     angle_at, closest_point_on_triangle, penalty_energy, penalty_force, plane_barycentric, Closest,
     Feature,
 };
 use super::topology::{Topology, NONE};
 use super::vec3::{add, axpy, dot, norm2, normalize, scale, sub, tri_normal};
-use super::{ContactError, ContactForces, ContactParams, ContactStats, FallbackRule};
+use super::{ContactError, ContactForces, ContactModel, ContactParams, ContactStats, FallbackRule};
 use protocol::geometry::Aabb;
 use rayon::prelude::*;
 
@@ -45,6 +53,8 @@ pub struct ContactSearch {
     topo: Topology,
     params: ContactParams,
     boundary_node: Vec<bool>,
+    /// Band weight w_k of every node (see [`ContactSearch::band_contact`]).
+    band_weight: Vec<f64>,
     /// (x2 − x1) × (x3 − x1) per triangle, and its unit vector ζ (zero if degenerate).
     raw_normals: Vec<[f64; 3]>,
     normals: Vec<[f64; 3]>,
@@ -63,17 +73,13 @@ pub struct ContactSearch {
     rebin_always: bool,
     tri_box: Vec<Aabb>,
     tri_range: Vec<([usize; 3], [usize; 3])>,
-    /// Node positions of the previous call and the largest node displacement since then.
+    /// Node positions the normals, boxes and grid were last prepared for, and the largest node
+    /// displacement between the two last distinct preparations.
     prev_nodes: Vec<[f64; 3]>,
     mesh_motion: f64,
-    guard: Guard,
-    crossed_ids: Vec<u32>,
+    /// The collision response's memory of the previous report (see [`super::collide`]).
+    collider: Collider,
     results: Vec<Option<Contact>>,
-    /// Hold the particles the guard saw go through the membrane (see
-    /// [`ContactSearch::set_hold_crossed`]); off by default.
-    hold_crossed: bool,
-    /// The guard's test is the swept one (see [`ContactSearch::set_swept_guard`]).
-    swept_guard: bool,
     /// Per particle id: m_i/m_max, the factor of its penalty (empty: all particles weigh the
     /// same, ε for every one; see [`ContactSearch::set_particle_masses`]).
     penalty_scale: Vec<f64>,
@@ -90,11 +96,37 @@ const GRID_SKIN: f64 = 0.1;
 /// often (unless the cap above comes first).
 const GRID_SKIN_STEPS: f64 = 50.0;
 
+/// The separation σ a returned particle keeps in front of the film, in mean edge lengths: far
+/// above rounding (a crossing is a sign change of a volume of size edge³), far below any
+/// physical length.
+const SEPARATION: f64 = 1e-6;
+
+/// Most triangles a band contact spreads its reaction on (the nearest within its reach; a
+/// tight fold may hold more, whose farthest then drop out).
+const MAX_SHARES: usize = 32;
+
+/// One triangle's share of a band contact's reaction: the force on its closest point to the
+/// particle, barycentric weights `bary`.
+#[derive(Debug, Clone, Copy, Default)]
+struct Share {
+    tri: u32,
+    bary: [f64; 3],
+    force: [f64; 3],
+}
+
+/// The soft-min width of the band contact in band widths (see [`ContactSearch::band_contact`]).
+const SOFT_MIN: f64 = 0.05;
+/// The band contact's reach beyond δ, in soft-min widths: triangles farther off have weight
+/// below e⁻⁸ of a triangle at δ.
+const SOFT_MIN_CUT: f64 = 8.0;
+
 /// How the reaction of one contact is spread on the nodes.
 #[derive(Debug, Clone, Copy)]
 enum Reaction {
     /// −F at a point of triangle `tri` with barycentric weights `bary`.
     Point { tri: u32, bary: [f64; 3] },
+    /// The band contact's shares, `n` of them.
+    Shares { n: u8, shares: [Share; MAX_SHARES] },
     /// The paper's average over the elements of `node` that S is behind (`count` of them).
     Average { node: u32, count: u32 },
 }
@@ -129,10 +161,17 @@ impl ContactSearch {
             }
         }
         let nt = topo.triangles.len();
+        // Band weights: 0 on a free boundary, 1 elsewhere (rising over the first row of
+        // elements, see `band_contact`).
+        let band_weight: Vec<f64> = boundary_node
+            .iter()
+            .map(|&b| if b { 0.0 } else { 1.0 })
+            .collect();
         Ok(ContactSearch {
             topo,
             params,
             boundary_node,
+            band_weight,
             raw_normals: vec![[0.0; 3]; nt],
             normals: vec![[0.0; 3]; nt],
             tri_grid: CellGrid::default(),
@@ -144,11 +183,8 @@ impl ContactSearch {
             tri_range: vec![([0; 3], [0; 3]); nt],
             prev_nodes: Vec::new(),
             mesh_motion: f64::INFINITY,
-            guard: Guard::default(),
-            crossed_ids: Vec::new(),
+            collider: Collider::default(),
             results: Vec::new(),
-            hold_crossed: false,
-            swept_guard: false,
             penalty_scale: Vec::new(),
         })
     }
@@ -176,32 +212,6 @@ impl ContactSearch {
         }
     }
 
-    /// Hold crossed particles: a particle whose path since its previous report went through
-    /// triangle t from the gas side (the [`Guard`]) and that the closest-feature search does not
-    /// hold gets the penalty of t's plane, ε (−g) ζ_t with g = (S − X_t1)·ζ_t − offset (< 0
-    /// behind it), the reaction at the closest point of t, until it is back on the gas side.
-    ///
-    /// Why: the closest-feature sign (pseudo-normal) is exact for a closed mesh, but at a crease
-    /// folded nearly flat (a pleat of the slack film, the two faces' normals ≈ 170–178° apart)
-    /// the edge pseudo-normal ζ_1 + ζ_2 nearly vanishes and its sign is decided by rounding-size
-    /// residues of the geometry: a particle that crossed one face of the pleat is then judged on
-    /// the gas side, is never pushed back, and leaves through the film (found in the paper scene
-    /// at 3× pressure with a stiff penalty and with 15 µm films). The crossing of the path is
-    /// unambiguous. Penalty energy ½ ε g² (conservative for fixed t); the reaction at the
-    /// closest point (not the projection) keeps the forces bounded when S is beside t, at the
-    /// cost of a small couple.
-    pub fn set_hold_crossed(&mut self, on: bool) {
-        self.hold_crossed = on;
-    }
-
-    /// The collision guard's test continuous in time (particle and triangle nodes moving
-    /// linearly over the step: a film sweeping over a particle is a crossing) instead of the
-    /// particle's path against the triangles where they are now (the default); see
-    /// [`super::guard`].
-    pub fn set_swept_guard(&mut self, on: bool) {
-        self.swept_guard = on;
-    }
-
     pub fn params(&self) -> &ContactParams {
         &self.params
     }
@@ -214,20 +224,15 @@ impl ContactSearch {
         &self.topo.triangles
     }
 
-    /// The crossing guard's memory of the previous reports (for a checkpoint).
-    pub fn guard(&self) -> &Guard {
-        &self.guard
+    /// The collision response's memory of the previous report (for a checkpoint).
+    pub fn collider(&self) -> &Collider {
+        &self.collider
     }
 
-    /// Restores the crossing guard's memory from a checkpoint: the next
-    /// [`ContactSearch::compute`] continues as the interrupted run did.
-    pub fn restore_guard(&mut self, guard: Guard) {
-        self.guard = guard;
-    }
-
-    /// Ids of the particles counted in `stats.crossed` by the last [`ContactSearch::compute`].
-    pub fn crossed_ids(&self) -> &[u32] {
-        &self.crossed_ids
+    /// Restores the collision response's memory from a checkpoint: the next
+    /// [`ContactSearch::respond`] continues as the interrupted run did.
+    pub fn restore_collider(&mut self, collider: Collider) {
+        self.collider = collider;
     }
 
     /// Box the fluid must report next step: the mesh box grown by `margin` (choose at least
@@ -236,14 +241,12 @@ impl ContactSearch {
         Aabb::of_points(nodes).grown(margin)
     }
 
-    /// Penalty forces for the reported particles (`particles[i]` has global id `ids[i]`) on the
-    /// mesh at `nodes`. Particles are processed in input order; `out` is overwritten.
-    pub fn compute(
-        &mut self,
+    /// Checks the inputs of a call: node count, ids, finite coordinates.
+    fn check_input(
+        &self,
         nodes: &[[f64; 3]],
         particles: &[[f64; 3]],
         ids: &[u32],
-        out: &mut ContactForces,
     ) -> Result<(), ContactError> {
         if nodes.len() != self.topo.n_nodes {
             return Err(ContactError::NodeCount {
@@ -274,25 +277,99 @@ impl ContactSearch {
                 position: particles[i],
             });
         }
+        Ok(())
+    }
+
+    /// The collision response at the end of a step (see [`super::collide`]): the reported
+    /// particles (`positions[i]`, `velocities[i]` of id `ids[i]`, modified in place) whose path
+    /// since their previous report entered the film's back, the film moving from its previous
+    /// nodes to `nodes` (velocities `node_velocities`, inverse masses `node_inv_mass`, 0 for a
+    /// fixed node), are returned to the gas side with an elastic impulse. `particle_inv_mass`
+    /// is 1/m by id. Without `respond` (the paper's contact) they are only counted. Call once
+    /// per report, before [`ContactSearch::compute`] on the same nodes.
+    #[allow(clippy::too_many_arguments)]
+    pub fn respond(
+        &mut self,
+        nodes: &[[f64; 3]],
+        node_velocities: &[[f64; 3]],
+        node_inv_mass: &[f64],
+        positions: &mut [[f64; 3]],
+        velocities: &mut [[f64; 3]],
+        ids: &[u32],
+        particle_inv_mass: &[f64],
+        respond: bool,
+        out: &mut Collisions,
+    ) -> Result<(), ContactError> {
+        self.check_input(nodes, positions, ids)?;
+        if node_velocities.len() != nodes.len() || node_inv_mass.len() != nodes.len() {
+            return Err(ContactError::NodeCount {
+                expected: nodes.len(),
+                got: node_velocities.len().min(node_inv_mass.len()),
+            });
+        }
+        if velocities.len() != positions.len() {
+            return Err(ContactError::IdCount {
+                particles: positions.len(),
+                ids: velocities.len(),
+            });
+        }
+        self.prepare(nodes);
+        let n_edges = 3 * self.topo.triangles.len();
+        let mut sum_edge = 0.0;
+        for tri in &self.topo.triangles {
+            let x = tri.map(|i| nodes[i as usize]);
+            for k in 0..3 {
+                sum_edge += norm2(sub(x[(k + 1) % 3], x[k])).sqrt();
+            }
+        }
+        let film = Film {
+            topo: &self.topo,
+            nodes,
+            velocities: node_velocities,
+            inv_mass: node_inv_mass,
+            grid: &self.tri_grid,
+            boxes: &self.tri_box,
+            separation: SEPARATION * sum_edge / n_edges.max(1) as f64,
+            restitution: self.params.restitution,
+        };
+        let mut parts = Particles {
+            positions,
+            velocities,
+            ids,
+            inv_mass: particle_inv_mass,
+        };
+        self.collider.step(&film, &mut parts, respond, out);
+        Ok(())
+    }
+
+    /// Penalty forces for the reported particles (`particles[i]` has global id `ids[i]`) on the
+    /// mesh at `nodes`. Particles are processed in input order; `out` is overwritten.
+    pub fn compute(
+        &mut self,
+        nodes: &[[f64; 3]],
+        particles: &[[f64; 3]],
+        ids: &[u32],
+        out: &mut ContactForces,
+    ) -> Result<(), ContactError> {
+        self.check_input(nodes, particles, ids)?;
         self.prepare(nodes);
         out.particle_ids.clear();
         out.particle_forces.clear();
+        out.particle_energies.clear();
         out.node_forces.clear();
         out.node_forces.resize(nodes.len(), [0.0; 3]);
         let mut stats = ContactStats::default();
-        self.crossed_ids.clear();
-        self.guard
-            .begin_step(self.swept_guard.then_some(nodes), self.topo.triangles.len());
-        // Resolution is a pure function of (mesh, particle, its previous report): parallel over
-        // particles into a reused buffer, then everything order-dependent (reactions, guard)
-        // serially in input order, so the bits do not depend on the thread count.
+        // Resolution is a pure function of (mesh, particle): parallel over particles into a
+        // reused buffer, then the reactions serially in input order, so the bits do not depend
+        // on the thread count.
         let mut results = std::mem::take(&mut self.results);
         results.clear();
         results.resize(particles.len(), None);
         {
             let this = &*self;
+            let reach = this.search_reach();
             let job = |(r, (s, id)): (&mut Option<Contact>, (&[f64; 3], &u32))| {
-                *r = this.resolve(nodes, *s, this.search_reach(*id, *s), this.penalty_of(*id));
+                *r = this.resolve(nodes, *s, reach, this.penalty_of(*id));
             };
             if particles.len() >= PARALLEL_MIN {
                 results
@@ -308,59 +385,15 @@ impl ContactSearch {
             }
         }
         for (i, &s) in particles.iter().enumerate() {
-            let contact = results[i];
-            if let Some(c) = contact {
+            if let Some(c) = results[i] {
                 stats.contacts += 1;
                 stats.fallback_contacts += c.fallback as usize;
                 stats.max_penetration = stats.max_penetration.max(-c.gap);
                 stats.penalty_energy += c.energy;
                 out.particle_ids.push(ids[i]);
                 out.particle_forces.push(c.force);
+                out.particle_energies.push(c.energy);
                 self.apply_reaction(nodes, s, &c, &mut out.node_forces);
-            }
-            let behind = self.guard.track(
-                ids[i],
-                s,
-                contact.map_or(0.0, |c| -c.gap),
-                nodes,
-                &self.topo,
-                &self.raw_normals,
-                &self.tri_grid,
-                &self.tri_box,
-                self.swept_guard,
-            );
-            if let (Some(t), None) = (behind, contact) {
-                let tri = self.topo.triangles[t as usize];
-                let x = tri.map(|k| nodes[k as usize]);
-                let z = self.normals[t as usize];
-                let depth = -dot(sub(s, x[0]), z);
-                let g = -depth - self.params.offset;
-                if self.hold_crossed && g < 0.0 && z != [0.0; 3] {
-                    let eps = self.penalty_of(ids[i]);
-                    let cl = closest_point_on_triangle(s, x[0], x[1], x[2]);
-                    let c = Contact {
-                        force: penalty_force(eps, g, z),
-                        gap: g,
-                        energy: penalty_energy(eps, g),
-                        fallback: false,
-                        reaction: Reaction::Point {
-                            tri: t,
-                            bary: cl.bary,
-                        },
-                    };
-                    stats.contacts += 1;
-                    stats.held_crossed += 1;
-                    stats.max_penetration = stats.max_penetration.max(-g);
-                    stats.penalty_energy += c.energy;
-                    out.particle_ids.push(ids[i]);
-                    out.particle_forces.push(c.force);
-                    self.apply_reaction(nodes, s, &c, &mut out.node_forces);
-                    self.guard.set_penetration(ids[i], -g);
-                } else {
-                    stats.crossed += 1;
-                    stats.crossed_max_depth = stats.crossed_max_depth.max(depth);
-                    self.crossed_ids.push(ids[i]);
-                }
             }
         }
         self.results = results;
@@ -368,26 +401,22 @@ impl ContactSearch {
         Ok(())
     }
 
-    /// Bound ρ on the distance between particle `id` at `s` and the membrane if it is in
-    /// contact now.
-    ///
-    /// The signed distance to the membrane is 1-Lipschitz in the particle position and changes
-    /// by at most the largest node displacement δ_m when the mesh moves (every surface point
-    /// is a convex combination of nodes). A particle with penetration p' = max(0, −g') at its
-    /// previous report, having moved by δ since, has now p ≤ p' + δ + δ_m, and if in contact
-    /// its distance to the surface is at most offset + p' + δ + δ_m. Particles not reported in
-    /// the previous step get offset + `max_depth`.
-    pub fn search_reach(&self, id: u32, s: [f64; 3]) -> f64 {
-        let depth = match self.guard.motion_hint(id, s) {
-            Some((pen, travel)) => (pen + travel + self.mesh_motion).min(self.params.max_depth),
-            None => self.params.max_depth,
-        };
-        self.params.offset + depth
+    /// Distance from the film within which a particle can be in contact: the band δ =
+    /// `offset` of the band contact; for the paper's signed contact the offset plus the deepest
+    /// penetration it must resolve, `max_depth`.
+    pub fn search_reach(&self) -> f64 {
+        match self.params.model {
+            ContactModel::Band => self.params.offset,
+            ContactModel::Paper => self.params.offset + self.params.max_depth,
+        }
     }
 
     /// Normals and boxes for the current node positions; the element grid is rebinned only
     /// once a node has moved farther than its skin since the last binning.
     fn prepare(&mut self, nodes: &[[f64; 3]]) {
+        if self.prev_nodes.as_slice() == nodes && self.grid_builds > 0 {
+            return; // prepared for these nodes already (respond, then compute)
+        }
         if self.prev_nodes.len() == nodes.len() {
             let mut m2: f64 = 0.0;
             for (a, b) in nodes.iter().zip(&self.prev_nodes) {
@@ -440,7 +469,7 @@ impl ContactSearch {
             0.0
         };
         let skin = (GRID_SKIN * 1.5 * mean_edge).min(GRID_SKIN_STEPS * motion);
-        let max_reach = self.params.offset + self.params.max_depth;
+        let max_reach = self.search_reach();
         let bounds = Aabb::of_points(nodes).grown((max_reach + skin) * (1.0 + 1e-9) + 1e-300);
         let max_cells = (4 * self.topo.triangles.len()).max(1 << 12);
         self.tri_grid.layout(&bounds, 1.5 * mean_edge, max_cells);
@@ -455,23 +484,23 @@ impl ContactSearch {
         self.grid_builds += 1;
     }
 
-    /// Steps 1–3: the closest point of the membrane to `s` if nearer than `reach`: distance²,
-    /// element and closest point.
-    fn closest_element(
+    /// Calls `f(t, d², closest)` for every element t within `reach` of `s` (each once, in the
+    /// order the grid yields them; degenerate elements left out).
+    fn for_each_within(
         &self,
         nodes: &[[f64; 3]],
         s: [f64; 3],
         reach: f64,
-    ) -> Option<(f64, u32, Closest)> {
+        mut f: impl FnMut(u32, f64, Closest),
+    ) {
         let g = &self.tri_grid;
         let c = g.coords(s);
         if !g.inside(c) {
-            return None; // the grid covers the mesh box grown by the largest reach
+            return; // the grid covers the mesh box grown by the largest reach
         }
         let lo = g.clamp(g.coords(sub(s, [reach; 3])));
         let hi = g.clamp(g.coords(add(s, [reach; 3])));
-        let mut best: Option<(f64, u32, Closest)> = None;
-        let mut d2 = reach * reach;
+        let d2 = reach * reach;
         for z in lo[2]..=hi[2] {
             for y in lo[1]..=hi[1] {
                 for x in lo[0]..=hi[0] {
@@ -490,29 +519,47 @@ impl ContactSearch {
                         if db > d2 {
                             continue;
                         }
-                        let z = self.normals[e as usize];
+                        let zn = self.normals[e as usize];
                         let xe = self.topo.triangles[e as usize].map(|i| nodes[i as usize]);
-                        let dp = dot(sub(s, xe[0]), z);
-                        if dp * dp > d2 || z == [0.0; 3] {
+                        let dp = dot(sub(s, xe[0]), zn);
+                        if dp * dp > d2 || zn == [0.0; 3] {
                             continue;
                         }
                         let ce = closest_point_on_triangle(s, xe[0], xe[1], xe[2]);
                         let de = norm2(sub(s, ce.point));
-                        // Ties go to the smaller element index: the result does not depend
-                        // on the order the grid yields the candidates in.
-                        if de < d2 || (de == d2 && best.is_none_or(|b| e < b.1)) {
-                            d2 = de;
-                            best = Some((de, e, ce));
+                        if de <= d2 {
+                            f(e, de, ce);
                         }
                     }
                 }
             }
         }
+    }
+
+    /// Steps 1–3: the closest point of the membrane to `s` if nearer than `reach`: distance²,
+    /// element and closest point.
+    fn closest_element(
+        &self,
+        nodes: &[[f64; 3]],
+        s: [f64; 3],
+        reach: f64,
+    ) -> Option<(f64, u32, Closest)> {
+        let mut best: Option<(f64, u32, Closest)> = None;
+        self.for_each_within(nodes, s, reach, |e, de, ce| {
+            // Ties go to the smaller element index: the result does not depend on the order
+            // the grid yields the candidates in.
+            if best.is_none_or(|b| de < b.0 || (de == b.0 && e < b.1)) {
+                best = Some((de, e, ce));
+            }
+        });
         best
     }
 
     /// Steps 1–4 for one particle with penalty `eps`: the contact, if S is penetrating.
     fn resolve(&self, nodes: &[[f64; 3]], s: [f64; 3], reach: f64, eps: f64) -> Option<Contact> {
+        if self.params.model == ContactModel::Band {
+            return self.band_contact(nodes, s, eps);
+        }
         let (d2, t, cl) = self.closest_element(nodes, s, reach)?;
         // the paper's "nearest node": the node of the target element nearest to C
         let c = {
@@ -528,7 +575,7 @@ impl ContactSearch {
             Feature::Edge(k) => {
                 let other = self.topo.across[t as usize][k as usize];
                 if other == NONE {
-                    return None; // free boundary edge
+                    return None; // free boundary edge (band weight 0 at both ends)
                 }
                 (
                     add(self.normals[t as usize], self.normals[other as usize]),
@@ -538,7 +585,7 @@ impl ContactSearch {
             Feature::Vertex(k) => {
                 let v = tri[k as usize] as usize;
                 if self.boundary_node[v] {
-                    return None; // free boundary vertex
+                    return None; // free boundary vertex (band weight 0)
                 }
                 (self.vertex_pseudo_normal(nodes, v), true)
             }
@@ -606,6 +653,165 @@ impl ContactSearch {
         })
     }
 
+    /// The band contact of particle `s` with penalty `eps`, if it is within the band δ of the
+    /// film.
+    ///
+    /// The collision response keeps every particle on the gas side, so no normal decides the
+    /// side (a crease folded flat has none to trust): the potential is a function of the
+    /// unsigned distances d_t from S to the triangles t near it (closest points C_t),
+    ///
+    /// ```text
+    /// U = ½ ε δ² W φ(d_s/δ),   φ(s) = (1 − s)² (1 + 2s) for s < 1, 0 beyond,
+    /// d_s = −λ ln Σ_t ω_t  (the soft minimum, λ = SOFT_MIN δ),  ω_t = (e^(−d_t/λ) − e^(−R/λ))₊,
+    /// W = Σ_t ω_t w(C_t) / Σ ω_t,     R = δ + SOFT_MIN_CUT λ the reach.
+    /// ```
+    ///
+    /// φ falls from 1 at the film to 0 at δ with zero slope at both ends: a particle entering
+    /// the band feels no jump in stiffness, and one that reaches the film (the collision
+    /// response mirrors it) no jump in force — mirrored, the two sides join smoothly. The soft
+    /// minimum joins the triangles of a concave crease (the cap's rim seen from inside, a fold)
+    /// smoothly too, where the plain nearest distance has a kink along the bisector (a particle
+    /// resting there is kicked across it every step and gains energy); on a flat stretch it
+    /// lies below the nearest distance by at most λ ln k beside a vertex of k triangles. w is the
+    /// band weight interpolated from the nodes (0 on a free boundary, the ring glued to the
+    /// tank, rising to 1 one row of elements away): U is continuous where a particle passing the
+    /// open end starts to project onto the film. The largest stiffness |U''| is 3ε (at the film
+    /// and at δ), so ε = μ (Ω/Δt)²/3 keeps ω Δt = Ω (`numerics::penalty`).
+    ///
+    /// The force is the exact gradient, F = −Σ_t (∂U/∂d_t) u_t − ½ ε δ² φ Σ_t (ω_t/Σω) ∇w_t with
+    /// u_t = (S − C_t)/d_t, q_t = e^(−d_t/λ)/Σω and ∂U/∂d_t = ½ ε δ² q_t [W φ′/δ + φ (W −
+    /// w_t)/λ] (ω_t vanishes at the reach R, so U is continuous there); triangle t takes the
+    /// reaction of its part at C_t (barycentric weights): momentum is exact, and the
+    /// reactions are the exact gradient for the nodes away from the ring.
+    fn band_contact(&self, nodes: &[[f64; 3]], s: [f64; 3], eps: f64) -> Option<Contact> {
+        let delta = self.params.offset;
+        if !(delta > 0.0) {
+            return None;
+        }
+        let lam = SOFT_MIN * delta;
+        let reach = delta + SOFT_MIN_CUT * lam;
+        // The nearest triangles within reach (by distance, ties by index), at most MAX_SHARES.
+        let mut near: [(f64, u32, Closest); MAX_SHARES] = [(
+            f64::INFINITY,
+            0,
+            Closest {
+                point: [0.0; 3],
+                bary: [0.0; 3],
+                feature: Feature::Face,
+            },
+        ); MAX_SHARES];
+        let mut count = 0usize;
+        self.for_each_within(nodes, s, reach, |t, d2, cl| {
+            let key = (d2, t);
+            let pos = near[..count]
+                .iter()
+                .position(|e| key < (e.0, e.1))
+                .unwrap_or(count);
+            if pos < MAX_SHARES {
+                let end = count.min(MAX_SHARES - 1);
+                near.copy_within(pos..end, pos + 1);
+                near[pos] = (d2, t, cl);
+                count = (count + 1).min(MAX_SHARES);
+            }
+        });
+        if count == 0 {
+            return None;
+        }
+        // Weights exp(−d_t/λ) − exp(−R/λ), clipped at 0: they vanish at the reach R, so a
+        // triangle entering it changes nothing (scaled by exp(d_min/λ) against underflow).
+        let d_min = near[0].0.sqrt();
+        let cut = (-(reach - d_min) / lam).exp();
+        let mut raw = [0.0; MAX_SHARES];
+        let mut z = 0.0;
+        for k in 0..count {
+            raw[k] = (-(near[k].0.sqrt() - d_min) / lam).exp();
+            z += (raw[k] - cut).max(0.0);
+        }
+        if !(z > 0.0) {
+            return None;
+        }
+        let d_s = d_min - lam * z.ln();
+        if d_s >= delta {
+            return None;
+        }
+        let mut w_sum = 0.0;
+        let mut wt = [0.0; MAX_SHARES];
+        for k in 0..count {
+            let tri = self.topo.triangles[near[k].1 as usize];
+            wt[k] = (0..3)
+                .map(|j| near[k].2.bary[j] * self.band_weight[tri[j] as usize])
+                .sum();
+            w_sum += (raw[k] - cut).max(0.0) / z * wt[k];
+        }
+        if w_sum <= 0.0 {
+            return None;
+        }
+        let sn = d_s / delta;
+        let phi = (1.0 - sn) * (1.0 - sn) * (1.0 + 2.0 * sn);
+        let dphi = -6.0 * sn * (1.0 - sn);
+        let amp = 0.5 * eps * delta * delta;
+        let mut shares = [Share::default(); MAX_SHARES];
+        let mut force = [0.0; 3];
+        for k in 0..count {
+            let (d2, t, cl) = near[k];
+            let d = d2.sqrt();
+            let u = if d > 0.0 {
+                scale(sub(s, cl.point), 1.0 / d)
+            } else {
+                self.normals[t as usize]
+            };
+            let q = raw[k] / z;
+            let du = amp * q * (w_sum * dphi / delta + phi * (w_sum - wt[k]) / lam);
+            let mut f = scale(u, -du);
+            if wt[k] < 1.0 {
+                let share = (raw[k] - cut).max(0.0) / z;
+                f = axpy(
+                    f,
+                    -amp * phi * share,
+                    self.band_weight_gradient(nodes, t, &cl),
+                );
+            }
+            force = add(force, f);
+            shares[k] = Share {
+                tri: t,
+                bary: cl.bary,
+                force: scale(f, -1.0),
+            };
+        }
+        let n = count;
+        Some(Contact {
+            force,
+            gap: d_s - delta,
+            energy: amp * w_sum * phi,
+            fallback: !matches!(near[0].2.feature, Feature::Face),
+            reaction: Reaction::Shares { n: n as u8, shares },
+        })
+    }
+
+    /// ∇w at the closest point `cl` of triangle `t` (band weights interpolated from the
+    /// nodes): constant on the face, along an edge, 0 at a vertex.
+    fn band_weight_gradient(&self, nodes: &[[f64; 3]], t: u32, cl: &Closest) -> [f64; 3] {
+        let tri = self.topo.triangles[t as usize];
+        let wk = tri.map(|i| self.band_weight[i as usize]);
+        let x = tri.map(|i| nodes[i as usize]);
+        match cl.feature {
+            Feature::Face => {
+                let n = self.raw_normals[t as usize];
+                let inv = 1.0 / dot(n, n);
+                (0..3).fold([0.0; 3], |g, k| {
+                    let (b, c) = (x[(k + 1) % 3], x[(k + 2) % 3]);
+                    axpy(g, wk[k] * inv, super::vec3::cross(n, sub(c, b)))
+                })
+            }
+            Feature::Edge(k) => {
+                let (a, b) = (k as usize, (k as usize + 1) % 3);
+                let e = sub(x[b], x[a]);
+                scale(e, (wk[b] - wk[a]) / dot(e, e))
+            }
+            Feature::Vertex(_) => [0.0; 3],
+        }
+    }
+
     /// Angle-weighted pseudo-normal Σ α_e ζ_e over the elements sharing node v.
     fn vertex_pseudo_normal(&self, nodes: &[[f64; 3]], v: usize) -> [f64; 3] {
         let mut n = [0.0; 3];
@@ -634,6 +840,15 @@ impl ContactSearch {
                 for k in 0..3 {
                     let f = &mut node_forces[tri[k] as usize];
                     *f = axpy(*f, -bary[k], c.force);
+                }
+            }
+            Reaction::Shares { n, shares } => {
+                for sh in &shares[..n as usize] {
+                    let tri = self.topo.triangles[sh.tri as usize];
+                    for k in 0..3 {
+                        let f = &mut node_forces[tri[k] as usize];
+                        *f = axpy(*f, sh.bary[k], sh.force);
+                    }
                 }
             }
             Reaction::Average { node, count } => {
@@ -668,66 +883,16 @@ impl ContactSearch {
 fn patch_search(max_depth: f64) -> (protocol::geometry::TriMesh, ContactSearch) {
     let patch = crate::contact::testmesh::flat_patch(8, 20e-3, 0.0);
     let params = ContactParams {
+        model: ContactModel::Paper,
         penalty: 7000.0,
         offset: 0.0,
         max_depth,
         fallback: FallbackRule::ClosestFeature,
+        restitution: 1.0,
     };
     let search =
         ContactSearch::new(&patch.triangles, patch.positions.len(), params).expect("valid patch");
     (patch, search)
-}
-
-#[cfg(test)]
-mod hold_crossed_tests {
-    use super::*;
-
-    /// A particle that jumps through a flat patch deeper than the search reach in one step: the
-    /// closest-feature search does not see it, the guard does; held, it is pushed back.
-    fn jump(hold: bool) -> (ContactForces, Vec<u32>) {
-        let (patch, mut search) = patch_search(1e-4);
-        search.set_hold_crossed(hold);
-        let mut out = ContactForces::default();
-        let x0 = [-1.3e-3, 0.7e-3, 2e-4];
-        search
-            .compute(&patch.positions, &[x0], &[0], &mut out)
-            .expect("valid input");
-        assert!(out.particle_ids.is_empty());
-        let x1 = [-1.3e-3, 0.7e-3, -5e-4];
-        search
-            .compute(&patch.positions, &[x1], &[0], &mut out)
-            .expect("valid input");
-        let crossed = search.crossed_ids().to_vec();
-        (out, crossed)
-    }
-
-    #[test]
-    fn a_crossed_particle_is_held_only_when_asked() {
-        let (out, crossed) = jump(false);
-        assert!(out.particle_ids.is_empty());
-        assert_eq!(out.stats.crossed, 1);
-        assert_eq!(crossed, vec![0]);
-
-        let (out, crossed) = jump(true);
-        assert!(crossed.is_empty());
-        assert_eq!(out.stats.crossed, 0);
-        assert_eq!(out.stats.held_crossed, 1);
-        assert_eq!(out.particle_ids, vec![0]);
-        let f = out.particle_forces[0];
-        assert!(
-            (f[2] - 7000.0 * 5e-4).abs() < 1e-9 && f[0] == 0.0 && f[1] == 0.0,
-            "{f:?}"
-        );
-        // Newton's third law: the nodal reactions sum to −f.
-        let r = out
-            .node_forces
-            .iter()
-            .fold([0.0; 3], |a, n| [a[0] + n[0], a[1] + n[1], a[2] + n[2]]);
-        for k in 0..3 {
-            assert!((r[k] + f[k]).abs() < 1e-12, "{r:?}");
-        }
-        assert!((out.stats.penalty_energy - 0.5 * 7000.0 * 25e-8).abs() < 1e-15);
-    }
 }
 
 #[cfg(test)]
@@ -863,10 +1028,12 @@ mod kept_grid_tests {
     fn a_slowly_sliding_patch_is_searched_with_a_kept_grid() {
         let patch = crate::contact::testmesh::flat_patch(8, 12.5e-3, 0.0);
         let params = ContactParams {
+            model: ContactModel::Paper,
             penalty: 7000.0,
             offset: 0.0,
             max_depth: 1e-3,
             fallback: FallbackRule::ClosestFeature,
+            restitution: 1.0,
         };
         let mut twins = Twins::new(
             ContactSearch::new(&patch.triangles, patch.positions.len(), params)
@@ -904,5 +1071,61 @@ mod kept_grid_tests {
         }
         assert_eq!((search.grid_builds, search.grid_skin), (1, 0.0));
         assert_eq!(out.particle_ids, vec![0]);
+    }
+}
+
+#[cfg(test)]
+mod band_tests {
+    use super::*;
+    use crate::contact::rng::SplitMix64;
+    use crate::contact::testmesh::tube;
+
+    /// The band force is the exact gradient of its energy, also where the band tapers to the
+    /// free rim of an open tube: central differences of the energy agree with the force.
+    #[test]
+    fn the_band_force_is_the_gradient_of_its_energy_near_the_rim() {
+        let m = tube(10e-3, 30e-3, 20, 12, false);
+        let params = ContactParams {
+            model: ContactModel::Band,
+            penalty: 7000.0,
+            offset: 2e-3,
+            max_depth: 0.0,
+            fallback: FallbackRule::ClosestFeature,
+            restitution: 1.0,
+        };
+        let mut s = ContactSearch::new(&m.triangles, m.positions.len(), params).unwrap();
+        let mut out = ContactForces::default();
+        let mut energy = |s: &mut ContactSearch, p: [f64; 3]| {
+            s.compute(&m.positions, &[p], &[0], &mut out).unwrap();
+            (
+                out.stats.penalty_energy,
+                out.particle_forces.first().copied().unwrap_or([0.0; 3]),
+            )
+        };
+        let mut rng = SplitMix64::new(5);
+        let mut checked = 0;
+        for _ in 0..400 {
+            let phi = rng.range(0.0, std::f64::consts::TAU);
+            let r = rng.range(8.2e-3, 9.9e-3);
+            let p = [r * phi.cos(), r * phi.sin(), rng.range(0.1e-3, 6e-3)];
+            let (e, f) = energy(&mut s, p);
+            if e == 0.0 {
+                continue;
+            }
+            let h = 1e-8;
+            for k in 0..3 {
+                let (mut a, mut b) = (p, p);
+                a[k] += h;
+                b[k] -= h;
+                let fd = -(energy(&mut s, a).0 - energy(&mut s, b).0) / (2.0 * h);
+                assert!(
+                    (fd - f[k]).abs() < 1e-5 * (1.0 + f[k].abs()),
+                    "{p:?} k {k}: force {} vs −dU/dx {fd}",
+                    f[k]
+                );
+            }
+            checked += 1;
+        }
+        assert!(checked > 100, "{checked}");
     }
 }

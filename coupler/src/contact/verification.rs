@@ -1,11 +1,12 @@
 //! Verification cases of the penalty contact (SPEC §6, CONTRACT.md `verify.json`):
 //! `penalty-bounce` and `closed-mesh-leak`.
 
+use super::collide::Collisions;
 use super::domain::GasDomain;
 use super::rng::SplitMix64;
 use super::testmesh::{flat_patch, icosphere, perturb, tube};
 use super::vec3::{axpy, dot, norm2, scale};
-use super::{ContactForces, ContactParams, ContactSearch, FallbackRule};
+use super::{ContactForces, ContactModel, ContactParams, ContactSearch, FallbackRule};
 use protocol::geometry::{Aabb, TriMesh};
 use protocol::verify::CaseResult;
 
@@ -48,10 +49,12 @@ pub fn bounce(dt: f64, vn: f64, vt: f64, phase: f64, integrator: Integrator) -> 
     let (m, eps) = (PAPER_MASS, PAPER_PENALTY);
     let patch = flat_patch(8, 20e-3, 0.0);
     let params = ContactParams {
+        model: ContactModel::Paper,
         penalty: eps,
         offset: 0.0,
         max_depth: ContactParams::depth_for(vn, m, eps).max(1e-6),
         fallback: FallbackRule::ClosestFeature,
+        restitution: 1.0,
     };
     let mut search = ContactSearch::new(&patch.triangles, patch.positions.len(), params)
         .expect("flat patch is a valid mesh");
@@ -166,34 +169,39 @@ pub fn penalty_bounce(quick: bool) -> CaseResult {
 /// Result of one leak run.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct LeakRun {
-    /// Particles that went through the membrane unheld at some step (guard).
+    /// Particles whose path entered the film's back and stayed there (unresolved crossings).
     pub crossed: usize,
-    /// Particles outside the closed mesh at the end and not held by the penalty.
+    /// Particles outside the closed mesh at the end (generalised winding number).
     pub escaped: usize,
     pub contacts: usize,
     pub fallback_contacts: usize,
+    /// Particles returned to the inside by the collision response, over the run.
+    pub returned: usize,
     pub max_penetration: f64,
     /// Relative drift of kinetic + penalty energy.
     pub energy_drift: f64,
 }
 
-/// Throws `n` particles with random velocities (speeds in [20, 600] m/s) inside a closed
-/// mesh and integrates them (symplectic Euler) under the penalty forces for `steps` steps.
+/// Throws `n` particles with random velocities (speeds in [20, `v_max`] m/s) inside a closed,
+/// fixed mesh and integrates them as the coupler does: the band penalty's impulse, a drift
+/// (symplectic Euler), then the collision response, for `steps` steps.
 pub fn leak_run(
     mesh: &TriMesh,
     interior: &dyn Fn(&mut SplitMix64) -> [f64; 3],
     n: usize,
     steps: usize,
     dt: f64,
+    v_max: f64,
     seed: u64,
 ) -> LeakRun {
     let (m, eps) = (PAPER_MASS, PAPER_PENALTY);
-    let v_max = 600.0;
     let params = ContactParams {
+        model: ContactModel::Band,
         penalty: eps,
-        offset: 0.0,
-        max_depth: ContactParams::depth_for(v_max, m, eps),
+        offset: 0.5e-3,
+        max_depth: 0.0,
         fallback: FallbackRule::ClosestFeature,
+        restitution: 1.0,
     };
     let mut search = ContactSearch::new(&mesh.triangles, mesh.positions.len(), params)
         .expect("test mesh is valid");
@@ -203,21 +211,42 @@ pub fn leak_run(
         .map(|_| scale(rng.unit_vector(), rng.range(20.0, v_max)))
         .collect();
     let ids: Vec<u32> = (0..n as u32).collect();
+    let (still, fixed) = (
+        vec![[0.0; 3]; mesh.positions.len()],
+        vec![0.0; mesh.positions.len()],
+    );
+    let inv_m = vec![1.0 / m; n];
     let mut out = ContactForces::default();
-    let mut crossed = vec![false; n];
+    let mut col = Collisions::default();
     let mut run = LeakRun::default();
     let kinetic = |v: &[[f64; 3]]| v.iter().map(|v| 0.5 * m * dot(*v, *v)).sum::<f64>();
-    let e0 = kinetic(&v);
+    let mut respond =
+        |search: &mut ContactSearch, x: &mut [[f64; 3]], v: &mut [[f64; 3]], run: &mut LeakRun| {
+            search
+                .respond(
+                    &mesh.positions,
+                    &still,
+                    &fixed,
+                    x,
+                    v,
+                    &ids,
+                    &inv_m,
+                    true,
+                    &mut col,
+                )
+                .expect("valid input");
+            run.returned += col.stats.returned as usize;
+            run.crossed += col.stats.unresolved as usize;
+        };
+    respond(&mut search, &mut x, &mut v, &mut run);
+    search
+        .compute(&mesh.positions, &x, &ids, &mut out)
+        .expect("valid input");
+    let e0 = kinetic(&v) + out.stats.penalty_energy;
     for _ in 0..steps {
-        search
-            .compute(&mesh.positions, &x, &ids, &mut out)
-            .expect("valid input");
         run.contacts += out.stats.contacts;
         run.fallback_contacts += out.stats.fallback_contacts;
         run.max_penetration = run.max_penetration.max(out.stats.max_penetration);
-        for &id in search.crossed_ids() {
-            crossed[id as usize] = true;
-        }
         for (k, &id) in out.particle_ids.iter().enumerate() {
             let i = id as usize;
             v[i] = axpy(v[i], dt / m, out.particle_forces[k]);
@@ -225,32 +254,24 @@ pub fn leak_run(
         for i in 0..n {
             x[i] = axpy(x[i], dt, v[i]);
         }
+        respond(&mut search, &mut x, &mut v, &mut run);
+        search
+            .compute(&mesh.positions, &x, &ids, &mut out)
+            .expect("valid input");
     }
-    search
-        .compute(&mesh.positions, &x, &ids, &mut out)
-        .expect("valid input");
     let e1 = kinetic(&v) + out.stats.penalty_energy;
     run.energy_drift = ((e1 - e0) / e0).abs();
-    let mut held = vec![false; n];
-    for &id in &out.particle_ids {
-        held[id as usize] = true;
-    }
-    for &id in search.crossed_ids() {
-        crossed[id as usize] = true;
-    }
     let domain = GasDomain::new(Aabb::EMPTY, &mesh.triangles, &[]).expect("closed test mesh");
-    for i in 0..n {
-        if !held[i] && !crossed[i] && !domain.contains(&mesh.positions, x[i]).unwrap_or(false) {
-            run.escaped += 1;
-        }
-    }
-    run.crossed = crossed.iter().filter(|&&c| c).count();
+    run.escaped = domain
+        .count_outside(&mesh.positions, &x)
+        .expect("closed test mesh") as usize;
     run
 }
 
-/// `closed-mesh-leak`: particles with random velocities inside a randomly perturbed closed
-/// icosphere and a closed tube (ridges at the end caps, random ridges and valleys), long run
-/// at dt = 0.5 µs (≈ 25 steps per penalty contact). Value: particles that crossed (count).
+/// `closed-mesh-leak`: particles with random velocities up to 3400 m/s inside a randomly
+/// perturbed closed icosphere and a closed tube (ridges at the end caps, random ridges and
+/// valleys), long run at dt = 0.5 µs. Value: particles left behind the mesh or outside it
+/// (count).
 pub fn closed_mesh_leak(quick: bool) -> CaseResult {
     let (n, steps) = if quick { (4_000, 250) } else { (50_000, 2_000) };
     let dt = 0.5e-6;
@@ -281,8 +302,11 @@ pub fn closed_mesh_leak(quick: bool) -> CaseResult {
             return p;
         }
     };
-    let a = leak_run(&sphere, &in_ball, n, steps, dt, 1);
-    let b = leak_run(&tube_mesh, &in_tube, n, steps, dt, 2);
+    // Up to twice the escape speed of air from the paper's tank: a particle travels up to
+    // 1.7 mm per step, five penalty bands, so the response, not the penalty, keeps it in.
+    let v_max = 3400.0;
+    let a = leak_run(&sphere, &in_ball, n, steps, dt, v_max, 1);
+    let b = leak_run(&tube_mesh, &in_tube, n, steps, dt, v_max, 2);
     let value = (a.crossed + a.escaped + b.crossed + b.escaped) as f64;
     CaseResult::new(
         "closed-mesh-leak",
@@ -302,6 +326,7 @@ pub fn closed_mesh_leak(quick: bool) -> CaseResult {
         a.max_penetration.max(b.max_penetration),
     )
     .with("escaped_at_end", (a.escaped + b.escaped) as f64)
+    .with("returned", (a.returned + b.returned) as f64)
     .with("energy_drift_sphere", a.energy_drift)
     .with("energy_drift_tube", b.energy_drift)
 }
