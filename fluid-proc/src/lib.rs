@@ -5,11 +5,13 @@
 //! images) → [`evaluate`] (density and force passes with [`kernel`]) → [`solver`] (RK4 /
 //! leapfrog, sub-cycling, stability guard) with [`wall_guard`] (no penetration of the walls). [`participant`] wraps it for the coupler;
 //! [`geometry`] builds lattices and tank walls; [`exact`] and [`verification`] hold the exact
-//! solutions and the SPEC §6 cases.
+//! solutions and the SPEC §6 cases; [`shock_tube`] runs any 1-D Riemann problem with the default
+//! gas scheme of [`gas_scheme`].
 
 pub mod diagnostics;
 pub mod evaluate;
 pub mod exact;
+pub mod gas_scheme;
 pub mod geometry;
 pub mod ghosts;
 pub mod grid;
@@ -17,6 +19,7 @@ pub mod kernel;
 pub mod participant;
 pub mod physics;
 pub mod setup;
+pub mod shock_tube;
 pub mod solver;
 pub mod state;
 pub mod validate;

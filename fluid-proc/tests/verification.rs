@@ -54,3 +54,29 @@ fn acoustic_quick() {
 fn energy_conservation_quick() {
     assert_case(&energy_conservation(true));
 }
+
+/// `lax` and `toro-3` (the cases of `coupler verify`): the convergence fit over a quarter, a
+/// half and all of the preset's particles matches the expected error and order the tolerance
+/// is set from (so the tolerance follows the method, not one run), and the case passes.
+#[test]
+fn lax_and_toro_3_converge_as_their_tolerances_expect() {
+    for &(name, expected, order) in tubes::EXPECTED {
+        let (pts, c, p) = tubes::convergence(name).expect("runs");
+        let n = pts.last().unwrap().0 as f64;
+        let fit = c * n.powf(-p);
+        eprintln!("{name}: errors {pts:?}, order {p:.3}, fit at {n}: {fit:.4e}");
+        assert!(
+            (fit / expected - 1.0).abs() < 0.1,
+            "{name}: fit {fit:.4e} against the expected {expected:.4e}"
+        );
+        assert!(
+            (p - order).abs() < 0.1 && p >= 0.4,
+            "{name}: order {p:.3} against {order}"
+        );
+        assert!(
+            pts.windows(2).all(|w| w[1].1 < w[0].1),
+            "{name}: error must fall with resolution: {pts:?}"
+        );
+        assert_case(&tubes::case(name));
+    }
+}

@@ -7,6 +7,7 @@ pub mod lattice;
 pub mod rest;
 pub mod scenes;
 pub mod sod;
+pub mod tubes;
 
 pub use acoustic::{acoustic, acoustic_with, AcousticParams};
 pub use energy::{energy_conservation, energy_conservation_with};
@@ -15,6 +16,7 @@ pub use scenes::{paper_tank, rest_tank, SchemeChoice};
 pub use sod::{
     multiphase_tube, sod_1d, sod_1d_convergence, sod_1d_with, sod_3d, sod_3d_with, SodParams,
 };
+pub use tubes::{lax, toro_3};
 
 use crate::setup::FluidSetup;
 use crate::solver::Solver;

@@ -5,8 +5,9 @@
 //! Σ V_i |ρ_i − ρ_exact(x_i)| / Σ V_i, V_i = m_i/ρ_i, against the exact Riemann solution.
 
 use super::run_isolated;
-use super::scenes::SchemeChoice;
+use super::tubes;
 use crate::exact::riemann::{Primitive, Riemann};
+use crate::gas_scheme::GasParams;
 use crate::geometry::{box_walls, cubic_lattice};
 use crate::setup::*;
 use crate::solver::Solver;
@@ -35,21 +36,11 @@ pub struct SodParams {
 }
 
 impl SodParams {
-    /// The improved scheme for the 3-D duct (variable h with η = 1.2, grad-h, Morris–Monaghan
-    /// switch with α ∈ [0.2, 1] and decay 0.2, no conductivity), leapfrog.
-    ///
-    /// Chosen by a scan at 640 + 80 particles in 1-D (L1 density error): conductivity widens the
-    /// contact more than it removes its pressure blip (α_u = 0.3: 3.15e-3, 0.1: 2.99e-3,
-    /// 0: 2.71e-3 at η = 1.2), a floor α_min = 0.2 damps the post-shock ringing (α_min = 0:
-    /// +11 %), and the Wendland C2 kernel is 25–40 % worse than the cubic spline at every η.
+    /// The default gas scheme in 3-D ([`GasParams::default_3d`]) for the duct, leapfrog at
+    /// Courant 0.25.
     pub fn improved(n_left: usize) -> SodParams {
-        let mut scheme = SchemeChoice::Improved.scheme(1.2, Integrator::Leapfrog);
+        let mut scheme = GasParams::default_3d().scheme();
         scheme.courant = 0.25;
-        scheme.viscosity.conductivity = 0.0;
-        scheme.viscosity.switch = ViscositySwitch::MorrisMonaghan {
-            alpha_min: 0.2,
-            decay: 0.2,
-        };
         SodParams {
             n_left,
             steps: (n_left as u64 * 5 / 2).max(200),
@@ -60,16 +51,13 @@ impl SodParams {
         }
     }
 
-    /// The same for the 1-D tube with η = 1.0 (four neighbours in 1-D): L1 1.91e-3 at 640 + 80
-    /// with observed order 1.00 over 80…640, against 2.71e-3 and order 0.87 at η = 1.2. (In the
-    /// 3-D duct η = 1.0 leaves ≈33 neighbours and is worse: 2.39e-2 against 1.55e-2 at 80.)
-    /// Courant 0.5 with 1.5 n_left coupling steps: the step is not what limits the error here
-    /// (at 640 + 80: 1.9103e-3 against 1.9097e-3 at courant 0.25 and 1600 steps, sub-cycled
-    /// twice), in a third of the time; 80…1280 run stably at it.
+    /// The default gas scheme ([`GasParams::default`]) in the 1-D tube, with 1.5 n_left
+    /// coupling steps (sub-cycled where the flow needs smaller ones): the knobs of
+    /// `coupler bench sod-1d`. The `sod-1d` case itself runs the `sod` preset of
+    /// [`crate::shock_tube`], whose step follows the flow.
     pub fn improved_1d(n_left: usize) -> SodParams {
         let mut p = SodParams::improved(n_left);
-        p.scheme.smoothing = SmoothingLength::Variable { eta: 1.0 };
-        p.scheme.courant = 0.5;
+        p.scheme = GasParams::default().scheme();
         p.steps = (n_left as u64 * 3 / 2).max(120);
         p
     }
@@ -258,10 +246,10 @@ fn failed(name: &str, metric: &str, tol: f64, msg: String) -> CaseResult {
 
 const METRIC: &str = "L1 density error (volume-weighted, |x|<0.4)";
 
-/// The `sod-1d` case: 640 + 80 particles (the same in quick: it takes well under a second).
+/// The `sod-1d` case: the `sod` preset of [`crate::shock_tube`] (640 + 80 particles, the
+/// default gas scheme); the same in quick: it takes about a second.
 pub fn sod_1d(_quick: bool) -> CaseResult {
-    let p = SodParams::improved_1d(640);
-    match sod_run(&p, 1) {
+    match tubes::density_error("sod", None) {
         Ok((e, w, n)) => CaseResult::new("sod-1d", METRIC, e, SOD_TOLERANCE)
             .with("wall_seconds", w)
             .with("particles", n as f64),
@@ -269,29 +257,18 @@ pub fn sod_1d(_quick: bool) -> CaseResult {
     }
 }
 
-/// Errors at four resolutions (n_left = 80, 160, 320, 640) and the least-squares order of
-/// error ∝ dx^order.
+/// Errors of the `sod` preset at 90, 180, 360 and 720 particles (n_left = 80 … 640) and the
+/// least-squares order of error ∝ dx^order.
 pub fn sod_1d_convergence() -> (Vec<(usize, f64)>, f64) {
     let mut out = Vec::new();
     for n in [80, 160, 320, 640] {
-        let e = sod_run(&SodParams::improved_1d(n), 1)
+        let e = tubes::density_error("sod", Some(n * 9 / 8))
             .map(|r| r.0)
             .unwrap_or(f64::NAN);
         out.push((n, e));
     }
-    let pts: Vec<(f64, f64)> = out
-        .iter()
-        .map(|&(n, e)| ((1.0 / n as f64).ln(), e.ln()))
-        .collect();
-    let m = pts.len() as f64;
-    let (sx, sy) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
-    let (mx, my) = (sx / m, sy / m);
-    let (mut sxy, mut sxx) = (0.0, 0.0);
-    for p in &pts {
-        sxy += (p.0 - mx) * (p.1 - my);
-        sxx += (p.0 - mx) * (p.0 - mx);
-    }
-    (out, sxy / sxx)
+    let (_, order) = tubes::fit(&out);
+    (out, order)
 }
 
 /// Tolerance of the `multiphase-tube` case (measured 0.073).
