@@ -247,7 +247,12 @@ pub fn build(scene: &Scene) -> Result<Built, String> {
 ///
 /// An evacuated tube (p1 = 0) gives p0 (v0/(v0 + v1))^κ and p0 v0/(v0 + v1).
 pub fn estimates(p0: f64, v0: f64, p1: f64, v1: f64, kappa: f64) -> (f64, f64) {
-    let v = v0 + v1;
+    estimates_at(p0, v0, p1, v1, v0 + v1, kappa)
+}
+
+/// The same estimates when the gases end up in the volume `v` (the tank and the tube as it is
+/// then, which the film's motion changes): v in place of v0 + v1 in both.
+pub fn estimates_at(p0: f64, v0: f64, p1: f64, v1: f64, v: f64, kappa: f64) -> (f64, f64) {
     if p1 == 0.0 {
         let ratio = v0 / v;
         return (p0 * ratio.powf(kappa), p0 * ratio);

@@ -51,12 +51,19 @@ pub const COLUMNS: &[&str] = &[
     "fluid_retried_steps",
     "self_contacts",
     "self_contact_closest",
+    "gas_volume",
+    "pressure_thermodynamic",
+    "p_adiabatic_current",
+    "p_isothermal_current",
 ];
 
 pub struct History {
     file: CsvWriter,
     /// Rows as written (for plots).
     pub rows: Vec<Vec<f64>>,
+    /// The gas's volumes: the thermodynamic mean pressure and the estimates for the current
+    /// volume of each row.
+    pub gas: crate::pressure::GasVolume,
 }
 
 impl History {
@@ -76,7 +83,11 @@ impl History {
                 }
             }
         }
-        Ok(History { file, rows })
+        Ok(History {
+            file,
+            rows,
+            gas: Default::default(),
+        })
     }
 
     /// Append the row of the state at `step`. reports[0] is the fluid, reports[1] the structure.
@@ -102,6 +113,7 @@ impl History {
             0.0
         };
         let st = &contact.stats;
+        let (adiabatic, isothermal) = self.gas.estimates(s.enclosed_volume);
         let row = vec![
             step as f64,
             time,
@@ -146,6 +158,10 @@ impl History {
             f.retried_steps,
             s.self_contacts,
             s.self_contact_closest,
+            self.gas.gas_volume(s.enclosed_volume),
+            self.gas.mean_pressure(f, s.enclosed_volume),
+            adiabatic,
+            isothermal,
         ];
         // A failed write must not stop the physics (each row is flushed as it is written).
         let _ = self.file.row_f64(&row);
@@ -163,4 +179,17 @@ impl History {
             .expect("known column");
         self.rows.iter().map(|r| (r[1], r[k])).collect()
     }
+}
+
+/// Mean of a column of the history.csv at `path` over its last fifth of rows (None: no such
+/// file or column, or no rows).
+pub fn late_mean(path: &Path, column: &str) -> Option<f64> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let mut lines = text.lines();
+    let k = lines.next()?.split(',').position(|c| c == column)?;
+    let col: Vec<f64> = lines
+        .filter_map(|l| l.split(',').nth(k).and_then(|v| v.parse().ok()))
+        .collect();
+    let late = &col[col.len() * 4 / 5..];
+    (!late.is_empty()).then(|| late.iter().sum::<f64>() / late.len() as f64)
 }

@@ -7,7 +7,8 @@
 //! - [`remote`]: participants as processes over iceoryx2;
 //! - [`run`]: the staggered exchange loop, audit, guards, checkpoints;
 //! - [`contact`]: contact search and penalty forces (SPEC §4);
-//! - [`output`], [`vtkout`], [`plots`], [`history`], [`summary`]: the run folder;
+//! - [`output`], [`vtkout`], [`plots`], [`history`], [`summary`]: the run folder, with
+//!   [`pressure`]: the mean gas pressure and the estimates for the current volume;
 //! - [`verify`]: the verification cases of SPEC §6;
 //! - [`bench`], [`stress`]: run time against error, and the stable envelope.
 
@@ -18,6 +19,7 @@ pub mod driver;
 pub mod history;
 pub mod output;
 pub mod plots;
+pub mod pressure;
 pub mod progress;
 pub mod remote;
 pub mod run;

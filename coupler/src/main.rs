@@ -357,10 +357,12 @@ fn print_summary(s: &coupler::summary::Summary, dir: &Path) {
         s.fluid_particles, s.wall_particles, s.structure_nodes, s.structure_elements
     );
     println!(
-        "pressure     mean {:.1} kPa (adiabatic estimate {:.1} kPa, isothermal {:.1} kPa)",
+        "pressure     mean (κ−1)U/V {:.1} kPa in V = {:.4e} m³ (adiabatic estimate {:.1} kPa, isothermal {:.1} kPa for that volume); mass-weighted mean {:.1} kPa",
         s.mean_pressure_final * 1e-3,
+        s.gas_volume_final,
         s.p_adiabatic * 1e-3,
-        s.p_isothermal * 1e-3
+        s.p_isothermal * 1e-3,
+        s.mean_pressure_mass_weighted * 1e-3
     );
     println!(
         "audit        mass {:.3e} → {:.3e} kg, energy drift {:.2e}, leaked {}, max penetration {:.3e} m",

@@ -1,5 +1,6 @@
 //! The run's PNG plots (`plots/*.png`): the paper's two figures (pressure and number density of
-//! the tracked particle), the mean pressure against the adiabatic and isothermal estimates, and
+//! the tracked particle), the mean pressure (κ − 1) U/V against the adiabatic and isothermal
+//! estimates for the gas's current volume (`crate::pressure`), and
 //! the energy and mass audit.
 
 use crate::history::History;
@@ -37,11 +38,11 @@ pub fn write_run_plots(dir: &Path, h: &History, s: &Summary) -> std::io::Result<
             )],
             hlines: vec![
                 HLine {
-                    label: "adiabatic estimate".into(),
+                    label: "adiabatic estimate, final V".into(),
                     y: s.p_adiabatic * 1e-3,
                 },
                 HLine {
-                    label: "isothermal estimate".into(),
+                    label: "isothermal estimate, final V".into(),
                     y: s.p_isothermal * 1e-3,
                 },
             ],
@@ -75,25 +76,27 @@ pub fn write_run_plots(dir: &Path, h: &History, s: &Summary) -> std::io::Result<
     )?;
     write_png(
         &Plot {
-            title: "Mass-weighted mean gas pressure".into(),
+            title: "Mean gas pressure against the estimates for the current volume".into(),
             x_label: "time [ms]".into(),
             y_label: "pressure [kPa]".into(),
             log_x: false,
             log_y: false,
             series: vec![
-                line("mean pressure", ms(h.series("pressure_mean"), 1e-3)),
-                line("max pressure", ms(h.series("pressure_max"), 1e-3)),
+                line(
+                    "mean (k-1) U/V",
+                    ms(h.series("pressure_thermodynamic"), 1e-3),
+                ),
+                line("mass-weighted mean", ms(h.series("pressure_mean"), 1e-3)),
+                line(
+                    "adiabatic estimate, current V",
+                    ms(h.series("p_adiabatic_current"), 1e-3),
+                ),
+                line(
+                    "isothermal estimate, current V",
+                    ms(h.series("p_isothermal_current"), 1e-3),
+                ),
             ],
-            hlines: vec![
-                HLine {
-                    label: "adiabatic p0 (V0/V1)^k".into(),
-                    y: s.p_adiabatic * 1e-3,
-                },
-                HLine {
-                    label: "isothermal p0 V0/V1".into(),
-                    y: s.p_isothermal * 1e-3,
-                },
-            ],
+            hlines: vec![],
         },
         &plots.join("mean_pressure.png"),
         w,

@@ -211,7 +211,11 @@ pub fn run(
                     summary.energy_drift =
                         (summary.energy_final - summary.energy_initial) / summary.energy_initial;
                 }
-                summary.mean_pressure_final = session.reports[FLUID].diagnostics.pressure_mean;
+                session.gas.finish(
+                    &mut summary,
+                    &session.reports[FLUID].diagnostics,
+                    session.reports.get(STRUCT).map(|r| &r.diagnostics),
+                );
             }
             for ep in session.endpoints.iter_mut() {
                 ep.abort();
@@ -331,6 +335,8 @@ pub fn tube_gas_plan(scene: &Scene, built: &Built) -> Vec<String> {
 struct Session {
     endpoints: Vec<Box<dyn Endpoint>>,
     history: Option<History>,
+    /// The gas's volumes for the mean pressure and the estimates.
+    gas: crate::pressure::GasVolume,
     /// Last states received (for the audit of a run that stops early).
     reports: Vec<StateReport>,
     penalty_energy: f64,
@@ -355,6 +361,7 @@ fn run_inner(
     let built: Built = build::build(scene).map_err(RunError::Other)?;
     summary.p_adiabatic = built.p_adiabatic;
     summary.p_isothermal = built.p_isothermal;
+    session.gas = crate::pressure::GasVolume::of(scene, &built);
     summary.tube_volume = built.tube_volume;
     let steps = opts.steps.unwrap_or(scene.run.steps);
     let dt = scene.run.dt;
@@ -518,6 +525,7 @@ fn run_inner(
         resume.as_ref().map(|c| c.coupler.step),
     )
     .map_err(|e| RunError::Other(format!("cannot write history.csv: {e}")))?;
+    history.gas = session.gas;
     summary.timing.setup_seconds = t_setup.elapsed().as_secs_f64();
 
     let mut forces = ContactForces::default();
@@ -726,7 +734,11 @@ fn run_inner(
     };
     summary.max_penetration = coupler_state.max_penetration;
     summary.crossed_particles = coupler_state.crossed;
-    summary.mean_pressure_final = reports[FLUID].diagnostics.pressure_mean;
+    session.gas.finish(
+        summary,
+        &reports[FLUID].diagnostics,
+        reports.get(STRUCT).map(|r| &r.diagnostics),
+    );
     let frame = session.endpoints[FLUID].output_frame(step)?;
     // A particle behind the film but still under penalty force is being pushed back (its depth
     // is in max_penetration); leaked are the particles outside the gas domain with no force

@@ -58,9 +58,19 @@ pub struct Summary {
     /// than the gap at once, and the smallest distance of such a pair [m] (both 0: none).
     pub self_contacts_max: u64,
     pub self_contact_closest: f64,
+    /// Mean gas pressure at the end, (κ − 1) U_int / V_gas [Pa], with V_gas the tank and the
+    /// tube's enclosed volume then (`pressure` module): what the estimates predict.
     pub mean_pressure_final: f64,
+    /// Mass-weighted mean Σ m p / Σ m at the end [Pa] (leans to the dense gas of the tank).
+    pub mean_pressure_mass_weighted: f64,
+    /// V_gas at the end [m³].
+    pub gas_volume_final: f64,
+    /// Closed-form estimates (adiabatic, isothermal) for V_gas at the end [Pa].
     pub p_adiabatic: f64,
     pub p_isothermal: f64,
+    /// The same estimates for the tube's initial volume [Pa].
+    pub p_adiabatic_initial_volume: f64,
+    pub p_isothermal_initial_volume: f64,
     pub tube_volume: f64,
     pub tank_volume: f64,
     /// Stable steps predicted by each participant and the penalty oscillator, vs dt (the

@@ -5,8 +5,20 @@ use crate::scene::Scene;
 use protocol::verify::CaseResult;
 use std::path::Path;
 
+/// Tolerance of `free-expansion` (measured 8.4·10⁻⁴: the sum of what the case's comment lists,
+/// with room for a coarser quick run).
+pub const FREE_EXPANSION_TOLERANCE: f64 = 0.01;
+
 /// Free expansion of the tank gas into the rigid tube (Joule expansion): the equilibrium
 /// pressure is p0 V0 / (V0 + V_tube); mass is exact and no particle may leak.
+///
+/// The pressure compared is the gas's thermodynamic mean (κ − 1) U/V (`crate::pressure`), over
+/// the last fifth of the run. What is left between it and p0 V0/V1 is the energy not (yet)
+/// internal: the gas's kinetic energy, the penalty energy held at the film and the energy
+/// drift of the run (≈ 0.1 % each). The mass-weighted mean Σ m p / Σ m is reported beside: it
+/// is ≈ 1.4 % low, because the particles next to the film (no boundary treatment on the fluid
+/// side in this scene) sum a truncated kernel, so their density and pressure are low, and that
+/// bias does not shrink with time.
 pub fn free_expansion(quick: bool, dir: &Path) -> CaseResult {
     let src = crate::scene::shipped("free-expansion").expect("shipped");
     let scene = Scene::parse(src, "free-expansion").expect("valid shipped scene");
@@ -25,32 +37,34 @@ pub fn free_expansion(quick: bool, dir: &Path) -> CaseResult {
         &mut InProcessLauncher,
         None,
     );
-    let metric = "relative error of the late-time mean pressure against p0·V0/V1";
+    let metric = "relative error of the late-time mean pressure (κ−1)U/V against p0·V0/V1";
     if s.status != "ok" {
-        return CaseResult::new("free-expansion", metric, f64::INFINITY, 0.02)
-            .with("run_failed", 1.0);
+        return CaseResult::new(
+            "free-expansion",
+            metric,
+            f64::INFINITY,
+            FREE_EXPANSION_TOLERANCE,
+        )
+        .with("run_failed", 1.0);
     }
-    // Average the mean pressure over the last fifth of the run (the gas still sloshes).
-    let hist = std::fs::read_to_string(dir.join("free-expansion/history.csv")).unwrap_or_default();
-    let cols: Vec<&str> = hist.lines().next().unwrap_or("").split(',').collect();
-    let kp = cols.iter().position(|c| *c == "pressure_mean");
-    let rows: Vec<Vec<f64>> = hist
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').filter_map(|v| v.parse().ok()).collect())
-        .collect();
-    let late: Vec<f64> = match kp {
-        Some(k) => rows[rows.len() * 4 / 5..].iter().map(|r| r[k]).collect(),
-        None => vec![s.mean_pressure_final],
-    };
-    let p_late = late.iter().sum::<f64>() / late.len().max(1) as f64;
+    // The mean pressure (κ − 1) U/V over the last fifth of the run (the gas still sloshes).
+    let hist = dir.join("free-expansion/history.csv");
+    let p_late =
+        crate::history::late_mean(&hist, "pressure_thermodynamic").unwrap_or(s.mean_pressure_final);
+    let p_mass_weighted =
+        crate::history::late_mean(&hist, "pressure_mean").unwrap_or(s.mean_pressure_mass_weighted);
     let err = (p_late - s.p_isothermal).abs() / s.p_isothermal;
+    // What is not yet internal energy: the gas's kinetic energy, late, over the total.
+    let kinetic = crate::history::late_mean(&hist, "gas_kinetic_energy").unwrap_or(f64::NAN)
+        / s.energy_initial;
     let mass_err = (s.mass_final - s.mass_initial).abs() / s.mass_initial;
-    let mut r = CaseResult::new("free-expansion", metric, err, 0.02)
+    let mut r = CaseResult::new("free-expansion", metric, err, FREE_EXPANSION_TOLERANCE)
         .with("p_late_mean", p_late)
+        .with("p_late_mass_weighted", p_mass_weighted)
         .with("p_isothermal", s.p_isothermal)
         .with("mass_relative_error", mass_err)
         .with("energy_drift", s.energy_drift)
+        .with("kinetic_fraction_late", kinetic)
         .with("leaked_particles", s.leaked_particles as f64);
     // Mass exact and no leak are part of the case.
     if mass_err > 1e-12 || s.leaked_particles > 0 {
@@ -62,6 +76,8 @@ pub fn free_expansion(quick: bool, dir: &Path) -> CaseResult {
 /// The case names, in the stable order of `verify.json`.
 pub const CASES: &[&str] = &[
     "sod-1d",
+    "lax",
+    "toro-3",
     "sod-3d",
     "multiphase-tube",
     "rest-box",
@@ -82,6 +98,8 @@ pub const CASES: &[&str] = &[
 pub fn run_case(name: &str, quick: bool, dir: &Path) -> CaseResult {
     match name {
         "sod-1d" => fluid::verification::sod_1d(quick),
+        "lax" => fluid::verification::lax(quick),
+        "toro-3" => fluid::verification::toro_3(quick),
         "sod-3d" => fluid::verification::sod_3d(quick),
         "multiphase-tube" => fluid::verification::multiphase_tube(quick),
         "rest-box" => fluid::verification::rest_box(quick),

@@ -405,25 +405,11 @@ fn scene_run(c: &Config) -> Result<Outcome, String> {
         o.message = "non-finite mean pressure at the end".into();
     }
     if c.scene == "free-expansion" && s.status == "ok" {
-        let late = late_mean_pressure(&out.join("history.csv")).unwrap_or(s.mean_pressure_final);
+        let late = crate::history::late_mean(&out.join("history.csv"), "pressure_thermodynamic")
+            .unwrap_or(s.mean_pressure_final);
         o.error = Some((late - s.p_isothermal).abs() / s.p_isothermal);
     }
     Ok(o)
-}
-
-/// Mean of the `pressure_mean` column over the last fifth of history.csv.
-fn late_mean_pressure(path: &std::path::Path) -> Option<f64> {
-    let text = std::fs::read_to_string(path).ok()?;
-    let mut lines = text.lines();
-    let k = lines
-        .next()?
-        .split(',')
-        .position(|c| c == "pressure_mean")?;
-    let col: Vec<f64> = lines
-        .filter_map(|l| l.split(',').nth(k).and_then(|v| v.parse().ok()))
-        .collect();
-    let late = &col[col.len() * 4 / 5..];
-    (!late.is_empty()).then(|| late.iter().sum::<f64>() / late.len() as f64)
 }
 
 /// The paper tank at rest with a disturbed lattice, run isolated for `steps` steps:
