@@ -10,7 +10,8 @@
 //! - [`output`], [`vtkout`], [`plots`], [`history`], [`summary`]: the run folder, with
 //!   [`pressure`]: the mean gas pressure and the estimates for the current volume;
 //! - [`verify`]: the verification cases of SPEC §6;
-//! - [`bench`], [`stress`]: run time against error, and the stable envelope.
+//! - [`bench`], [`stress`]: run time against error, and the stable envelope;
+//! - [`riemann`]: 1-D shock tubes through the gas solver, and the scan of its default scheme.
 
 pub mod bench;
 pub mod build;
@@ -22,6 +23,7 @@ pub mod plots;
 pub mod pressure;
 pub mod progress;
 pub mod remote;
+pub mod riemann;
 pub mod run;
 pub mod scene;
 pub mod stress;

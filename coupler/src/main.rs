@@ -100,12 +100,68 @@ enum Command {
     /// Runs one bench/stress configuration (JSON) and prints its outcome (internal).
     #[command(hide = true)]
     BenchWorker { config: String },
+    /// A 1-D shock tube through the gas solver against the exact Riemann solution: writes
+    /// DIR/riemann.csv (x,rho,u,p,e,m,h per particle), DIR/riemann.png, DIR/exact.csv and
+    /// DIR/riemann.json with the L1 errors, which it also prints.
+    #[command(after_help = coupler::riemann::help())]
+    Riemann(RiemannArgs),
     /// Continue the run in DIR from its last checkpoint, up to N steps in all.
     Resume {
         dir: PathBuf,
         #[arg(long)]
         steps: Option<u64>,
     },
+}
+
+#[derive(clap::Args)]
+struct RiemannArgs {
+    /// A preset (listed below); without one and without --left/--right: sod.
+    preset: Option<String>,
+    /// Left state ρ,u,p (density, velocity, pressure; ρ, p > 0), e.g. --left 1,0,1.
+    #[arg(long, value_name = "ρ,u,p", allow_hyphen_values = true, value_parser = coupler::riemann::parse_state)]
+    left: Option<[f64; 3]>,
+    /// Right state ρ,u,p.
+    #[arg(long, value_name = "ρ,u,p", allow_hyphen_values = true, value_parser = coupler::riemann::parse_state)]
+    right: Option<[f64; 3]>,
+    /// Ratio of specific heats γ (> 1; default the preset's, else 1.4).
+    #[arg(long, value_name = "G")]
+    gamma: Option<f64>,
+    /// End time (default the preset's; for other states the time at which the fastest front
+    /// is 0.35 from the diaphragm).
+    #[arg(long, value_name = "T")]
+    t: Option<f64>,
+    /// The gas between the walls, A < 0 < B (the diaphragm is at 0); default: the preset's, or
+    /// wide enough that the walls do not disturb the window by t.
+    #[arg(long, value_name = "A,B", allow_hyphen_values = true, value_parser = coupler::riemann::parse_range)]
+    domain: Option<(f64, f64)>,
+    /// Where the errors are measured (default the preset's; with --domain its inner 80 %).
+    #[arg(long, value_name = "A,B", allow_hyphen_values = true, value_parser = coupler::riemann::parse_range)]
+    window: Option<(f64, f64)>,
+    /// Particles in all (equal masses; default the preset's).
+    #[arg(long, value_name = "N")]
+    particles: Option<usize>,
+    /// default (the default gas scheme), improved (the `improved` scene's) or paper.
+    #[arg(long, value_name = "S", default_value = "default")]
+    scheme: String,
+    /// The default scheme's smoothing length factor η (h = η m/ρ).
+    #[arg(long)]
+    eta: Option<f64>,
+    /// The default scheme's artificial conductivity α_u.
+    #[arg(long)]
+    conductivity: Option<f64>,
+    /// The default scheme's floor of the viscosity switch.
+    #[arg(long)]
+    alpha_min: Option<f64>,
+    /// The default scheme's decay constant of the viscosity switch.
+    #[arg(long)]
+    decay: Option<f64>,
+    /// Output folder (default: a new folder runs/riemann-<preset>-<timestamp>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Run the parameter scan of the default scheme over the shock-tube family instead: prints
+    /// the Markdown of docs/gas-scheme.md, writes DIR/scan.csv.
+    #[arg(long)]
+    scan: bool,
 }
 
 /// For the commands that only print (`scene`, `run --check`): a reader that closes the pipe
@@ -241,6 +297,7 @@ fn main() -> ExitCode {
             let (src, file) = (cp.scene_source.clone(), cp.scene_file.clone());
             execute(&sc, &src, &file, &opts, Some(cp))
         }
+        Command::Riemann(args) => riemann(args),
         Command::BenchWorker { config } => {
             ExitCode::from(coupler::bench::worker_main(&config) as u8)
         }
@@ -324,6 +381,115 @@ fn main() -> ExitCode {
             } else {
                 ExitCode::FAILURE
             }
+        }
+    }
+}
+
+fn riemann(a: RiemannArgs) -> ExitCode {
+    use coupler::riemann as rm;
+    let mut params = fluid::gas_scheme::GasParams::default();
+    if let Some(v) = a.eta {
+        params.eta = v;
+    }
+    if let Some(v) = a.conductivity {
+        params.conductivity = v;
+    }
+    if let Some(v) = a.alpha_min {
+        params.alpha_min = v;
+    }
+    if let Some(v) = a.decay {
+        params.decay = v;
+    }
+    if a.scan {
+        let dir = a.out.unwrap_or_else(|| default_out("riemann-scan"));
+        let grid = rm::scan::Grid::default();
+        let scan = match rm::scan::scan(&grid, |k, n| eprint!("\rscan: {k}/{n} settings")) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("coupler: {e}");
+                return ExitCode::from(2);
+            }
+        };
+        eprintln!();
+        let written = std::fs::create_dir_all(&dir).and_then(|_| {
+            let mut w = coupler::output::csv::CsvWriter::create(
+                &dir.join("scan.csv"),
+                &[
+                    "eta",
+                    "conductivity",
+                    "alpha_min",
+                    "decay",
+                    "problem",
+                    "error_rho",
+                    "ratio",
+                    "seconds",
+                ],
+            )?;
+            for row in rm::scan::csv_rows(&scan) {
+                let cells: Vec<coupler::output::csv::Cell> = row
+                    .iter()
+                    .map(|c| coupler::output::csv::Cell::Text(c))
+                    .collect();
+                w.row(&cells)?;
+            }
+            Ok(())
+        });
+        if let Err(e) = written {
+            eprintln!(
+                "coupler: cannot write {}: {e}",
+                dir.join("scan.csv").display()
+            );
+            return ExitCode::FAILURE;
+        }
+        print!("{}", rm::scan::markdown(&scan, &grid));
+        eprintln!("wrote {}", dir.join("scan.csv").display());
+        return ExitCode::SUCCESS;
+    }
+    let scheme = match rm::scheme(&a.scheme, &params) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("coupler: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let name = a.preset.clone().unwrap_or_else(|| {
+        if a.left.is_some() || a.right.is_some() {
+            "custom".into()
+        } else {
+            "sod".into()
+        }
+    });
+    let opts = rm::RiemannOptions {
+        request: fluid::shock_tube::Request {
+            preset: a.preset,
+            left: a.left,
+            right: a.right,
+            gamma: a.gamma,
+            t: a.t,
+            domain: a.domain,
+            window: a.window,
+            particles: a.particles,
+        },
+        scheme,
+        scheme_name: a.scheme,
+        out_dir: a
+            .out
+            .unwrap_or_else(|| default_out(&format!("riemann-{name}"))),
+    };
+    match rm::run(&opts) {
+        Ok(report) => {
+            for line in rm::summary_lines(&report, &opts) {
+                println!("{line}");
+            }
+            if report.outcome.is_ok() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+        Err(e) => {
+            eprintln!("coupler: {e}");
+            ExitCode::from(2)
         }
     }
 }

@@ -101,7 +101,50 @@ pub const MIN_HEIGHT: u32 = 150;
 /// `width` × `height` must be at least [`MIN_WIDTH`] × [`MIN_HEIGHT`] and at most 16384 each;
 /// otherwise an `InvalidInput` error. 1000 × 650 suits a report page.
 pub fn write_png(plot: &Plot, path: &Path, width: u32, height: u32) -> io::Result<()> {
-    let image = render(plot, width, height)?;
+    write_image(&render(plot, width, height)?, path)
+}
+
+/// Render `plots` as panels of `width` × `height` each, `columns` to a row (left to right, then
+/// top to bottom; an incomplete last row is left white), into one PNG.
+pub fn write_png_grid(
+    plots: &[Plot],
+    columns: usize,
+    path: &Path,
+    width: u32,
+    height: u32,
+) -> io::Result<()> {
+    if plots.is_empty() || columns == 0 {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "a grid of plots needs at least one plot and one column",
+        ));
+    }
+    let cols = columns.min(plots.len());
+    let rows = plots.len().div_ceil(cols);
+    let (w, h) = (width as usize, height as usize);
+    let full_w = cols * w;
+    let mut rgb = vec![255u8; 3 * full_w * rows * h];
+    for (k, plot) in plots.iter().enumerate() {
+        let panel = render(plot, width, height)?;
+        let (x0, y0) = ((k % cols) * w, (k / cols) * h);
+        for y in 0..h {
+            let src = &panel.rgb[3 * y * w..3 * (y + 1) * w];
+            let at = 3 * ((y0 + y) * full_w + x0);
+            rgb[at..at + 3 * w].copy_from_slice(src);
+        }
+    }
+    write_image(
+        &Image {
+            width: full_w as u32,
+            height: (rows * h) as u32,
+            rgb,
+            plot_area: [0, 0, full_w as u32, (rows * h) as u32],
+        },
+        path,
+    )
+}
+
+fn write_image(image: &Image, path: &Path) -> io::Result<()> {
     crate::output::write_atomic(path, |w| {
         let mut enc = png::Encoder::new(w, image.width, image.height);
         enc.set_color(png::ColorType::Rgb);
