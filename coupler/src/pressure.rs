@@ -1,9 +1,9 @@
 //! The run's mean gas pressure and the closed-form estimates, both for the gas's current volume.
 //!
 //! The mean pressure that the estimates predict is the thermodynamic one of the whole gas,
-//! p̄ = (κ − 1) U_int / V_gas, with U_int = Σ m e the gas's internal energy and V_gas = the tank
-//! + the volume the tube encloses now (the structure reports it; a rigid tube keeps its initial
-//! volume). A mass-weighted mean Σ m p / Σ m leans to the dense gas of the tank and is kept
+//! p̄ = (κ − 1) U_int / V_gas, with U_int = Σ m e the gas's internal energy and V_gas the tank
+//! plus the volume the tube encloses now (the structure reports it; a rigid tube keeps its
+//! initial volume). A mass-weighted mean Σ m p / Σ m leans to the dense gas of the tank and is kept
 //! beside it under its own name. The estimates ([`crate::build::estimates_at`]) are evaluated for
 //! the same current volume, so that the film's motion (which changes V_gas and takes energy from
 //! the gas) does not show up as a disagreement between them.

@@ -36,7 +36,7 @@ pub fn parse_state(s: &str) -> Result<[f64; 3], String> {
 /// `A,B` → (A, B).
 pub fn parse_range(s: &str) -> Result<(f64, f64), String> {
     let v = parse_list(s, 2, "A,B (two numbers, A < B)")?;
-    if !(v[0] < v[1]) {
+    if v[0] >= v[1] {
         return Err(format!("'{s}': needs A < B"));
     }
     Ok((v[0], v[1]))

@@ -50,9 +50,12 @@ pub fn density_error(preset: &str, particles: Option<usize>) -> Result<(f64, f64
     Ok((o.errors.rho, o.wall_seconds, p.particles))
 }
 
+/// (particles, error) at each level, C and the order of the fit e = C N^(−order).
+pub type Convergence = (Vec<(usize, f64)>, f64, f64);
+
 /// Errors at [`LEVELS`] of the preset's count, and the least-squares (C, order) of
 /// e = C N^(−order); the expected error at the preset's count is C N^(−order).
-pub fn convergence(preset: &str) -> Result<(Vec<(usize, f64)>, f64, f64), String> {
+pub fn convergence(preset: &str) -> Result<Convergence, String> {
     let n = problem(preset, None)?.particles;
     let mut pts = Vec::new();
     for f in LEVELS {
