@@ -8,9 +8,11 @@
 //! - [`remote`]: participants as processes over iceoryx2;
 //! - [`run`]: the staggered exchange loop, audit, guards, checkpoints;
 //! - [`contact`]: contact search and penalty forces (SPEC §4);
-//! - [`output`], [`vtkout`], [`plots`], [`history`], [`summary`]: the run folder;
+//! - [`output`], [`vtkout`], [`plots`], [`history`], [`summary`]: the run folder, with
+//!   [`pressure`]: the mean gas pressure and the estimates for the current volume;
 //! - [`verify`]: the verification cases of SPEC §6;
-//! - [`bench`], [`stress`]: run time against error, and the stable envelope.
+//! - [`bench`], [`stress`]: run time against error, and the stable envelope;
+//! - [`riemann`]: 1-D shock tubes through the gas solver, and the scan of its default scheme.
 
 pub mod bench;
 pub mod build;
@@ -20,8 +22,10 @@ pub mod history;
 pub mod numerics;
 pub mod output;
 pub mod plots;
+pub mod pressure;
 pub mod progress;
 pub mod remote;
+pub mod riemann;
 pub mod run;
 pub mod scene;
 pub mod stress;
