@@ -40,6 +40,22 @@ fn explicit_stability() {
     check("explicit-stability");
 }
 
+/// The case's side condition counts: the sheared, wrinkled square run at 1.0 × its estimated
+/// stable step (an elastic film is stable there: the estimate lies 13–19 % below the exact
+/// limit) blows up in the taut/wrinkled chatter (measured: bounded at 0.8, blown up from
+/// 0.95), and that fails the case although the meshes' estimates and limits agree.
+#[test]
+fn explicit_stability_fails_when_the_wrinkling_film_blows_up() {
+    let r = verification::explicit_stability_at(true, Some(1.0));
+    let extra = |k: &str| r.extra.iter().find(|e| e.0 == k).map(|e| e.1).unwrap();
+    assert_eq!(extra("wrinkled_bounded"), 0.0, "{r:?}");
+    assert!(
+        r.value <= r.tolerance,
+        "the meshes pass on their own: {r:?}"
+    );
+    assert!(!r.passed, "a blown-up wrinkling film passed: {r:?}");
+}
+
 #[test]
 fn unknown_case_is_an_error_listing_the_names() {
     let e = verification::run("nope", true).unwrap_err();
@@ -47,3 +63,4 @@ fn unknown_case_is_an_error_listing_the_names() {
         assert!(e.contains(n), "{e}");
     }
 }
+

@@ -19,7 +19,7 @@ pub use frequency::membrane_frequency;
 pub use hencky::hencky;
 pub use shear::{mesh_error, shear_wrinkle, simple_shear_one_element};
 pub use sphere::sphere;
-pub use stability::{explicit_stability, max_frequency};
+pub use stability::{explicit_stability, explicit_stability_at, max_frequency};
 
 use crate::dynamics::ExplicitSolver;
 use crate::material::Film;

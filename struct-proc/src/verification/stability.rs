@@ -126,6 +126,13 @@ fn check_mesh(
 }
 
 pub fn explicit_stability(quick: bool) -> CaseResult {
+    explicit_stability_at(quick, None)
+}
+
+/// [`explicit_stability`] with the wrinkling film run at `wrinkle_safety` × its stable step
+/// instead of the wrinkle model's default safety factor ([`crate::dynamics::safety_for`]); a
+/// factor at which the film blows up must fail the case.
+pub fn explicit_stability_at(quick: bool, wrinkle_safety: Option<f64>) -> CaseResult {
     // A pre-tensioned square with only its corners fixed (all in-plane and out-of-plane modes
     // free), and the paper's tube (polyimide, 24 × 30, fixed ring).
     let n = if quick { 8 } else { 16 };
@@ -155,11 +162,12 @@ pub fn explicit_stability(quick: bool) -> CaseResult {
     );
     // A wrinkling film (sheared square, disturbed) at the default wrinkle-model safety.
     let sq = super::shear::sheared_square(8, 0.3);
-    let h = sq.safety * sq.film.stable_dt();
+    let safety = wrinkle_safety.unwrap_or(sq.safety);
+    let h = safety * sq.film.stable_dt();
     let wrinkled_ok = stays_bounded(sq, h, if quick { 10_000 } else { 40_000 }, 1.5);
     let conservatism = |r: &(f64, f64, bool, bool)| (r.1 - r.0) / r.1;
     let value = conservatism(&a).max(conservatism(&b));
-    let ok = [&a, &b].iter().all(|r| r.0 <= r.1 && r.2 && r.3);
+    let ok = [&a, &b].iter().all(|r| r.0 <= r.1 && r.2 && r.3) && wrinkled_ok;
     result(
         "explicit-stability",
         "how conservative the printed stable dt h_min/c is: max over meshes of \
@@ -175,8 +183,6 @@ pub fn explicit_stability(quick: bool) -> CaseResult {
     .with("square_dt_limit", a.1)
     .with("tube_dt_estimate", b.0)
     .with("tube_dt_limit", b.1)
-    .with(
-        "wrinkled_bounded_at_default_safety",
-        wrinkled_ok as u8 as f64,
-    )
+    .with("wrinkled_safety", safety)
+    .with("wrinkled_bounded", wrinkled_ok as u8 as f64)
 }
