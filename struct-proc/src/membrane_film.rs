@@ -75,6 +75,11 @@ impl MembraneFilm {
         self.parallel = on;
     }
 
+    /// Whether forces are evaluated on the rayon pool.
+    pub fn is_parallel(&self) -> bool {
+        self.parallel
+    }
+
     /// 2nd PK stress `[S11, S22, S12]` of element `e` at the last evaluation.
     pub fn stress(&self, e: usize) -> [f64; 3] {
         self.slots[e].stress

@@ -3,7 +3,7 @@
 use membrane::dynamics::ExplicitSolver;
 use membrane::film::FilmForces;
 use membrane::material::Film;
-use membrane::membrane_film::MembraneFilm;
+use membrane::membrane_film::{MembraneFilm, PARALLEL_ELEMENTS};
 use membrane::mesh;
 use protocol::geometry::TriMesh;
 use protocol::setup::{Material, PressureLoad};
@@ -155,19 +155,27 @@ fn work_of_loads_balances_energy_with_damping() {
     );
 }
 
+/// The production switch: a mesh of [`PARALLEL_ELEMENTS`] or more elements evaluates on the
+/// rayon pool. On a pool of four threads (whatever the host has) rayon's splitter cuts the
+/// element and node loops of this ≈ 20 500-element tube (`with_min_len(1024)`) into at least
+/// four pieces, so every reduction runs split; forces, strain energy and a pressurised run of
+/// 20 sub-steps must keep the bits of the serial evaluation.
 #[test]
 fn parallel_and_serial_forces_have_the_same_bits() {
-    let m = mesh::tube(0.01, 0.05, 16, 12, true, [0.0; 3]);
-    let mut a = MembraneFilm::new(
-        Film::new(&material(), 1.0),
-        true,
-        &m.positions,
-        &m.triangles,
-    )
-    .unwrap();
-    let mut b = a.clone();
-    a.set_parallel(false);
-    b.set_parallel(true);
+    let m = mesh::tube(0.01, 0.05, 128, 80, true, [0.0; 3]);
+    assert!(
+        m.triangles.len() >= PARALLEL_ELEMENTS,
+        "{}",
+        m.triangles.len()
+    );
+    let load = PressureLoad::Constant { pressure: 1e3 };
+    let mut a = solver(&m, 1.0, 0.0, load);
+    let mut b = solver(&m, 1.0, 0.0, load);
+    assert!(
+        b.film.is_parallel(),
+        "the production threshold switches it on"
+    );
+    a.film.set_parallel(false);
     let mut seed = 3u64;
     let x: Vec<_> = m
         .positions
@@ -180,11 +188,35 @@ fn parallel_and_serial_forces_have_the_same_bits() {
             ]
         })
         .collect();
-    let (mut fa, mut fb) = (vec![[0.0; 3]; x.len()], vec![[0.0; 3]; x.len()]);
-    a.compute(&m.positions, &x, &mut fa);
-    b.compute(&m.positions, &x, &mut fb);
-    assert_eq!(fa, fb);
-    assert_eq!(a.strain_energy().to_bits(), b.strain_energy().to_bits());
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(4)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let (mut fa, mut fb) = (vec![[0.0; 3]; x.len()], vec![[0.0; 3]; x.len()]);
+        a.film.compute(&m.positions, &x, &mut fa);
+        b.film.compute(&m.positions, &x, &mut fb);
+        assert!(fa == fb, "forces differ");
+        assert_eq!(
+            a.film.strain_energy().to_bits(),
+            b.film.strain_energy().to_bits()
+        );
+        for s in [&mut a, &mut b] {
+            s.state.x.clone_from(&x);
+            s.evaluate();
+            let dt = 0.25 * s.film.stable_dt();
+            for _ in 0..20 {
+                s.substep(dt);
+            }
+        }
+    });
+    assert!(
+        a.state.x == b.state.x && a.state.v == b.state.v,
+        "runs differ"
+    );
+    let (da, db) = (a.diagnostics(), b.diagnostics());
+    assert_eq!(da.strain_energy.to_bits(), db.strain_energy.to_bits());
+    assert_eq!(da.kinetic_energy.to_bits(), db.kinetic_energy.to_bits());
 }
 
 #[test]
