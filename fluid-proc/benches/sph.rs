@@ -25,12 +25,25 @@ use fluid::verification::{paper_tank, SchemeChoice};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
+/// SPH_SCALAR=1: the pair passes' scalar inner loops; SPH_AVX2=1: the four-lane ones even on an
+/// AVX-512 CPU (A/B against the widest loops the CPU has).
+fn lanes_from_env() -> Option<fluid::evaluate::Lanes> {
+    use fluid::evaluate::Lanes;
+    let on = |k: &str| std::env::var(k).is_ok_and(|v| v == "1");
+    if on("SPH_SCALAR") {
+        Some(Lanes::Scalar)
+    } else if on("SPH_AVX2") {
+        Some(Lanes::Avx2)
+    } else {
+        None
+    }
+}
+
 fn box_solver(choice: SchemeChoice, threads: u32) -> Solver {
     let mut setup = energy_setup(46, choice.scheme(1.2, Integrator::Leapfrog));
     setup.scheme.threads = threads;
     let mut s = Solver::new(&setup).expect("bench setup");
-    // SPH_SCALAR=1: the pair passes' scalar inner loops (A/B against the AVX-512 ones).
-    s.ws.scalar = std::env::var("SPH_SCALAR").is_ok_and(|v| v == "1");
+    s.ws.lanes = lanes_from_env();
     s
 }
 
@@ -190,7 +203,7 @@ fn cpu_report(scale: u32) {
         return;
     }
     let mut s = Solver::new(&paper_tank(Integrator::Rk4)).unwrap();
-    s.ws.scalar = std::env::var("SPH_SCALAR").is_ok_and(|v| v == "1");
+    s.ws.lanes = lanes_from_env();
     // SPH_REPS: the scene's step count (instruction counts under callgrind).
     let reps = std::env::var("SPH_REPS")
         .ok()

@@ -29,6 +29,8 @@ use std::cell::RefCell;
 mod pairs;
 mod simd;
 
+pub use simd::Lanes;
+
 /// Fixed h: the skin of the kept fluid pair lists, in h. While no particle has moved more than
 /// half of it since the lists were built, every pair now within the support is among them;
 /// past it grid and lists are built again (0.2 h: 8.07·10⁹ instructions for the default run's
@@ -266,9 +268,10 @@ pub struct Workspace {
     /// Fixed h evaluated by gathering every neighbour, as for variable h, instead of the pair
     /// passes: the reference the pair passes are tested against (same sums, other order).
     pub gather: bool,
-    /// The pair passes' inner loops one lane at a time even where the CPU has AVX-512 (the
-    /// reference the eight-lane loops are tested against: the same bits).
-    pub scalar: bool,
+    /// The widest inner loops the pair passes may take (None: the widest this CPU has,
+    /// [`Lanes::best`]; a width the CPU lacks falls back to the widest it has). The scalar
+    /// loops are the reference the vector loops are tested against: the same bits.
+    pub lanes: Option<Lanes>,
     /// The density and force sums in two passes even where one sweep serves (`pairs::fused`:
     /// the reference the sweep is tested against, the same bits).
     pub unfused: bool,

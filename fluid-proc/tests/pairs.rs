@@ -3,7 +3,7 @@
 //! another order, so equal to round-off — and their bits on one and two threads.
 
 mod common;
-use fluid::evaluate::Workspace;
+use fluid::evaluate::{Lanes, Workspace};
 use fluid::setup::*;
 use fluid::solver::Solver;
 use fluid::verification::SchemeChoice;
@@ -115,10 +115,11 @@ fn viscous_only(s: &mut Scheme) {
     };
 }
 
-/// Positions, velocities and accelerations after three RK4 steps.
-fn three_steps(setup: &FluidSetup, scalar: bool) -> Vec<Vec<[u64; 3]>> {
+/// Positions, velocities and accelerations after three RK4 steps with the pair passes' inner
+/// loops at most `lanes` wide.
+fn three_steps(setup: &FluidSetup, lanes: Lanes) -> Vec<Vec<[u64; 3]>> {
     let mut solver = Solver::new(setup).unwrap();
-    solver.ws.scalar = scalar;
+    solver.ws.lanes = Some(lanes);
     for _ in 0..3 {
         solver.advance(&[], &[]).unwrap();
     }
@@ -130,15 +131,32 @@ fn three_steps(setup: &FluidSetup, scalar: bool) -> Vec<Vec<[u64; 3]>> {
     ]
 }
 
+/// Every vector width this CPU runs (AVX-512 and AVX2 on an AVX-512 host, AVX2 on an AVX2
+/// host) against the scalar loops, bit for bit; the test says which it compared and fails
+/// where it could compare none (a CPU without AVX2, or a build off x86-64: no vector loops to
+/// check). AVX-512 is only checked on a CPU that has it.
 #[test]
-fn the_eight_lane_loops_give_the_bits_of_the_scalar_loops() {
-    if !std::arch::is_x86_feature_detected!("avx512f") {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            eprintln!("no AVX-512 on this CPU: the four-lane AVX2 loops against the scalar loops");
+fn the_vector_loops_give_the_bits_of_the_scalar_loops() {
+    let widths = Lanes::vector_here();
+    let names: Vec<&str> = widths.iter().map(|l| l.name()).collect();
+    eprintln!(
+        "pair-pass inner loops compared with {}: {}{}",
+        Lanes::Scalar.name(),
+        if names.is_empty() {
+            "none".to_string()
         } else {
-            eprintln!("no AVX-512 or AVX2 on this CPU: both runs take the scalar loops");
+            names.join(", ")
+        },
+        if widths.contains(&Lanes::Avx512) {
+            ""
+        } else {
+            " (no AVX-512 on this CPU: its eight-lane loops are not checked here)"
         }
-    }
+    );
+    assert!(
+        !widths.is_empty(),
+        "this CPU has neither AVX-512 nor AVX2: no vector loop was compared with the scalar one"
+    );
     let mut periodic = common::periodic_box(13, SchemeChoice::Paper, Integrator::Rk4);
     periodic.scheme.threads = 2;
     for setup in [
@@ -157,11 +175,16 @@ fn the_eight_lane_loops_give_the_bits_of_the_scalar_loops() {
         // Viscosity without conductivity (Π_ij in the lanes), fluid pairs and walls.
         common::moving_tank(viscous_only),
     ] {
-        assert!(
-            three_steps(&setup, false) == three_steps(&setup, true),
-            "{}: eight lanes and one lane differ",
-            setup.scene
-        );
+        let scalar = three_steps(&setup, Lanes::Scalar);
+        for &w in &widths {
+            assert!(
+                three_steps(&setup, w) == scalar,
+                "{}: {} and {} differ",
+                setup.scene,
+                w.name(),
+                Lanes::Scalar.name()
+            );
+        }
     }
 }
 

@@ -188,8 +188,8 @@ pub(super) struct PairWork {
     /// scans and pair terms).
     soa_f: Soa,
     soa_w: Soa,
-    /// The eight-lane loops (`simd`) for this evaluation.
-    fast: bool,
+    /// The inner loops (`simd`) of this evaluation.
+    fast: simd::Lanes,
     /// Per fluid slot: the later fluid slots within the support, and the walls and ghosts
     /// within it, each with (F, 1/r).
     half: Vec<Nbrs>,
@@ -387,7 +387,9 @@ pub(super) fn prepare(
         }
         pw.walls_only = ws.ghosts.is_empty().then_some(key);
     }
-    pw.fast = !ws.scalar && simd::available();
+    pw.fast = ws
+        .lanes
+        .map_or(simd::Lanes::best(), |l| l.min(simd::Lanes::best()));
     // Each fluid particle's walls and ghosts within its support (positions only).
     pw.side.resize_with(n, Nbrs::default);
     let rl2 = rad * rad;
@@ -858,7 +860,7 @@ impl FAcc {
 #[inline(always)]
 fn later_within(
     grid: &Grid,
-    fast: bool,
+    fast: simd::Lanes,
     soa: &Soa,
     xi: [f64; 3],
     rad: f64,

@@ -1,6 +1,6 @@
 //! The two innermost loops of the fixed-h pair passes, eight lanes at a time where the CPU has
-//! AVX-512 and four where it has AVX2 only (checked at run time; `Workspace::scalar` forces the
-//! scalar loops):
+//! AVX-512 and four where it has AVX2 only (checked at run time, [`Lanes::best`];
+//! `Workspace::lanes` caps the width, down to the scalar loops):
 //!
 //! - the candidate scan: r² of every slot of a cell row against the query point, and the slots
 //!   closer than the support compacted in order (one compress-store per eight slots);
@@ -285,7 +285,7 @@ pub(super) struct Own8 {
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn sweep(
-    fast: bool,
+    fast: Lanes,
     fo: ForceOwn,
     kc: &KConst,
     xi: [f64; 3],
@@ -297,7 +297,7 @@ pub(super) fn sweep(
     start: usize,
 ) -> bool {
     #[cfg(target_arch = "x86_64")]
-    if fast && kc.shape != Shape::Wendland1 {
+    if fast != Lanes::Scalar && kc.shape != Shape::Wendland1 {
         if list.is_empty() {
             return true;
         }
@@ -306,7 +306,7 @@ pub(super) fn sweep(
         // checks each fluid slot against `part` before it writes there.
         unsafe {
             use x86::{FLUID, SIDE};
-            if avx512() {
+            if fast == Lanes::Avx512 {
                 match (fo.side, fo.visc.is_some()) {
                     (false, false) => x86::sweep::<FLUID, false>(q, own, part, start),
                     (false, true) => x86::sweep::<FLUID, true>(q, own, part, start),
@@ -369,32 +369,55 @@ impl KConst {
     }
 }
 
-/// True if this CPU runs the vector loops: eight lanes with AVX-512, four with AVX2.
-pub(super) fn available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        avx512() || std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+/// The inner loops a pair pass takes: one lane at a time, four (AVX2) or eight (AVX-512 F and
+/// VL; the four-lane [`sweep`] keeps i's eight lanes as two halves). All give the same bits.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Lanes {
+    #[default]
+    Scalar,
+    Avx2,
+    Avx512,
 }
 
-/// True if this CPU has the eight-lane loops (AVX-512 F and VL); otherwise `fast` means the
-/// four-lane AVX2 loops (their [`sweep`] keeps i's eight lanes as two halves).
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-fn avx512() -> bool {
-    std::arch::is_x86_feature_detected!("avx512f")
-        && std::arch::is_x86_feature_detected!("avx512vl")
+impl Lanes {
+    /// The widest loops this CPU runs (checked at run time; scalar off x86-64).
+    pub fn best() -> Lanes {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512vl")
+            {
+                return Lanes::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Lanes::Avx2;
+            }
+        }
+        Lanes::Scalar
+    }
+
+    /// Every vector width this CPU runs, widest first (empty: scalar only).
+    pub fn vector_here() -> Vec<Lanes> {
+        [Lanes::Avx512, Lanes::Avx2]
+            .into_iter()
+            .filter(|&l| l <= Lanes::best())
+            .collect()
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Lanes::Scalar => "scalar (one lane)",
+            Lanes::Avx2 => "AVX2 (four lanes)",
+            Lanes::Avx512 => "AVX-512 (eight lanes)",
+        }
+    }
 }
 
 /// Appends to `cand[..n]` the slots of `range` closer to `xi` than √`rl2` (r² < rl2), in
 /// order; returns the new length.
 #[inline(always)]
 pub(super) fn scan(
-    fast: bool,
+    fast: Lanes,
     xi: [f64; 3],
     range: std::ops::Range<usize>,
     soa: &Soa,
@@ -407,13 +430,13 @@ pub(super) fn scan(
     cand.truncate(n);
     cand.reserve(range.len());
     #[cfg(target_arch = "x86_64")]
-    if fast {
-        // SAFETY: `fast` is only set where `available()` said yes; the range lies within the
+    if fast != Lanes::Scalar {
+        // SAFETY: `fast` is at most what `Lanes::best()` found on this CPU; the range lies within the
         // arrays (slots of the grid built over them); at most `range.len()` slots are stored
         // past `n`, within the capacity, and `set_len` covers only those stored.
         unsafe {
             let out = cand.as_mut_ptr().add(n);
-            let k = if avx512() {
+            let k = if fast == Lanes::Avx512 {
                 x86::scan(xi, range, soa, rl2, out)
             } else {
                 avx2::scan(xi, range, soa, rl2, out)
@@ -441,7 +464,7 @@ pub(super) fn scan(
 /// order, into `out`.
 #[inline(always)]
 pub(super) fn filter(
-    fast: bool,
+    fast: Lanes,
     xi: [f64; 3],
     list: &[u32],
     soa: &Soa,
@@ -451,11 +474,11 @@ pub(super) fn filter(
     out.clear();
     out.reserve(list.len());
     #[cfg(target_arch = "x86_64")]
-    if fast {
+    if fast != Lanes::Scalar {
         // SAFETY: as in `scan`; every slot of `list` indexes the arrays of `soa`, at most
         // `list.len()` slots are stored, within the capacity, and `set_len` covers those.
         unsafe {
-            let k = if avx512() {
+            let k = if fast == Lanes::Avx512 {
                 x86::filter(xi, list, soa, rl2, out.as_mut_ptr())
             } else {
                 avx2::filter(xi, list, soa, rl2, out.as_mut_ptr())
@@ -475,7 +498,7 @@ pub(super) fn filter(
 /// the weights of the walls' Shepard sums), into `out`.
 #[inline(always)]
 pub(super) fn shepard(
-    fast: bool,
+    fast: Lanes,
     kc: &KConst,
     xi: [f64; 3],
     list: &[u32],
@@ -484,12 +507,12 @@ pub(super) fn shepard(
 ) {
     out.clear();
     #[cfg(target_arch = "x86_64")]
-    if fast && kc.shape != Shape::Wendland1 {
+    if fast != Lanes::Scalar && kc.shape != Shape::Wendland1 {
         out.reserve(list.len());
         // SAFETY: as in `terms`; `out` has room for the list and `set_len` covers what was
         // stored.
         unsafe {
-            if avx512() {
+            if fast == Lanes::Avx512 {
                 x86::shepard(kc, xi, list, soa, out.as_mut_ptr());
                 out.set_len(list.len());
             } else {
@@ -515,7 +538,7 @@ pub(super) fn shepard(
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn terms<'t>(
-    fast: bool,
+    fast: Lanes,
     curl: bool,
     geo: bool,
     force: Option<ForceOwn>,
@@ -532,7 +555,7 @@ pub(super) fn terms<'t>(
         return out.rows(0, curl, geo, force.is_some());
     }
     #[cfg(target_arch = "x86_64")]
-    if fast && kc.shape != Shape::Wendland1 {
+    if fast != Lanes::Scalar && kc.shape != Shape::Wendland1 {
         // SAFETY: as in `scan`; every slot of `list` indexes the arrays of `soa`.
         unsafe {
             let fo = force.unwrap_or(ForceOwn {
@@ -546,7 +569,7 @@ pub(super) fn terms<'t>(
             });
             use x86::{FLUID, NONE, SIDE};
             let kind = (curl, geo, force.map(|f| (f.side, f.visc.is_some())));
-            if avx512() {
+            if fast == Lanes::Avx512 {
                 let q = (kc, xi, vi, fo, list, soa, &mut *out);
                 match kind {
                     (true, _, _) => x86::terms::<true, false, NONE, false>(q),
