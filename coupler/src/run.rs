@@ -754,7 +754,22 @@ fn run_inner(
         }
     }
     summary.leaked_particles = outside;
-    summary.state_hash = state_hash(&reports, &frame);
+    let mut held = Vec::new();
+    for (i, ep) in session.endpoints.iter_mut().enumerate() {
+        held.push(final_parts(ep.as_mut(), step, i != FLUID)?);
+    }
+    let parts: Vec<FinalState> = (0..reports.len())
+        .map(|i| FinalState {
+            report: &reports[i],
+            frame: if i == FLUID {
+                Some(&frame)
+            } else {
+                held[i].0.as_ref()
+            },
+            checkpoint: held[i].1.as_deref(),
+        })
+        .collect();
+    summary.state_hash = state_hash(&parts);
     session.history = Some(history);
     Ok(())
 }
@@ -793,28 +808,94 @@ fn guard(step: u64, reports: &[StateReport], penalty: f64, e0: f64) -> Result<()
     Ok(())
 }
 
-/// FNV-1a over the bits of the final state (positions, velocities, diagnostics of every
-/// participant, all fluid particle positions).
-pub fn state_hash(reports: &[StateReport], frame: &OutputFrame) -> String {
-    let mut h: u64 = 0xcbf29ce484222325;
-    let mut eat = |v: f64| {
-        for b in v.to_bits().to_le_bytes() {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x100000001b3);
-        }
+/// What a participant holds at the end of a run, for [`state_hash`]: its last report, its
+/// output frame (capability "output") and its checkpoint (capability "checkpoint").
+pub struct FinalState<'a> {
+    pub report: &'a StateReport,
+    pub frame: Option<&'a OutputFrame>,
+    pub checkpoint: Option<&'a [u8]>,
+}
+
+/// Fetches what [`FinalState`] holds of participant `ep` beside its report (the frame only
+/// if `frame`: the caller may have it already).
+fn final_parts(
+    ep: &mut dyn Endpoint,
+    step: u64,
+    frame: bool,
+) -> Result<(Option<OutputFrame>, Option<Vec<u8>>), RunError> {
+    let caps = ep.capabilities();
+    let frame = match frame && caps.iter().any(|c| c == "output") {
+        true => Some(ep.output_frame(step)?),
+        false => None,
     };
-    for r in reports {
-        for p in r.positions.iter().chain(r.velocities.iter()) {
-            p.iter().for_each(|&v| eat(v));
+    let checkpoint = match caps.iter().any(|c| c == "checkpoint") {
+        true => ep.checkpoint(step)?,
+        false => None,
+    };
+    Ok((frame, checkpoint))
+}
+
+/// FNV-1a over the bits of the whole final state the participants hold, one after the other:
+/// the report (positions, velocities and ids of the reported points, diagnostics), the output
+/// frame (every point's position, the fixed points, every point and cell field: for the gas
+/// the velocity, density, internal energy and smoothing length of every particle, inside the
+/// contact box or not) and the checkpoint's bytes (the state a resume continues from: what
+/// the frame does not show, such as the rates of the last evaluation). Two runs with the same
+/// hash ended in the same state, bit for bit.
+pub fn state_hash(parts: &[FinalState]) -> String {
+    let mut h = Fnv(0xcbf29ce484222325);
+    for p in parts {
+        let r = p.report;
+        h.points(&r.positions);
+        h.points(&r.velocities);
+        h.len(r.ids.len());
+        r.ids.iter().for_each(|&i| h.bytes(&i.to_le_bytes()));
+        diagnostics_values(&r.diagnostics)
+            .into_iter()
+            .for_each(|v| h.f64(v));
+        if let Some(f) = p.frame {
+            h.points(&f.positions);
+            h.points(&f.fixed_points);
+            for field in f.point_fields.iter().chain(&f.cell_fields) {
+                h.len(field.name.len());
+                h.bytes(field.name.as_bytes());
+                h.bytes(&[field.components]);
+                h.len(field.values.len());
+                field.values.iter().for_each(|&v| h.f64(v));
+            }
         }
-        let d: Diagnostics = r.diagnostics;
-        let bytes: Vec<f64> = diagnostics_values(&d);
-        bytes.into_iter().for_each(&mut eat);
+        if let Some(c) = p.checkpoint {
+            h.len(c.len());
+            h.bytes(c);
+        }
     }
-    for p in &frame.positions {
-        p.iter().for_each(|&v| eat(v));
+    format!("{:016x}", h.0)
+}
+
+/// FNV-1a, 64 bits.
+struct Fnv(u64);
+
+impl Fnv {
+    fn bytes(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 ^= b as u64;
+            self.0 = self.0.wrapping_mul(0x100000001b3);
+        }
     }
-    format!("{h:016x}")
+
+    fn f64(&mut self, v: f64) {
+        self.bytes(&v.to_bits().to_le_bytes());
+    }
+
+    /// A length before a sequence: [a] then [b] differs from [a, b] then [].
+    fn len(&mut self, n: usize) {
+        self.bytes(&(n as u64).to_le_bytes());
+    }
+
+    fn points(&mut self, points: &[[f64; 3]]) {
+        self.len(points.len());
+        points.iter().flatten().for_each(|&v| self.f64(v));
+    }
 }
 
 fn diagnostics_values(d: &Diagnostics) -> Vec<f64> {

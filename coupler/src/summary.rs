@@ -71,8 +71,8 @@ pub struct Summary {
     pub stable_dt_penalty: f64,
     /// The run plan: what is on, what is skipped and why.
     pub plan: Vec<String>,
-    /// Fingerprint of the final state (positions, velocities, diagnostics of both participants),
-    /// to compare runs bit for bit.
+    /// Fingerprint of the whole final state both participants hold (reports, output frames and
+    /// checkpoints, [`crate::run::state_hash`]), to compare runs bit for bit.
     pub state_hash: String,
 }
 
