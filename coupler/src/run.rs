@@ -738,6 +738,11 @@ fn run_inner(
             *c = true;
         }
     }
+    // The gas mass in the domain: Σ m_i of the particles not leaked, in particle order, as
+    // the initial gas mass is summed (equal bits when none left).
+    let gas_mass = |i: usize| fluid_setup.particles.get(i).map_or(0.0, |p| p.mass);
+    summary.gas_mass_initial = (0..fluid_setup.particles.len()).map(gas_mass).sum();
+    let mut mass_in = 0.0;
     for (i, p) in frame.positions.iter().enumerate() {
         let inside = match &domain {
             Some(d) => d
@@ -750,10 +755,13 @@ fn run_inner(
                 summary.penetrating_particles += 1;
             } else {
                 outside += 1;
+                continue;
             }
         }
+        mass_in += gas_mass(i);
     }
     summary.leaked_particles = outside;
+    summary.gas_mass_in_domain = mass_in;
     let mut held = Vec::new();
     for (i, ep) in session.endpoints.iter_mut().enumerate() {
         held.push(final_parts(ep.as_mut(), step, i != FLUID)?);

@@ -47,6 +47,12 @@ pub struct Summary {
     pub leaked_particles: u64,
     /// Particles behind the film at the end but under penalty force (being pushed back).
     pub penetrating_particles: u64,
+    /// Gas mass of the scene's particles [kg] (`mass_initial` also counts the film's), and the
+    /// part of it inside the closed gas domain at the end (particles inside it, or behind the
+    /// film and held by its penalty: all but the leaked ones), summed in the same order: the
+    /// two are the same bits when no gas left the domain.
+    pub gas_mass_initial: f64,
+    pub gas_mass_in_domain: f64,
     pub max_penetration: f64,
     /// Particles that crossed the film within one step (collision guard), over the run.
     pub crossed_particles: u64,

@@ -6,7 +6,8 @@ use protocol::verify::CaseResult;
 use std::path::Path;
 
 /// Free expansion of the tank gas into the rigid tube (Joule expansion): the equilibrium
-/// pressure is p0 V0 / (V0 + V_tube); mass is exact and no particle may leak.
+/// pressure is p0 V0 / (V0 + V_tube); all the gas mass stays inside the closed domain and no
+/// particle may leak.
 pub fn free_expansion(quick: bool, dir: &Path) -> CaseResult {
     let src = crate::scene::shipped("free-expansion").expect("shipped");
     let scene = Scene::parse(src, "free-expansion").expect("valid shipped scene");
@@ -45,15 +46,18 @@ pub fn free_expansion(quick: bool, dir: &Path) -> CaseResult {
     };
     let p_late = late.iter().sum::<f64>() / late.len().max(1) as f64;
     let err = (p_late - s.p_isothermal).abs() / s.p_isothermal;
-    let mass_err = (s.mass_final - s.mass_initial).abs() / s.mass_initial;
+    // The gas mass inside the closed domain (tank ∪ tube) at the end: the particles' masses
+    // are constant, so what can change is where they are.
+    let mass_err = (s.gas_mass_in_domain - s.gas_mass_initial).abs() / s.gas_mass_initial;
     let mut r = CaseResult::new("free-expansion", metric, err, 0.02)
         .with("p_late_mean", p_late)
         .with("p_isothermal", s.p_isothermal)
-        .with("mass_relative_error", mass_err)
+        .with("gas_mass_in_domain_relative_error", mass_err)
         .with("energy_drift", s.energy_drift)
         .with("leaked_particles", s.leaked_particles as f64);
-    // Mass exact and no leak are part of the case.
-    if mass_err > 1e-12 || s.leaked_particles > 0 {
+    // All the gas in the domain and no leak are part of the case (the two sums have the same
+    // bits when no particle left: the check is exact).
+    if mass_err != 0.0 || s.leaked_particles > 0 {
         r.passed = false;
     }
     r

@@ -59,8 +59,20 @@ fn run_variant(
     (out, summary(&dir))
 }
 
+/// All the gas mass is still inside the closed gas domain (particle masses are constant, so
+/// where the particles are is what can change): the two sums have the same bits.
+fn assert_gas_in_domain(s: &serde_json::Value) {
+    let m0 = s["gas_mass_initial"].as_f64().unwrap();
+    assert!(m0 > 0.0, "{s}");
+    assert_eq!(
+        s["gas_mass_in_domain"].as_f64(),
+        Some(m0),
+        "gas left the domain: {s}"
+    );
+}
+
 /// As [`run_variant`], for a run that must be sound: it succeeds with status ok, loses no
-/// particle and no mass, and keeps its energy to 1 %; its summary.
+/// particle and no gas out of the domain, and keeps its energy to 1 %; its summary.
 fn run_sound(d: &Path, name: &str, text: &str, steps: &str, extra: &[&str]) -> serde_json::Value {
     let (out, a) = run_variant(d, name, text, steps, extra);
     assert!(
@@ -70,7 +82,7 @@ fn run_sound(d: &Path, name: &str, text: &str, steps: &str, extra: &[&str]) -> s
     );
     assert_eq!(a["status"], "ok", "{a}");
     assert_eq!(a["leaked_particles"], 0, "{a}");
-    assert_eq!(a["mass_initial"], a["mass_final"]);
+    assert_gas_in_domain(&a);
     assert!(a["energy_drift"].as_f64().unwrap().abs() < 1e-2, "{a}");
     a
 }
@@ -200,8 +212,7 @@ fn a_run_writes_every_promised_output() {
         ),
         (Some(1), Some(0))
     );
-    // Mass is carried by particles: exact.
-    assert_eq!(s["mass_initial"], s["mass_final"]);
+    assert_gas_in_domain(&s);
     // The closed-form estimates of the scene (SPEC §5): about 40 and 52 kPa.
     let pa = s["p_adiabatic"].as_f64().unwrap();
     let pi = s["p_isothermal"].as_f64().unwrap();
@@ -251,6 +262,36 @@ fn a_run_writes_every_promised_output() {
         let bytes = std::fs::read(&p).unwrap_or_else(|_| panic!("missing plots/{f}"));
         assert_eq!(&bytes[1..4], b"PNG", "plots/{f} is not a PNG");
     }
+}
+
+/// A penalty a thousand times too soft (7 N/m) lets gas through the film: after 150 steps
+/// (measured: 12 particles outside, status ok, before any leaves the fluid's bounding box)
+/// the total mass is unchanged, as it always is (particle masses are constant), but the gas
+/// mass inside the closed domain is smaller by the leaked particles' mass.
+#[test]
+fn gas_that_leaves_the_domain_is_missing_from_its_mass() {
+    let _w = Watchdog::new(
+        "gas_that_leaves_the_domain_is_missing_from_its_mass",
+        Duration::from_secs(120),
+    );
+    let d = scratch_dir("soft-penalty");
+    let soft = with_lines(&paper_scene(), &[("penalty", "penalty = 7.0")]);
+    let (out, s) = run_variant(&d, "soft", &soft, "150", &["--in-process"]);
+    assert!(out.status.success(), "{s}");
+    assert_eq!(s["status"], "ok", "{s}");
+    let leaked = s["leaked_particles"].as_u64().unwrap();
+    assert!(leaked > 0, "{s}");
+    assert_eq!(s["mass_initial"], s["mass_final"], "{s}");
+    let (m0, m) = (
+        s["gas_mass_initial"].as_f64().unwrap(),
+        s["gas_mass_in_domain"].as_f64().unwrap(),
+    );
+    // Equal particle masses in the paper's tank: m0 / 216 each.
+    let lost = (m0 - m) / (m0 / 216.0);
+    assert!(
+        (lost - leaked as f64).abs() < 1e-6,
+        "{leaked} leaked but the domain lost {lost} particles' mass: {s}"
+    );
 }
 
 /// The tube at a thousandth of the tank's pressure (the shipped `tube-gas` scene at 100 Pa):
@@ -332,7 +373,7 @@ fn gas_in_the_tube_needs_the_multiphase_formulation() {
     assert_eq!(a["status"], "ok", "{a}");
     assert_eq!(a["fluid_particles"], 360);
     assert_eq!(a["leaked_particles"], 0);
-    assert_eq!(a["mass_initial"], a["mass_final"]);
+    assert_gas_in_domain(&a);
     assert!(a["energy_drift"].as_f64().unwrap().abs() < 1e-2, "{a}");
     let plan = a["plan"].to_string();
     assert!(plan.contains("gas in the tube: 144 particles"), "{plan}");

@@ -366,8 +366,10 @@ fn scene_run(c: &Config) -> Result<Outcome, String> {
         dt: scene.run.dt,
         ..Default::default()
     };
-    let mass_err = if s.mass_initial > 0.0 {
-        (s.mass_final - s.mass_initial).abs() / s.mass_initial
+    // The gas that left the closed domain (particle masses are constant: where they are is
+    // what can change).
+    let mass_err = if s.gas_mass_initial > 0.0 {
+        (s.gas_mass_in_domain - s.gas_mass_initial).abs() / s.gas_mass_initial
     } else {
         f64::NAN
     };

@@ -116,51 +116,86 @@ pub fn bounce(dt: f64, vn: f64, vt: f64, phase: f64, integrator: Integrator) -> 
     }
 }
 
+/// The coupler's kick at ω·dt = `theta` (ω = √(ε/m)) against a flat penalty patch, exactly:
+/// inside the contact the kick–drift map conserves Q = v² + ω²g² − ω²·dt·g·v (g the gap, v
+/// the normal velocity after the kick that produced g). A particle that enters at the depth
+/// g = −φ·v_in·dt (φ ∈ (0, 1], where its last free step lands) has Q = v_in²(1 − θ²φ(1 − φ)),
+/// and one that leaves to g = ψ·v_out·dt has Q = v_out²(1 − θ²ψ(1 − ψ)); with φ(1 − φ) and
+/// ψ(1 − ψ) in [0, ¼] the normal kinetic energy after a rebound is within
+/// [−θ²/4, θ²/(4 − θ²)] of the one before, the larger bound reached for an entry at half a
+/// step's depth and an exit at the surface (θ < 2). Returns θ²/(4 − θ²).
+pub fn kick_energy_bound(theta: f64) -> f64 {
+    theta * theta / (4.0 - theta * theta)
+}
+
+/// The contact time of the kick at ω·dt = `theta`, relative to the exact π/ω, off by its
+/// frequency error: the map's rotation per step is 2 asin(θ/2) instead of θ, so its half
+/// period is π/ω · θ/(2 asin(θ/2)) = π/ω (1 − θ²/24 + …). Returns 1 − θ/(2 asin(θ/2)).
+pub fn kick_contact_time_error(theta: f64) -> f64 {
+    1.0 - theta / (2.0 * (0.5 * theta).asin())
+}
+
+/// Coupling step of the case: the paper's 1 µs, at which the runs apply the penalty.
+pub const BOUNCE_DT: f64 = 1e-6;
+
 /// `penalty-bounce`: a particle of the paper's mass thrown at a flat penalty patch rebounds
 /// with its energy (restitution 1) after the contact time π √(m/ε) (half a period of the
-/// penalty oscillator). Value: the largest relative energy error at dt = 0.4 µs (≥ 30 steps
-/// per contact) with velocity Verlet. Extras: contact time error, restitution, and the energy
-/// errors at the paper's dt = 1 µs with Verlet and with a force held over the step.
+/// penalty oscillator), advanced as the runs advance it: the coupler's penalty force at the
+/// start of the step as an impulse, then the drift ([`Integrator::Kick`], what the bundled
+/// participants do with it), at the paper's dt = 1 µs (ω dt = 0.254, 12 steps per contact).
+/// Value: the largest relative energy error over normal speeds (10, 100, 500 m/s; quick
+/// 100) and entry phases (16; quick 4). Tolerance: the kick's exact worst case
+/// [`kick_energy_bound`] (no margin needed: it is a bound, not an estimate; the tangential
+/// energy, unchanged, only lowers the relative error). The contact time must lie within twice
+/// the kick's frequency error [`kick_contact_time_error`] (as much again for where in a step
+/// the particle enters and leaves) and the tangential velocity must not change (frictionless).
+/// Extras: velocity Verlet at 0.4 µs (the symplectic reference) and a force held over the
+/// step (not symplectic) at 1 µs.
 pub fn penalty_bounce(quick: bool) -> CaseResult {
     let (m, eps) = (PAPER_MASS, PAPER_PENALTY);
     let t_exact = std::f64::consts::PI * (m / eps).sqrt();
-    let dt = 0.4e-6;
+    let dt = BOUNCE_DT;
+    let theta = dt * (eps / m).sqrt();
     let speeds: &[f64] = if quick {
         &[100.0]
     } else {
         &[10.0, 100.0, 500.0]
     };
-    let phases: &[f64] = if quick {
-        &[0.37]
-    } else {
-        &[0.0, 0.25, 0.5, 0.75]
-    };
+    let phases = if quick { 4 } else { 16 };
     let (mut e_err, mut t_err, mut r_err, mut tan) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for &vn in speeds {
-        for &ph in phases {
-            let b = bounce(dt, vn, 0.3 * vn, ph, Integrator::Verlet);
+        for k in 0..phases {
+            let ph = (k as f64 + 0.37) / phases as f64;
+            let b = bounce(dt, vn, 0.3 * vn, ph, Integrator::Kick);
             e_err = e_err.max(b.energy_error);
             t_err = t_err.max(((b.contact_time - t_exact) / t_exact).abs());
             r_err = r_err.max((b.restitution - 1.0).abs());
             tan = tan.max(b.tangential_change);
         }
     }
-    let paper_verlet = bounce(1e-6, 100.0, 30.0, 0.37, Integrator::Verlet);
-    let paper_held = bounce(1e-6, 100.0, 30.0, 0.37, Integrator::HeldForce);
+    let verlet = bounce(0.4e-6, 100.0, 30.0, 0.37, Integrator::Verlet);
+    let held = bounce(dt, 100.0, 30.0, 0.37, Integrator::HeldForce);
+    let t_tol = 2.0 * kick_contact_time_error(theta);
     let value = if t_err.is_finite() { e_err } else { f64::NAN };
-    CaseResult::new(
+    let mut r = CaseResult::new(
         "penalty-bounce",
-        "relative energy error of a rebound off a penalty patch (velocity Verlet, dt = 0.4 us)",
+        "relative energy error of a rebound off a penalty patch with the coupler's kick at dt = 1 us, against its exact bound θ²/(4 − θ²), θ = ω dt",
         value,
-        0.01,
+        kick_energy_bound(theta),
     )
+    .with("omega_dt", theta)
     .with("steps_per_contact", t_exact / dt)
     .with("contact_time_exact_s", t_exact)
     .with("contact_time_rel_error", t_err)
+    .with("contact_time_tolerance", t_tol)
     .with("restitution_error", r_err)
     .with("tangential_velocity_change", tan)
-    .with("energy_error_verlet_dt_1us", paper_verlet.energy_error)
-    .with("energy_error_held_force_dt_1us", paper_held.energy_error)
+    .with("energy_error_verlet_dt_0.4us", verlet.energy_error)
+    .with("energy_error_held_force_dt_1us", held.energy_error);
+    if !(t_err <= t_tol && tan <= 1e-12) {
+        r.passed = false;
+    }
+    r
 }
 
 /// Result of one leak run.
