@@ -7,9 +7,9 @@ use fluid::verification::sod::{sod_1d_with, SodParams};
 
 /// Sod's tube (density ratio 8 in the masses) and an isothermal-start tube at 1000:1 (density
 /// and pressure), both on one lattice: L1 density errors 0.030 and 0.073 measured (the
-/// equal-mass Sod of the same left resolution: 0.05; the 1000:1 error is that of the
-/// shock and contact smeared over a few left spacings). The standard formulation stops on
-/// both within a few steps (a light particle's density rate is too large by the mass ratio).
+/// equal-mass Sod of the same left resolution: 0.05; the 1000:1 error does not fall with the
+/// spacing, see `MULTIPHASE_TUBE_TOLERANCE`). The standard formulation stops on both within a
+/// few steps (a light particle's density rate is too large by the mass ratio).
 #[test]
 fn multiphase_shock_tubes_on_one_lattice_match_the_exact_solution() {
     let cases = [

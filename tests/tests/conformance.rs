@@ -303,6 +303,8 @@ const LENGTH: f64 = 0.02;
 const AROUND: u32 = 12;
 const ALONG: u32 = 4;
 const DT: f64 = 1.0e-6;
+/// Relative tolerance of the energy balance of `check_steps_work_and_energy` (derived there).
+const ENERGY_BALANCE: f64 = 0.02;
 
 /// An open tube along +z of `ALONG` rings of `AROUND` quads, each split in two triangles,
 /// wound counter-clockwise seen from inside (the gas side): normals point toward the axis.
@@ -693,11 +695,16 @@ fn check_steps_work_and_energy(s: &Subject) {
             "{name}: the film did not respond to the forces (max displacement {max_disp} m, \
              work {work} J)"
         );
-        // Velocity Verlet conserves energy up to a small bounded error (0.3 % here for the bundled
-        // films); 5 % leaves room for other integrators (symplectic Euler: velocities half a
-        // step behind) and still catches a wrong energy or work.
+        // The forces enter as impulses whose work is the kinetic energy they add, so what is
+        // left is the film integrator's own energy error: of second order in its sub-step h for
+        // a second-order (Verlet-type) scheme, measured for the bundled membrane at 3.6e-4,
+        // 8.2e-4 and 3.3e-3 of the work with h = DT/8, DT/4, DT/2 (options safety=0.125,
+        // 0.25 (default), 0.5). A solver stepping the whole coupling step at once (h = DT,
+        // here at its stability limit) is expected at 4 × 3.3e-3 = 1.3e-2; the tolerance is
+        // 1.5 × that, 2 % (for a free node, a work reported as Σ f·Δx where the film took
+        // impulses is off by N/(N+1): 3.2 % after these 30 steps).
         assert!(
-            close(gained, supplied, 0.05, 0.0),
+            close(gained, supplied, ENERGY_BALANCE, 0.0),
             "{name}: strain + kinetic energy grew by {gained:.6e} J, the forces supplied \
              {supplied:.6e} J (external {:.6e}, pressure {:.6e}, damping −{:.6e})",
             d.external_work,
