@@ -7,7 +7,8 @@ use std::collections::BTreeMap;
 /// A configuration: the case, its knobs, and how to label it in `bench.csv`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Config {
-    /// Case: sod-1d, sod-3d, acoustic, cylinder-inflation, penalty-bounce, scene, jitter.
+    /// Case: sod-1d, sod-3d, acoustic, cylinder-inflation, penalty-bounce, scene, jitter,
+    /// throughput, dead-peer.
     pub kind: String,
     /// Case name written in bench.csv (`paper`, `free-expansion`, `skip`, `overhead`, …).
     pub case: String,
@@ -37,6 +38,18 @@ pub struct Config {
     pub param: f64,
     /// Where a scene run writes its folder.
     pub out_dir: String,
+    /// Runs of this configuration, interleaved with the other configurations of its case
+    /// (a time comparison needs several: [`crate::bench::spread`]).
+    #[serde(default = "one")]
+    pub repeats: u32,
+    /// The fault a `dead-peer` run injects: "kill-fluid", "kill-structure" (SIGKILL) or
+    /// "stop-fluid" (SIGSTOP, found by the step deadline).
+    #[serde(default)]
+    pub fault: String,
+}
+
+fn one() -> u32 {
+    1
 }
 
 impl Config {
@@ -59,6 +72,8 @@ impl Config {
             visual: false,
             param: 0.0,
             out_dir: String::new(),
+            repeats: 1,
+            fault: String::new(),
         }
     }
 

@@ -8,12 +8,15 @@
 
 pub mod child;
 pub mod config;
+pub mod fault;
+pub mod spread;
 pub mod sweep;
 pub mod worker;
 
 use crate::output::csv::{Cell, CsvWriter};
 use crate::output::plot::{pareto_front, write_png, Plot, Series};
 use config::{Config, Outcome};
+use spread::{compare, Spread};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -31,10 +34,15 @@ pub const COLUMNS: &[&str] = &[
     "boundary",
     "mode",
     "status",
+    "repeats",
     "wall_s",
+    "wall_min_s",
+    "wall_max_s",
     "cpu_s",
     "peak_rss_mb",
     "solve_s",
+    "solve_min_s",
+    "solve_max_s",
     "error",
     "error_metric",
     "energy_drift",
@@ -43,7 +51,9 @@ pub const COLUMNS: &[&str] = &[
     "message",
 ];
 
-/// One finished run: its configuration, the parent's measurements and the worker's outcome.
+/// One configuration's finished runs: the configuration, the parent's measurements (medians
+/// over the repeats) and the worker's outcome (its first run's; the first that did not end
+/// "ok" if one did not).
 #[derive(Debug, Clone)]
 pub struct Row {
     pub config: Config,
@@ -51,6 +61,36 @@ pub struct Row {
     pub wall_s: f64,
     pub cpu_s: f64,
     pub peak_rss_mb: f64,
+    /// Wall time of the whole child and the case's own solve time (`Outcome::solve_s`; the
+    /// step loop of a scene run) over the repeats.
+    pub wall: Spread,
+    pub solve: Spread,
+}
+
+impl Row {
+    /// A row of the runs `runs` of `config` (at least one).
+    pub fn of(config: Config, runs: Vec<(child::ChildRun<Outcome>, Outcome)>) -> Row {
+        let walls: Vec<f64> = runs.iter().map(|r| r.0.wall_s).collect();
+        let cpus: Vec<f64> = runs.iter().map(|r| r.0.cpu_s).collect();
+        let solves: Vec<f64> = runs.iter().map(|r| r.1.solve_s).collect();
+        let rss = runs.iter().map(|r| r.0.peak_rss_mb).fold(0.0, f64::max);
+        let outcome = runs
+            .iter()
+            .find(|r| r.1.status != "ok")
+            .unwrap_or(&runs[0])
+            .1
+            .clone();
+        let wall = Spread::of(&walls);
+        Row {
+            config,
+            outcome,
+            wall_s: wall.median,
+            cpu_s: Spread::of(&cpus).median,
+            peak_rss_mb: rss,
+            wall,
+            solve: Spread::of(&solves),
+        }
+    }
 }
 
 /// Options of a bench run.
@@ -93,66 +133,99 @@ pub fn run_bench(o: &BenchOptions) -> Result<Vec<Row>, String> {
     let mut rows: Vec<Row> = Vec::new();
     'cases: for case in &cases {
         let configs = sweep::configs(case, o.quick);
-        println!("── {case}: {} runs", configs.len());
-        let mut reference: Option<f64> = None;
-        for (k, mut cfg) in configs.into_iter().enumerate() {
-            if crate::run::interrupted() {
-                println!("interrupted: stopping the sweep; writing what was measured");
-                break 'cases;
-            }
-            cfg.out_dir = o
-                .out_dir
-                .join("runs")
-                .join(format!("{case}-{k:02}"))
-                .display()
-                .to_string();
-            let r = child::run_child::<_, Outcome>(&o.exe, "bench-worker", &cfg, o.budget);
-            let mut outcome = r.result.unwrap_or_else(|m| {
-                Outcome::failed(if r.timed_out { "timeout" } else { "failed" }, m, "-")
-            });
-            if r.timed_out && outcome.status != "timeout" {
-                outcome.status = "timeout".into();
-                outcome.message =
-                    format!("wall-clock budget exceeded, stopped ({})", outcome.message);
-            }
-            // Scene cases without an exact answer: against the first (finest / baseline) run.
-            if cfg.kind == "scene" && cfg.scene != "free-expansion" {
-                let p = outcome.get("mean_pressure_final");
-                if k == 0 {
-                    reference = (outcome.status == "ok" && p.is_finite()).then_some(p);
-                    if reference.is_some() {
-                        outcome.error = Some(0.0);
-                    }
-                } else if let (Some(pr), true) = (reference, outcome.status == "ok") {
-                    outcome.error = Some((p - pr).abs() / pr.abs());
-                }
-                if case != "paper" {
-                    outcome.metric =
-                        "relative change of the final mean pressure vs the first row of this case"
-                            .into();
-                }
-            }
-            let row = Row {
-                config: cfg,
-                outcome,
-                wall_s: r.wall_s,
-                cpu_s: r.cpu_s,
-                peak_rss_mb: r.peak_rss_mb,
-            };
-            print_progress(&row);
-            write_row(&mut csv, &row).map_err(|e| format!("{}: {e}", csv_path.display()))?;
-            rows.push(row);
+        let repeats = configs.iter().map(|c| c.repeats.max(1)).max().unwrap_or(1);
+        let runs_total: u32 = configs.iter().map(|c| c.repeats.max(1)).sum();
+        if repeats > 1 {
+            println!(
+                "── {case}: {} configurations, {runs_total} runs (each repeated, interleaved)",
+                configs.len()
+            );
+        } else {
+            println!("── {case}: {} runs", configs.len());
         }
-    }
-    if cases.iter().any(|c| c == "skip") {
-        note_unmeasurable(&mut csv).map_err(|e| format!("{}: {e}", csv_path.display()))?;
+        let mut runs: Vec<Vec<(child::ChildRun<Outcome>, Outcome)>> =
+            vec![Vec::new(); configs.len()];
+        // Repeat-major: every configuration once, then again, so that the load of the machine
+        // drifts over all of them alike.
+        for rep in 0..repeats {
+            for (k, cfg) in configs.iter().enumerate() {
+                if rep >= cfg.repeats.max(1) {
+                    continue;
+                }
+                if crate::run::interrupted() {
+                    println!("interrupted: stopping the sweep; writing what was measured");
+                    flush_case(&mut csv, &csv_path, &mut rows, case, &configs, runs)?;
+                    break 'cases;
+                }
+                let mut cfg = cfg.clone();
+                let tag = if cfg.repeats > 1 {
+                    format!("{case}-{k:02}-{rep}")
+                } else {
+                    format!("{case}-{k:02}")
+                };
+                cfg.out_dir = o.out_dir.join("runs").join(tag).display().to_string();
+                let r = child::run_child::<_, Outcome>(&o.exe, "bench-worker", &cfg, o.budget);
+                let mut outcome = r.result.clone().unwrap_or_else(|m| {
+                    Outcome::failed(if r.timed_out { "timeout" } else { "failed" }, m, "-")
+                });
+                if r.timed_out && outcome.status != "timeout" {
+                    outcome.status = "timeout".into();
+                    outcome.message =
+                        format!("wall-clock budget exceeded, stopped ({})", outcome.message);
+                }
+                print_progress(&cfg, &r, &outcome, rep, cfg.repeats);
+                runs[k].push((r, outcome));
+            }
+        }
+        flush_case(&mut csv, &csv_path, &mut rows, case, &configs, runs)?;
     }
     write_plots(&rows, &o.out_dir).map_err(|e| format!("plot: {e}"))?;
     print_fronts(&rows);
     print_overhead(&rows);
     print_skip(&rows);
     print_throughput(&rows);
+    print_dead_peer(&rows);
     Ok(rows)
+}
+
+/// The rows of one case from its runs: errors of the scene cases against the case's first
+/// configuration, then one csv row each.
+fn flush_case(
+    csv: &mut CsvWriter,
+    csv_path: &Path,
+    rows: &mut Vec<Row>,
+    case: &str,
+    configs: &[Config],
+    runs: Vec<Vec<(child::ChildRun<Outcome>, Outcome)>>,
+) -> Result<(), String> {
+    let mut reference: Option<f64> = None;
+    for (k, (cfg, runs)) in configs.iter().zip(runs).enumerate() {
+        if runs.is_empty() {
+            continue;
+        }
+        let mut row = Row::of(cfg.clone(), runs);
+        let outcome = &mut row.outcome;
+        // Scene cases without an exact answer: against the first (finest / baseline) run.
+        if cfg.kind == "scene" && cfg.scene != "free-expansion" {
+            let p = outcome.get("mean_pressure_final");
+            if k == 0 {
+                reference = (outcome.status == "ok" && p.is_finite()).then_some(p);
+                if reference.is_some() {
+                    outcome.error = Some(0.0);
+                }
+            } else if let (Some(pr), true) = (reference, outcome.status == "ok") {
+                outcome.error = Some((p - pr).abs() / pr.abs());
+            }
+            if case != "paper" {
+                outcome.metric =
+                    "relative change of the final mean pressure vs the first row of this case"
+                        .into();
+            }
+        }
+        write_row(csv, &row).map_err(|e| format!("{}: {e}", csv_path.display()))?;
+        rows.push(row);
+    }
+    Ok(())
 }
 
 fn fmt(v: f64) -> String {
@@ -163,19 +236,23 @@ fn fmt(v: f64) -> String {
     }
 }
 
-fn print_progress(r: &Row) {
-    let c = &r.config;
+fn print_progress(c: &Config, r: &child::ChildRun<Outcome>, o: &Outcome, rep: u32, repeats: u32) {
+    let label = if repeats > 1 {
+        format!("{} [{}/{}]", c.label, rep + 1, repeats)
+    } else {
+        c.label.clone()
+    };
     println!(
         "  {:<52} n={:<5} dt={:<9} {:<9} wall {:>7.2} s cpu {:>7.2} s rss {:>6.1} MB error {:>10} {}",
-        c.label,
+        label,
         c.resolution,
-        fmt(r.outcome.dt),
-        r.outcome.status,
+        fmt(o.dt),
+        o.status,
         r.wall_s,
         r.cpu_s,
         r.peak_rss_mb,
-        r.outcome.error.map(fmt).unwrap_or("-".into()),
-        if r.outcome.status != "ok" { r.outcome.message.as_str() } else { "" }
+        o.error.map(fmt).unwrap_or("-".into()),
+        if o.status != "ok" { o.message.as_str() } else { "" }
     );
 }
 
@@ -206,10 +283,15 @@ fn write_row(csv: &mut CsvWriter, r: &Row) -> std::io::Result<()> {
         Cell::Text(&c.boundary),
         Cell::Text(&c.mode),
         Cell::Text(&o.status),
+        Cell::Int(r.wall.n as i64),
         Cell::Num(r.wall_s),
+        opt(r.wall.min),
+        opt(r.wall.max),
         Cell::Num(r.cpu_s),
         Cell::Num(r.peak_rss_mb),
-        opt(o.solve_s),
+        opt(r.solve.median),
+        opt(r.solve.min),
+        opt(r.solve.max),
         opt(o.error.unwrap_or(f64::NAN)),
         Cell::Text(&o.metric),
         opt(o.get("energy_drift")),
@@ -217,18 +299,6 @@ fn write_row(csv: &mut CsvWriter, r: &Row) -> std::io::Result<()> {
         opt(o.get("exchange_seconds")),
         Cell::Text(&o.message),
     ])
-}
-
-/// Stages the run plan lists that no switch can turn off are recorded as such, not measured.
-fn note_unmeasurable(csv: &mut CsvWriter) -> std::io::Result<()> {
-    let mut cells: Vec<Cell> = vec![Cell::Text(""); COLUMNS.len()];
-    cells[0] = Cell::Text("skip");
-    cells[1] = Cell::Text("contact search over all particles (vs the membrane's box)");
-    cells[11] = Cell::Text("not-measurable");
-    cells[21] = Cell::Text(
-        "the coupler always restricts the search to particles inside the membrane's box grown by 2h; no switch turns the restriction off",
-    );
-    csv.row(&cells)
 }
 
 /// Finite, positive (wall, error) points of a row set.
@@ -309,7 +379,10 @@ fn case_series(rows: &[&Row], case_tag: bool) -> Vec<Series> {
 fn write_plots(rows: &[Row], dir: &Path) -> std::io::Result<()> {
     let mut all = Vec::new();
     for case in cases_of(rows) {
-        if matches!(case.as_str(), "skip" | "overhead" | "throughput") {
+        if matches!(
+            case.as_str(),
+            "skip" | "overhead" | "throughput" | "dead-peer"
+        ) {
             continue;
         }
         let sel: Vec<&Row> = rows.iter().filter(|r| r.config.case == case).collect();
@@ -355,7 +428,10 @@ fn print_fronts(rows: &[Row]) {
         "case", "configuration", "res", "dt [s]", "wall [s]", "cpu [s]", "RSS MB", "error"
     );
     for case in cases_of(rows) {
-        if matches!(case.as_str(), "skip" | "overhead" | "throughput") {
+        if matches!(
+            case.as_str(),
+            "skip" | "overhead" | "throughput" | "dead-peer"
+        ) {
             continue;
         }
         let sel: Vec<&Row> = rows.iter().filter(|r| r.config.case == case).collect();
@@ -383,33 +459,32 @@ fn print_overhead(rows: &[Row]) {
     if sel.is_empty() {
         return;
     }
-    println!("\nCo-simulation overhead (three processes vs in-process):");
     println!(
-        "{:<34} {:>8} {:>10} {:>10} {:>12} {:>10} {:>9}",
-        "run", "steps", "wall [s]", "loop [s]", "exchange [s]", "exch/loop", "cpu [s]"
+        "\nCo-simulation overhead (three processes vs in-process; median [min–max] ×repeats):"
+    );
+    println!(
+        "{:<34} {:>8} {:>28} {:>28} {:>12} {:>9}",
+        "run", "steps", "loop [s]", "wall [s]", "exchange [s]", "cpu [s]"
     );
     for r in &sel {
-        let o = &r.outcome;
         println!(
-            "{:<34} {:>8} {:>10.3} {:>10.3} {:>12.4} {:>9.2}% {:>9.2}",
+            "{:<34} {:>8} {:>28} {:>28} {:>12.4} {:>9.2}",
             r.config.label,
             r.config.steps,
-            r.wall_s,
-            o.get("loop_seconds"),
-            o.get("exchange_seconds"),
-            100.0 * o.get("exchange_seconds") / o.get("loop_seconds"),
+            r.solve.show(3),
+            r.wall.show(3),
+            r.outcome.get("exchange_seconds"),
             r.cpu_s
         );
     }
     for pair in sel.chunks(2) {
         if let [a, b] = pair {
-            let (la, lb) = (a.outcome.get("loop_seconds"), b.outcome.get("loop_seconds"));
             println!(
-                "  {} → {}: step loop {:+.1}%, whole run {:+.1}%",
+                "  {} → {}: step loop {}, whole run {}",
                 a.config.label,
                 b.config.label,
-                100.0 * (lb - la) / la,
-                100.0 * (b.wall_s - a.wall_s) / a.wall_s
+                compare(&a.solve, &b.solve),
+                compare(&a.wall, &b.wall)
             );
         }
     }
@@ -423,57 +498,105 @@ fn print_throughput(rows: &[Row]) {
     if sel.is_empty() {
         return;
     }
-    println!("\nSPH throughput (periodic box, one density + one force evaluation per update):");
+    println!("\nSPH throughput (periodic box, one density + one force evaluation per update; median [min–max] ×repeats):");
     println!(
-        "{:<40} {:>10} {:>14} {:>12}",
+        "{:<40} {:>10} {:>36} {:>12}",
         "scheme, threads", "particles", "updates/s", "s/eval"
     );
     for r in &sel {
         let o = &r.outcome;
+        // updates/s = particles · evaluations / solve time: the spread of the solve times.
+        let work = o.get("particles") * r.config.steps.max(1) as f64;
         println!(
-            "{:<40} {:>10} {:>14.3e} {:>12.4}",
+            "{:<40} {:>10} {:>11.3e} [{:.3e}–{:.3e}] ×{} {:>12.4}",
             r.config.label,
             o.get("particles"),
-            o.get("updates_per_s"),
-            o.get("seconds_per_evaluation")
+            work / r.solve.median,
+            work / r.solve.max,
+            work / r.solve.min,
+            r.solve.n,
+            r.solve.median / r.config.steps.max(1) as f64
         );
     }
 }
 
-fn print_skip(rows: &[Row]) {
-    let sel: Vec<&Row> = rows.iter().filter(|r| r.config.case == "skip").collect();
+fn print_dead_peer(rows: &[Row]) {
+    let sel: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.config.case == "dead-peer")
+        .collect();
     if sel.is_empty() {
         return;
     }
-    let base = sel[0].outcome.get("loop_seconds");
-    println!("\nSkip what a scene does not need (paper scene, in-process; saving vs the baseline's step loop):");
-    println!(
-        "{:<56} {:>9} {:>9} {:>9} {:>9} {:>11}",
-        "variant", "loop [s]", "wall [s]", "output", "saving", "Δp/p"
-    );
+    println!("\nDead peer (three processes): seconds from the fault to the coupler's exit, median [min–max] ×repeats:");
     for r in &sel {
+        let note = if r.config.fault == "stop-fluid" {
+            format!(
+                " (step deadline {} s: found {:.3} s after it)",
+                fault::STOP_DEADLINE_S,
+                r.solve.median - fault::STOP_DEADLINE_S
+            )
+        } else {
+            String::new()
+        };
         if r.outcome.status != "ok" {
             println!(
-                "{:<56} {}: {}",
+                "{:<34} {}: {}",
                 r.config.label, r.outcome.status, r.outcome.message
             );
+        } else {
+            println!("{:<34} {}{note}", r.config.label, r.solve.show(3));
+        }
+    }
+}
+
+/// The lines of the skip table: each variant's step loop against the baseline's (the first
+/// row), as a saving or cost only where [`spread::compare`] resolves it.
+pub fn skip_table(rows: &[Row]) -> Vec<String> {
+    let sel: Vec<&Row> = rows.iter().filter(|r| r.config.case == "skip").collect();
+    let Some(base) = sel.first() else {
+        return Vec::new();
+    };
+    let mut out = vec![
+        "Skip what a scene does not need (paper scene, in-process): each variant's step loop against the baseline's, median [min–max] ×repeats, interleaved".to_string(),
+        format!(
+            "{:<56} {:>28} {:>9} {:>18} {:>11}",
+            "variant", "loop [s]", "output", "vs baseline", "Δp/p"
+        ),
+    ];
+    for r in &sel {
+        if r.outcome.status != "ok" {
+            out.push(format!(
+                "{:<56} {}: {}",
+                r.config.label, r.outcome.status, r.outcome.message
+            ));
             continue;
         }
-        let l = r.outcome.get("loop_seconds");
-        println!(
-            "{:<56} {:>9.3} {:>9.3} {:>9.3} {:>8.1}% {:>11}",
+        let verdict = if std::ptr::eq(*r, *base) {
+            "baseline".to_string()
+        } else {
+            compare(&base.solve, &r.solve).to_string()
+        };
+        out.push(format!(
+            "{:<56} {:>28} {:>9.3} {:>18} {:>11}",
             r.config.label,
-            l,
-            r.wall_s,
+            r.solve.show(3),
             r.outcome.get("output_seconds"),
-            100.0 * (base - l) / base,
+            verdict,
             r.outcome.error.map(fmt).unwrap_or("-".into())
-        );
+        ));
     }
-    println!(
-        "{:<56} not measurable: the coupler has no switch to search all particles",
-        "contact search over all particles"
-    );
+    out
+}
+
+fn print_skip(rows: &[Row]) {
+    let lines = skip_table(rows);
+    if !lines.is_empty() {
+        println!();
+    }
+    for l in lines {
+        println!("{l}");
+    }
 }
 
 /// `coupler bench-worker <json>`: runs one configuration, prints its outcome line.
@@ -500,8 +623,12 @@ pub fn help() -> String {
     s.push_str(
         "\nEach configuration runs in its own child process: wall_s, cpu_s (user + system of the run and \
          its participant processes) and peak_rss_mb (largest process) come from wait4. \
-         DIR/bench.csv has one row per run, DIR/bench.png error against wall time (log–log, \
-         Pareto fronts emphasised), DIR/bench-<case>.png one plot per case.",
+         DIR/bench.csv has one row per configuration, DIR/bench.png error against wall time (log–log, \
+         Pareto fronts emphasised), DIR/bench-<case>.png one plot per case. The time comparisons \
+         (skip, overhead, throughput) and dead-peer run every configuration several times, \
+         interleaved with the others of the case: their rows carry repeats and the median, smallest \
+         and largest wall_s and solve_s, and a difference is printed as a saving or cost only where \
+         the two sets of samples do not overlap (else \"not resolved\").",
     );
     s
 }

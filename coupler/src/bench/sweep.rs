@@ -1,6 +1,25 @@
 //! The configurations of each bench case, quick (CI, about a minute in all) and full.
+//!
+//! The time comparisons (`skip`, `overhead`, `throughput`) and `dead-peer` repeat every
+//! configuration, interleaved with the other configurations of the case ([`TIMED`] a side in
+//! full, [`TIMED_QUICK`] quick: the fewest that resolve a difference, see
+//! [`super::spread`]); the accuracy sweeps run each configuration once (their rows differ in
+//! error, which does not vary from run to run, and in times over decades).
 
 use super::config::Config;
+
+/// Repeats of a timed configuration in the full sweep.
+pub const TIMED: u32 = 9;
+/// Repeats of a timed configuration with `--quick`.
+pub const TIMED_QUICK: u32 = super::spread::MIN_RESOLVING as u32;
+
+fn timed(quick: bool) -> u32 {
+    if quick {
+        TIMED_QUICK
+    } else {
+        TIMED
+    }
+}
 
 /// Bench cases in the order they run.
 pub const CASES: &[(&str, &str)] = &[
@@ -14,6 +33,7 @@ pub const CASES: &[(&str, &str)] = &[
     ("pressure", "the paper scene at 100× its tank pressure (stiff penalty, held, self-contact, swept guard) vs its own finest run: a coupling step that follows the penalty (run.dt_scale) against fixed steps"),
     ("skip", "saving of each optional stage of the run plan (energy equation, wall layers, structure, boundary, output)"),
     ("overhead", "co-simulation overhead: three processes vs in-process, small (paper) and large (20³ tank) run"),
+    ("dead-peer", "three-process paper run: seconds from a participant's death (SIGKILL of fluid-proc, of struct-proc) or stop (SIGSTOP of fluid-proc, found by a 1 s step deadline) to the coupler's exit, which must report it and leave nothing in /dev/shm"),
     ("throughput", "SPH particle updates per second (one density + one force evaluation each) in a periodic 3-D box of 10⁵ particles (quick: 8000): scheme (paper / improved), threads (1 / 2)"),
 ];
 
@@ -34,6 +54,7 @@ pub fn configs(case: &str, quick: bool) -> Vec<Config> {
         "skip" => skip(quick),
         "overhead" => overhead(quick),
         "throughput" => throughput(quick),
+        "dead-peer" => dead_peer(quick),
         _ => Vec::new(),
     }
 }
@@ -430,6 +451,7 @@ fn skip(quick: bool) -> Vec<Config> {
             "in-process",
         );
         c.steps = steps;
+        c.repeats = timed(quick);
         c
     };
     let mut v = vec![
@@ -496,6 +518,7 @@ fn overhead(quick: bool) -> Vec<Config> {
             mode,
         );
         c.steps = steps_small;
+        c.repeats = timed(quick);
         v.push(c);
     }
     let ppe = format!("tank.particles_per_edge={n_large}");
@@ -510,6 +533,7 @@ fn overhead(quick: bool) -> Vec<Config> {
             mode,
         );
         c.steps = steps_large;
+        c.repeats = timed(quick);
         v.push(c);
     }
     v
@@ -540,9 +564,26 @@ fn throughput(quick: bool) -> Vec<Config> {
                     c.integrator = "leapfrog".into();
                     c.kernel = "cubic-spline".into();
                     c.param = threads;
+                    c.repeats = timed(quick);
                 }),
             );
         }
     }
     v
+}
+
+/// A participant killed or stopped mid-run, three processes (see [`super::fault`]): the
+/// latency figures carry their spread over the repeats (3 quick: nothing is compared).
+fn dead_peer(quick: bool) -> Vec<Config> {
+    ["kill-fluid", "kill-structure", "stop-fluid"]
+        .iter()
+        .map(|f| {
+            Config::new("dead-peer", "dead-peer", &format!("dead peer: {f}")).with(|c| {
+                c.fault = f.to_string();
+                c.mode = "processes".into();
+                c.resolution = 6;
+                c.repeats = if quick { 3 } else { 10 };
+            })
+        })
+        .collect()
 }

@@ -21,8 +21,9 @@ pub fn run_config(c: &Config) -> Outcome {
         "scene" => scene_run(c),
         "jitter" => Ok(jitter(c)),
         "throughput" => throughput(c),
+        "dead-peer" => super::fault::dead_peer(c),
         k => Err(format!(
-            "unknown bench kind '{k}'; allowed: sod-1d, sod-3d, acoustic, cylinder-inflation, penalty-bounce, scene, jitter, throughput"
+            "unknown bench kind '{k}'; allowed: sod-1d, sod-3d, acoustic, cylinder-inflation, penalty-bounce, scene, jitter, throughput, dead-peer"
         )),
     };
     r.unwrap_or_else(|m| Outcome::failed("failed", m, "-"))
