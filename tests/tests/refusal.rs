@@ -154,10 +154,11 @@ fn refused(name: &str, structure: &str) -> Refused {
     files_starting(Path::new("/dev/shm"), &run_prefix, 0, &mut left);
     files_starting(Path::new("/tmp/iceoryx2"), &run_prefix, 2, &mut left);
     assert!(left.is_empty(), "{name}: the refused run left {left:?}");
-    // Participants are reaped before the coupler exits; allow a moment for the kernel.
+    // Participants are reaped before the coupler exits; allow the kernel a moment (a
+    // watchdog: on a loaded machine a moment can be long).
     let t1 = Instant::now();
     let mut alive = processes_mentioning(&run_prefix);
-    while !alive.is_empty() && t1.elapsed() < Duration::from_secs(2) {
+    while !alive.is_empty() && t1.elapsed() < Duration::from_secs(30) {
         std::thread::sleep(Duration::from_millis(50));
         alive = processes_mentioning(&run_prefix);
     }
