@@ -107,8 +107,13 @@ fn stress_writes_envelope_for_one_axis() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// `coupler bench --quick` and `coupler stress --quick`, all cases and axes (≈25 s each here):
-/// every case gives rows and none fails to run; every axis reports an envelope value.
+/// `coupler bench --quick` and `coupler stress --quick`, all cases and axes, as CI runs them.
+/// Every bench configuration is expected to run: each row must end "ok" (a timeout, an
+/// unstable or a failed run is a miss). The time comparisons carry their spread (repeats,
+/// interleaved) and print a saving only where it is resolved. A stress trial may fail only
+/// where the axis names it: its first unstable value (with the reason), a value on the easy
+/// side of the envelope (`unstable_below`), or one past the first failure on an axis swept
+/// past it; none may run out of time.
 #[test]
 fn the_quick_sweeps_cover_every_case_and_axis() {
     let dir = tmp("quick-bench");
@@ -128,19 +133,55 @@ fn the_quick_sweeps_cover_every_case_and_axis() {
         let of: Vec<_> = rows.iter().filter(|r| &r.config.case == case).collect();
         assert!(!of.is_empty(), "no rows for {case}");
         for r in of {
-            assert!(
-                r.outcome.status != "failed",
+            assert_eq!(
+                r.outcome.status, "ok",
                 "{case} / {}: {}",
-                r.config.label,
-                r.outcome.message
+                r.config.label, r.outcome.message
+            );
+            assert_eq!(
+                r.wall.n, r.config.repeats as usize,
+                "{case} / {}",
+                r.config.label
             );
         }
+    }
+    for case in ["skip", "overhead", "throughput"] {
+        for r in rows.iter().filter(|r| r.config.case == case) {
+            assert!(
+                r.solve.n >= bench::spread::MIN_RESOLVING,
+                "{case} / {}: {} repeats cannot resolve a difference",
+                r.config.label,
+                r.solve.n
+            );
+            assert!(r.solve.min <= r.solve.median && r.solve.median <= r.solve.max);
+        }
+    }
+    let table = bench::skip_table(&rows);
+    let variants = rows.iter().filter(|r| r.config.case == "skip").count();
+    assert_eq!(table.len(), 2 + variants, "{table:#?}");
+    for line in &table[3..] {
+        assert!(
+            line.contains("saves ") || line.contains("costs ") || line.contains("not resolved"),
+            "{line}"
+        );
     }
     let through: Vec<_> = rows
         .iter()
         .filter(|r| r.config.case == "throughput")
         .collect();
     assert!(through.iter().all(|r| r.outcome.get("updates_per_s") > 0.0));
+    for r in rows.iter().filter(|r| r.config.case == "dead-peer") {
+        let latency = r.outcome.get("exit_after_fault_s");
+        assert!(latency > 0.0 && latency.is_finite(), "{:?}", r.outcome);
+        if r.config.fault == "stop-fluid" {
+            // Found by the deadline, not before it (the wait began at most a step earlier).
+            assert!(
+                latency > 0.5 * bench::fault::STOP_DEADLINE_S,
+                "{:?}",
+                r.outcome
+            );
+        }
+    }
     let _ = std::fs::remove_dir_all(&dir);
 
     let dir = tmp("quick-stress");
@@ -154,12 +195,96 @@ fn the_quick_sweeps_cover_every_case_and_axis() {
     })
     .expect("stress --quick runs");
     assert_eq!(res.len(), axes.len());
+    for a in &res {
+        let name = &a.axis;
+        assert!(
+            a.largest_stable.is_some(),
+            "{name}: nothing ran stably: {a:?}"
+        );
+        assert!(a.not_reached.is_none(), "{name}: ran out of time: {a:?}");
+        let harder = |v: f64, than: f64| {
+            if a.direction == "down" {
+                v < than
+            } else {
+                v > than
+            }
+        };
+        for t in &a.trials {
+            assert!(
+                t.status != "timeout" && t.status != "interrupted",
+                "{name} at {}: {}",
+                t.value,
+                t.status
+            );
+            if t.stable {
+                continue;
+            }
+            let named = a.first_unstable == Some(t.value)
+                || a.unstable_below == Some(t.value)
+                || a.first_unstable.is_some_and(|f| harder(t.value, f));
+            assert!(
+                named,
+                "{name}: the run at {} failed ({}: {}) where the axis expects it to run: {a:?}",
+                t.value, t.status, t.message
+            );
+            assert!(!t.message.is_empty(), "{name} at {}: no reason", t.value);
+        }
+        if a.first_unstable.is_some() {
+            assert!(
+                a.first_unstable_reason
+                    .as_deref()
+                    .is_some_and(|r| !r.is_empty()),
+                "{name}: first unstable value without a reason: {a:?}"
+            );
+        }
+    }
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("stress.json")).unwrap()).unwrap();
     for a in v["axes"].as_array().unwrap() {
         assert!(a["largest_stable"].as_f64().is_some(), "{a}");
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The skip table from rows of known samples: a variant whose step-loop times overlap the
+/// baseline's is "not resolved" even though its median is 30 % lower (a single run each would
+/// have printed a 30 % saving); one below every baseline sample is a saving.
+#[test]
+fn the_skip_table_prints_no_saving_inside_the_spread() {
+    use bench::child::ChildRun;
+    use bench::config::{Config, Outcome};
+    let row = |label: &str, loops: &[f64]| {
+        let cfg = Config::scene("skip", label, "paper", &[]);
+        let runs = loops
+            .iter()
+            .map(|&l| {
+                let mut o = Outcome::ok(f64::NAN, "-", l);
+                o.extra.insert("output_seconds".into(), 0.0);
+                let r = ChildRun {
+                    result: Ok(o.clone()),
+                    wall_s: l + 0.1,
+                    cpu_s: l,
+                    peak_rss_mb: 10.0,
+                    timed_out: false,
+                };
+                (r, o)
+            })
+            .collect();
+        bench::Row::of(cfg, runs)
+    };
+    let rows = vec![
+        row("baseline", &[0.20, 0.21, 0.19, 0.22, 0.20]),
+        row("noisy", &[0.14, 0.13, 0.14, 0.21, 0.14]),
+        row("faster", &[0.14, 0.13, 0.14, 0.15, 0.14]),
+        row("once", &[0.10]),
+    ];
+    let t = bench::skip_table(&rows);
+    let line = |l: &str| t.iter().find(|x| x.starts_with(l)).unwrap().clone();
+    assert!(line("noisy").contains("not resolved"), "{t:#?}");
+    assert!(line("faster").contains("saves 30.0%"), "{t:#?}");
+    assert!(line("once").contains("not resolved"), "{t:#?}");
+    assert!(line("baseline").contains("baseline"), "{t:#?}");
+    assert!(line("noisy").contains("0.140 [0.130–0.210] ×5"), "{t:#?}");
 }
 
 #[test]
