@@ -14,9 +14,10 @@ fn omega() -> f64 {
     (PAPER_PENALTY / PAPER_MASS).sqrt()
 }
 
+/// The case at its full size (three speeds, sixteen entry phases: milliseconds).
 #[test]
-fn penalty_bounce_quick_passes() {
-    let r = penalty_bounce(true);
+fn penalty_bounce_passes() {
+    let r = penalty_bounce(false);
     assert_eq!(r.name, "penalty-bounce");
     assert!(r.passed, "{r:?}");
     let extra = |k: &str| r.extra.iter().find(|e| e.0 == k).map(|e| e.1).unwrap();

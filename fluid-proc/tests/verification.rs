@@ -1,5 +1,7 @@
-//! The SPEC §6 cases of the gas solver at their quick sizes, each against its exact answer and
-//! tolerance (the same tolerance as the full cases that `coupler verify` runs).
+//! The SPEC §6 cases of the gas solver, each against its exact answer and tolerance: `sod-1d`
+//! (one size), `energy-conservation` at the full size `coupler verify` runs, the others at
+//! their quick sizes (the full ones take minutes; `coupler verify --quick` runs every case
+//! again in `coupler/tests/verify.rs`).
 
 use fluid::verification::*;
 
@@ -51,6 +53,6 @@ fn acoustic_quick() {
 }
 
 #[test]
-fn energy_conservation_quick() {
-    assert_case(&energy_conservation(true));
+fn energy_conservation() {
+    assert_case(&fluid::verification::energy_conservation(false));
 }

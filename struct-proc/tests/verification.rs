@@ -1,18 +1,25 @@
-//! The quick variants of the membrane verification cases meet their tolerances (each
-//! compares against its exact solution; see `membrane::verification`).
+//! The membrane verification cases meet their tolerances (each compares against its exact
+//! solution; see `membrane::verification`): at the full size `coupler verify` runs, except
+//! `cylinder-inflation`, whose full mesh takes minutes (its quick size here; `coupler verify
+//! --quick` runs every case again in `coupler/tests/verify.rs`).
 
 use membrane::verification;
 
+/// The full size of case `name`.
 fn check(name: &str) {
-    let r = verification::run(name, true).unwrap();
+    check_at(name, false);
+}
+
+fn check_at(name: &str, quick: bool) {
+    let r = verification::run(name, quick).unwrap();
     assert_eq!(r.name, name);
     assert!(r.value.is_finite());
     assert!(r.passed, "{name} failed: {r:?}");
 }
 
 #[test]
-fn cylinder_inflation() {
-    check("cylinder-inflation");
+fn cylinder_inflation_quick() {
+    check_at("cylinder-inflation", true);
 }
 
 #[test]
@@ -63,4 +70,3 @@ fn unknown_case_is_an_error_listing_the_names() {
         assert!(e.contains(n), "{e}");
     }
 }
-
