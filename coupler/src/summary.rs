@@ -47,6 +47,12 @@ pub struct Summary {
     pub leaked_particles: u64,
     /// Particles behind the film at the end but under penalty force (being pushed back).
     pub penetrating_particles: u64,
+    /// Gas mass of the scene's particles [kg] (`mass_initial` also counts the film's), and the
+    /// part of it inside the closed gas domain at the end (particles inside it, or behind the
+    /// film and held by its penalty: all but the leaked ones), summed in the same order: the
+    /// two are the same bits when no gas left the domain.
+    pub gas_mass_initial: f64,
+    pub gas_mass_in_domain: f64,
     pub max_penetration: f64,
     /// Collision response over the run (`contact::collide`): particles whose path entered the
     /// film's back and were returned to the gas side, and those left behind it (0 in a sound
@@ -84,8 +90,8 @@ pub struct Summary {
     pub stable_dt_penalty: f64,
     /// The run plan: what is on, what is skipped and why.
     pub plan: Vec<String>,
-    /// Fingerprint of the final state (positions, velocities, diagnostics of both participants),
-    /// to compare runs bit for bit.
+    /// Fingerprint of the whole final state both participants hold (reports, output frames and
+    /// checkpoints, [`crate::run::state_hash`]), to compare runs bit for bit.
     pub state_hash: String,
 }
 

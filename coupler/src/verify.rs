@@ -10,7 +10,8 @@ use std::path::Path;
 pub const FREE_EXPANSION_TOLERANCE: f64 = 0.01;
 
 /// Free expansion of the tank gas into the rigid tube (Joule expansion): the equilibrium
-/// pressure is p0 V0 / (V0 + V_tube); mass is exact and no particle may leak.
+/// pressure is p0 V0 / (V0 + V_tube); all the gas mass stays inside the closed domain and no
+/// particle may leak.
 ///
 /// The pressure compared is the gas's thermodynamic mean (κ − 1) U/V (`crate::pressure`), over
 /// the last fifth of the run. What is left between it and p0 V0/V1 is the energy not (yet)
@@ -57,17 +58,20 @@ pub fn free_expansion(quick: bool, dir: &Path) -> CaseResult {
     // What is not yet internal energy: the gas's kinetic energy, late, over the total.
     let kinetic = crate::history::late_mean(&hist, "gas_kinetic_energy").unwrap_or(f64::NAN)
         / s.energy_initial;
-    let mass_err = (s.mass_final - s.mass_initial).abs() / s.mass_initial;
+    // The gas mass inside the closed domain (tank ∪ tube) at the end: the particles' masses
+    // are constant, so what can change is where they are.
+    let mass_err = (s.gas_mass_in_domain - s.gas_mass_initial).abs() / s.gas_mass_initial;
     let mut r = CaseResult::new("free-expansion", metric, err, FREE_EXPANSION_TOLERANCE)
         .with("p_late_mean", p_late)
         .with("p_late_mass_weighted", p_mass_weighted)
         .with("p_isothermal", s.p_isothermal)
-        .with("mass_relative_error", mass_err)
+        .with("gas_mass_in_domain_relative_error", mass_err)
         .with("energy_drift", s.energy_drift)
         .with("kinetic_fraction_late", kinetic)
         .with("leaked_particles", s.leaked_particles as f64);
-    // Mass exact and no leak are part of the case.
-    if mass_err > 1e-12 || s.leaked_particles > 0 {
+    // All the gas in the domain and no leak are part of the case (the two sums have the same
+    // bits when no particle left: the check is exact).
+    if mass_err != 0.0 || s.leaked_particles > 0 {
         r.passed = false;
     }
     r

@@ -21,8 +21,9 @@ pub fn run_config(c: &Config) -> Outcome {
         "scene" => scene_run(c),
         "jitter" => Ok(jitter(c)),
         "throughput" => throughput(c),
+        "dead-peer" => super::fault::dead_peer(c),
         k => Err(format!(
-            "unknown bench kind '{k}'; allowed: sod-1d, sod-3d, acoustic, cylinder-inflation, penalty-bounce, scene, jitter, throughput"
+            "unknown bench kind '{k}'; allowed: sod-1d, sod-3d, acoustic, cylinder-inflation, penalty-bounce, scene, jitter, throughput, dead-peer"
         )),
     };
     r.unwrap_or_else(|m| Outcome::failed("failed", m, "-"))
@@ -366,8 +367,10 @@ fn scene_run(c: &Config) -> Result<Outcome, String> {
         dt: scene.run.dt,
         ..Default::default()
     };
-    let mass_err = if s.mass_initial > 0.0 {
-        (s.mass_final - s.mass_initial).abs() / s.mass_initial
+    // The gas that left the closed domain (particle masses are constant: where they are is
+    // what can change).
+    let mass_err = if s.gas_mass_initial > 0.0 {
+        (s.gas_mass_in_domain - s.gas_mass_initial).abs() / s.gas_mass_initial
     } else {
         f64::NAN
     };
