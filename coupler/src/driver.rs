@@ -9,12 +9,15 @@ use protocol::participant::{
 use protocol::Role;
 use std::time::Instant;
 
-/// Why a run stopped early.
+/// Why a run stopped early. Every message names the participant's role and solver (name and
+/// version, from its Hello; the command before it said Hello) and one stage: "at setup" (before
+/// step 0), or "at step n", n the coupling step [t_n, t_{n+1}) whose exchange failed (for a
+/// restore, the checkpoint's step).
 #[derive(Debug, Clone, thiserror::Error)]
 #[non_exhaustive]
 pub enum RunError {
-    /// A participant reported an error (its own words).
-    #[error("{role} participant ({solver}) at step {step}: {error}")]
+    /// A participant reported an error (its own words), or broke the contract in a step.
+    #[error("{role} participant ({solver}) at step {step}: {}", error.without_step())]
     Participant {
         role: Role,
         solver: String,
@@ -22,10 +25,20 @@ pub enum RunError {
         error: ParticipantError,
     },
     /// The link to a participant failed: it died, hung, or broke the protocol.
-    #[error("{role} process at step {step}: {message}")]
+    #[error("{role} process{} at step {step}: {message}", solver_suffix(solver))]
     Link {
         role: Role,
+        /// The solver's name from its Hello (None before it).
+        solver: Option<String>,
         step: u64,
+        message: String,
+    },
+    /// Before step 0: the participant could not be started or set up, refused its setup, or
+    /// answered it with a reply the coupler refuses (`setup_check`).
+    #[error("{role} participant{} at setup: {message}", solver_suffix(solver))]
+    Setup {
+        role: Role,
+        solver: Option<String>,
         message: String,
     },
     /// The coupler's own guard stopped the run (e.g. energy or penetration limits).
@@ -37,6 +50,13 @@ pub enum RunError {
     /// Anything else (output folder, setup building).
     #[error("{0}")]
     Other(String),
+}
+
+fn solver_suffix(solver: &Option<String>) -> String {
+    match solver {
+        Some(s) => format!(" ({s})"),
+        None => String::new(),
+    }
 }
 
 impl RunError {
@@ -104,6 +124,14 @@ impl<P: Participant> InProcess<P> {
             error,
         }
     }
+
+    fn setup_error(&self, error: ParticipantError) -> RunError {
+        RunError::Setup {
+            role: self.participant.role(),
+            solver: Some(self.participant.solver_name()),
+            message: error.without_step(),
+        }
+    }
 }
 
 impl<P: Participant> Endpoint for InProcess<P> {
@@ -123,9 +151,11 @@ impl<P: Participant> Endpoint for InProcess<P> {
         // Decode the same bytes a remote participant would receive: both modes start from
         // identical values.
         let setup: P::Setup = protocol::codec::decode(payload)
-            .map_err(|e| self.error(0, ParticipantError::Setup(e.to_string())))?;
+            .map_err(|e| self.setup_error(ParticipantError::Setup(e.to_string())))?;
         self.report_box = report_box;
-        self.participant.setup(setup).map_err(|e| self.error(0, e))
+        self.participant
+            .setup(setup)
+            .map_err(|e| self.setup_error(e))
     }
 
     fn restore(&mut self, step: u64, payload: &[u8]) -> Result<(), RunError> {
@@ -138,7 +168,7 @@ impl<P: Participant> Endpoint for InProcess<P> {
         let t0 = Instant::now();
         self.participant.report(self.report_box.as_ref(), out);
         out.compute_seconds = t0.elapsed().as_secs_f64();
-        check_report_step(self.role(), &self.solver(), step, out)
+        check_report_step(self.role(), &self.solver(), step, step, out)
     }
 
     fn start_step(&mut self, input: &StepInput) -> Result<(), RunError> {
@@ -155,7 +185,7 @@ impl<P: Participant> Endpoint for InProcess<P> {
         let t0 = Instant::now();
         self.participant.report(self.report_box.as_ref(), out);
         out.compute_seconds = self.advanced.take().unwrap_or(0.0) + t0.elapsed().as_secs_f64();
-        check_report_step(self.role(), &self.solver(), step, out)
+        check_report_step(self.role(), &self.solver(), step - 1, step, out)
     }
 
     fn output_frame(&mut self, _step: u64) -> Result<OutputFrame, RunError> {
@@ -171,17 +201,20 @@ impl<P: Participant> Endpoint for InProcess<P> {
     }
 }
 
-/// The state must be the one the coupler expects (step index), with consistent lengths.
+/// The state must be the one the coupler expects (the state of `step`), with consistent
+/// lengths; an error names `exchange`, the step whose exchange delivered it (`step` − 1 after
+/// an advance, `step` itself for the state after setup or restore).
 pub fn check_report_step(
     role: Role,
     solver: &str,
+    exchange: u64,
     step: u64,
     out: &StateReport,
 ) -> Result<(), RunError> {
     let bad = |message: String| RunError::Participant {
         role,
         solver: solver.to_string(),
-        step,
+        step: exchange,
         error: ParticipantError::Other(message),
     };
     if out.step != step {

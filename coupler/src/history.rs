@@ -51,6 +51,8 @@ pub const COLUMNS: &[&str] = &[
     "fluid_retried_steps",
     "self_contacts",
     "self_contact_closest",
+    "damping_loss",
+    "pressure_work",
 ];
 
 pub struct History {
@@ -96,11 +98,9 @@ impl History {
             + s.strain_energy
             + s.kinetic_energy
             + penalty_energy;
-        let drift = if energy_initial != 0.0 {
-            (total - energy_initial) / energy_initial
-        } else {
-            0.0
-        };
+        // Audited: damping credited, pressure-load work debited (`crate::audit`).
+        let drift = crate::audit::drift(total, reports, energy_initial);
+        let (damping, load) = crate::audit::flows(reports);
         let st = &contact.stats;
         let row = vec![
             step as f64,
@@ -146,6 +146,8 @@ impl History {
             f.retried_steps,
             s.self_contacts,
             s.self_contact_closest,
+            damping,
+            load,
         ];
         // A failed write must not stop the physics (each row is flushed as it is written).
         let _ = self.file.row_f64(&row);

@@ -6,13 +6,18 @@
 //! - [`driver`]: the one [`driver::Endpoint`] interface, and the in-process implementation;
 //! - [`remote`]: participants as processes over iceoryx2;
 //! - [`run`]: the staggered exchange loop, audit, guards, checkpoints;
+//! - [`setup_check`], [`capabilities`]: what the coupler refuses of a participant at setup;
+//! - [`audit`]: the energy audit (damping and pressure-load work credited);
+//! - [`run_folder`]: the run folder's `scene.toml` and `plan.txt`;
 //! - [`contact`]: contact search and penalty forces (SPEC §4);
 //! - [`output`], [`vtkout`], [`plots`], [`history`], [`summary`]: the run folder;
 //! - [`verify`]: the verification cases of SPEC §6;
 //! - [`bench`], [`stress`]: run time against error, and the stable envelope.
 
+pub mod audit;
 pub mod bench;
 pub mod build;
+pub mod capabilities;
 pub mod contact;
 pub mod driver;
 pub mod history;
@@ -21,7 +26,9 @@ pub mod plots;
 pub mod progress;
 pub mod remote;
 pub mod run;
+pub mod run_folder;
 pub mod scene;
+pub mod setup_check;
 pub mod stress;
 pub mod summary;
 pub mod verify;

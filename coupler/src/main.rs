@@ -193,6 +193,17 @@ fn main() -> ExitCode {
                 quiet_on_closed_stdout();
                 return check_scene(&sc);
             }
+            if in_process {
+                if let Some(cmd) = structure.as_ref().or(sc.structure.command.as_ref()) {
+                    let from = if structure.is_some() {
+                        "--structure"
+                    } else {
+                        "the scene's [structure] command"
+                    };
+                    eprintln!("coupler: {}", run::in_process_refusal(cmd, from));
+                    return ExitCode::from(2);
+                }
+            }
             let mut opts = RunOptions::new(out.unwrap_or_else(|| default_out(&sc.name)));
             opts.steps = steps;
             opts.mode = if in_process {
@@ -352,6 +363,11 @@ fn execute(
 
 fn print_summary(s: &coupler::summary::Summary, dir: &Path) {
     println!("status       {}: {}", s.status, s.message);
+    if !s.started {
+        // Stopped at setup: no state was audited, there is nothing to report but the folder.
+        println!("output       {}", dir.display());
+        return;
+    }
     println!(
         "particles    {} fluid + {} wall; membrane {} nodes, {} elements",
         s.fluid_particles, s.wall_particles, s.structure_nodes, s.structure_elements

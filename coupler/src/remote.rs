@@ -52,10 +52,10 @@ impl ProcessLauncher {
         program: &str,
         args: &[String],
     ) -> Result<Box<dyn Endpoint>, RunError> {
-        let link_err = |e: LinkError| RunError::Link {
+        let link_err = |e: LinkError| RunError::Setup {
             role,
-            step: 0,
-            message: e.to_string(),
+            solver: None,
+            message: e.without_step(),
         };
         let link = CouplerLink::create(&self.prefix, role, self.run_id).map_err(link_err)?;
         let exe = resolve_program(program);
@@ -79,9 +79,9 @@ impl ProcessLauncher {
                 });
             }
         }
-        let child = cmd.spawn().map_err(|e| RunError::Link {
+        let child = cmd.spawn().map_err(|e| RunError::Setup {
             role,
-            step: 0,
+            solver: None,
             message: format!("cannot start the {role} program '{}': {e}", exe.display()),
         })?;
         let mut remote = Remote {
@@ -91,6 +91,7 @@ impl ProcessLauncher {
             solver: program.to_string(),
             capabilities: Vec::new(),
             step: 0,
+            set_up: false,
             timeout: self.step_timeout,
             command: format!("{} {}", exe.display(), args.join(" ")),
         };
@@ -102,9 +103,9 @@ impl ProcessLauncher {
             Ok(h) => {
                 if h.role != role {
                     remote.abort();
-                    return Err(RunError::Link {
+                    return Err(RunError::Setup {
                         role,
-                        step: 0,
+                        solver: None,
                         message: format!(
                             "'{}' introduced itself as a {} participant where a {role} participant was expected",
                             remote.command.trim(),
@@ -118,12 +119,13 @@ impl ProcessLauncher {
             }
             Err(e) => {
                 remote.abort();
-                Err(RunError::Link {
+                Err(RunError::Setup {
                     role,
-                    step: 0,
+                    solver: None,
                     message: format!(
-                        "'{}' is not a working {role} participant: {e} (a {role} participant opens the run's {role} services and says Hello within {} s; its own error, if any, is on stderr above)",
+                        "'{}' is not a working {role} participant: {} (a {role} participant opens the run's {role} services and says Hello within {} s; its own error, if any, is on stderr above)",
                         remote.command.trim(),
+                        e.without_step(),
                         HELLO_TIMEOUT.as_secs()
                     ),
                 })
@@ -285,14 +287,28 @@ pub struct Remote {
     role: Role,
     solver: String,
     capabilities: Vec<String>,
+    /// The step whose exchange is under way (for messages).
     step: u64,
+    /// The setup was answered (errors before it are "at setup").
+    set_up: bool,
     timeout: Duration,
     command: String,
 }
 
 impl Remote {
     fn err(&self, e: LinkError) -> RunError {
+        let solver = Some(self.solver.clone());
         match e {
+            LinkError::Participant { role, error } if !self.set_up => RunError::Setup {
+                role,
+                solver,
+                message: error.without_step(),
+            },
+            other if !self.set_up => RunError::Setup {
+                role: self.role,
+                solver,
+                message: other.without_step(),
+            },
             LinkError::Participant { role, error } => RunError::Participant {
                 role,
                 solver: self.solver.clone(),
@@ -301,8 +317,9 @@ impl Remote {
             },
             other => RunError::Link {
                 role: self.role,
+                solver,
                 step: self.step,
-                message: other.to_string(),
+                message: other.without_step(),
             },
         }
     }
@@ -359,11 +376,14 @@ impl Endpoint for Remote {
             timeout,
             a
         ));
-        r.map_err(|e| self.err(e))
+        let reply = r.map_err(|e| self.err(e))?;
+        self.set_up = true;
+        Ok(reply)
     }
 
     fn restore(&mut self, step: u64, payload: &[u8]) -> Result<(), RunError> {
         self.step = step;
+        self.set_up = true;
         let timeout = self.timeout.max(Duration::from_secs(60));
         let r = with_alive!(self, |link, a| link.restore(payload.to_vec(), timeout, a));
         r.map_err(|e| self.err(e))
@@ -374,7 +394,7 @@ impl Endpoint for Remote {
         let timeout = self.timeout.max(Duration::from_secs(60));
         let r = with_alive!(self, |link, a| link.recv_state(step, timeout, a, out));
         r.map_err(|e| self.err(e))?;
-        crate::driver::check_report_step(self.role, &self.solver, step, out)
+        crate::driver::check_report_step(self.role, &self.solver, step, step, out)
     }
 
     fn start_step(&mut self, input: &StepInput) -> Result<(), RunError> {
@@ -386,8 +406,9 @@ impl Endpoint for Remote {
         let timeout = self.timeout;
         let r = with_alive!(self, |link, a| link.recv_state(step, timeout, a, out));
         r.map_err(|e| self.err(e))?;
+        crate::driver::check_report_step(self.role, &self.solver, self.step, step, out)?;
         self.step = step;
-        crate::driver::check_report_step(self.role, &self.solver, step, out)
+        Ok(())
     }
 
     fn output_frame(&mut self, _step: u64) -> Result<OutputFrame, RunError> {

@@ -6,9 +6,10 @@
 //!  fluid ──particles near film──┘   at t_n         └──sparse forces──▶ fluid advances to t_{n+1}
 //! ```
 //!
-//! Both participants hold the penalty forces constant over [t_n, t_{n+1}). The loop is written
-//! once against [`Endpoint`], so a run through processes and a run in-process execute the same
-//! sequence on the same values and must agree bit for bit.
+//! Both participants apply the step's penalty forces as one impulse F_n Δt at t_n (v ← v +
+//! F_n Δt/m, then their own dynamics over the step; `docs/structure-solver.md`). The loop is
+//! written once against [`Endpoint`], so a run through processes and a run in-process execute
+//! the same sequence on the same values and must agree bit for bit.
 
 use crate::build::{self, Built};
 use crate::contact::domain::GasDomain;
@@ -142,13 +143,21 @@ impl Launcher for InProcessLauncher {
         command: Option<&str>,
     ) -> Result<Box<dyn Endpoint>, RunError> {
         if let Some(cmd) = command {
-            return Err(RunError::Other(format!(
-                "an external structure command ('{cmd}') cannot run --in-process; drop --in-process or the command"
+            return Err(RunError::Other(in_process_refusal(
+                cmd,
+                "the structure command",
             )));
         }
         let p = membrane::models::by_name(model).map_err(RunError::Other)?;
         Ok(Box::new(crate::driver::InProcess::new(p)))
     }
+}
+
+/// Why a run with an external structure command `cmd` (given by `from`) cannot be in-process.
+pub fn in_process_refusal(cmd: &str, from: &str) -> String {
+    format!(
+        "--in-process runs the bundled solver libraries inside the coupler; the structure program '{cmd}' ({from}) is a separate program and can only run as its own process: drop --in-process, or the command"
+    )
 }
 
 /// Runs a scene and always writes `summary.json` into `opts.out_dir` (also on failure).
@@ -169,6 +178,8 @@ pub fn run(
         },
         dt: scene.run.dt,
         tank_volume: scene.tank.volume,
+        coupler_version: env!("CARGO_PKG_VERSION").into(),
+        protocol_version: protocol::PROTOCOL_VERSION,
         ..Default::default()
     };
     let mut session = Session::default();
@@ -207,10 +218,13 @@ pub fn run(
             if !session.reports.is_empty() {
                 summary.mass_final = session.reports.iter().map(|r| r.diagnostics.mass).sum();
                 summary.energy_final = total_energy(&session.reports, session.penalty_energy);
-                if summary.energy_initial != 0.0 {
-                    summary.energy_drift =
-                        (summary.energy_final - summary.energy_initial) / summary.energy_initial;
-                }
+                summary.energy_drift = crate::audit::drift(
+                    summary.energy_final,
+                    &session.reports,
+                    summary.energy_initial,
+                );
+                (summary.damping_loss, summary.pressure_work) =
+                    crate::audit::flows(&session.reports);
                 summary.mean_pressure_final = session.reports[FLUID].diagnostics.pressure_mean;
             }
             for ep in session.endpoints.iter_mut() {
@@ -372,17 +386,32 @@ fn run_inner(
     if scene.run.co_locate && fluid::solver::runs_serially(&built.fluid) {
         plan.extend(launcher.co_locate());
     }
+    let checkpoints = opts.checkpoint_every.is_some() || resume.is_some();
     session.endpoints.push(launcher.fluid()?);
+    summary.fluid_solver = session.endpoints[FLUID].solver();
+    summary.fluid_capabilities = session.endpoints[FLUID].capabilities();
+    crate::capabilities::require(
+        session.endpoints[FLUID].as_ref(),
+        &crate::capabilities::fluid_needs(checkpoints, built.fluid.mesh.is_some()),
+    )?;
     let structure_command = opts
         .structure_command
         .clone()
         .or_else(|| scene.structure.command.clone());
+    summary.structure_command = structure_command.clone().unwrap_or_default();
+    crate::run_folder::write_scene(&opts.out_dir, scene, steps, structure_command.as_deref())?;
     let mut struct_reply = None;
     if let Some(setup) = &built.structure {
         let mut ep = launcher.structure(scene.structure_model(), structure_command.as_deref())?;
+        summary.structure_solver = ep.solver();
+        summary.structure_capabilities = ep.capabilities();
+        crate::capabilities::require(
+            ep.as_ref(),
+            &crate::capabilities::needed_by_all(checkpoints),
+        )?;
         let payload = protocol::codec::encode(setup).map_err(|e| RunError::Other(e.to_string()))?;
         let reply = ep.setup(&payload, None)?;
-        summary.structure_solver = ep.solver();
+        crate::setup_check::accept(ep.as_ref(), &reply, &crate::setup_check::structure(setup))?;
         session.endpoints.push(ep);
         struct_reply = Some(reply);
     } else {
@@ -448,7 +477,11 @@ fn run_inner(
     let payload =
         protocol::codec::encode(&fluid_setup).map_err(|e| RunError::Other(e.to_string()))?;
     let fluid_reply = session.endpoints[FLUID].setup(&payload, initial_box)?;
-    summary.fluid_solver = session.endpoints[FLUID].solver();
+    crate::setup_check::accept(
+        session.endpoints[FLUID].as_ref(),
+        &fluid_reply,
+        &crate::setup_check::fluid(&fluid_setup),
+    )?;
     summary.fluid_particles = fluid_reply.points;
     summary.wall_particles = fluid_reply.secondary;
     summary.stable_dt_fluid = fluid_reply.stable_dt;
@@ -496,6 +529,7 @@ fn run_inner(
             eprintln!("plan: {line}");
         }
     }
+    crate::run_folder::write_plan(&opts.out_dir, &plan)?;
     summary.plan = plan;
 
     let mut start_step = 0u64;
@@ -538,6 +572,7 @@ fn run_inner(
     }
     summary.mass_initial = coupler_state.mass_initial;
     summary.energy_initial = coupler_state.energy_initial;
+    summary.started = true;
     let mut vtk = if opts.visual_output {
         Some(crate::vtkout::VtkOutput::new(
             &opts.out_dir,
@@ -602,14 +637,16 @@ fn run_inner(
                 let frames: Vec<OutputFrame> = session
                     .endpoints
                     .iter_mut()
-                    .map(|ep| ep.output_frame(step))
+                    .zip(&reports)
+                    .map(|(ep, r)| crate::capabilities::frame(ep.as_mut(), step, r))
                     .collect::<Result<_, _>>()?;
                 v.write(step, step as f64 * dt, &frames)
                     .map_err(|e| RunError::Other(format!("cannot write VTK output: {e}")))?;
             }
         }
         if let Some(k) = opts.checkpoint_every {
-            if k > 0 && step > start_step && step % k == 0 && !last {
+            // Also at the last step: a finished run can be extended (`coupler resume`).
+            if k > 0 && step > start_step && (step % k == 0 || last) {
                 coupler_state.step = step;
                 coupler_state.report_box = report_box;
                 write_checkpoint(
@@ -719,11 +756,9 @@ fn run_inner(
     // Final audit.
     summary.mass_final = reports.iter().map(|r| r.diagnostics.mass).sum::<f64>();
     summary.energy_final = total_energy(&reports, penalty_energy);
-    summary.energy_drift = if summary.energy_initial != 0.0 {
-        (summary.energy_final - summary.energy_initial) / summary.energy_initial
-    } else {
-        0.0
-    };
+    summary.energy_drift =
+        crate::audit::drift(summary.energy_final, &reports, summary.energy_initial);
+    (summary.damping_loss, summary.pressure_work) = crate::audit::flows(&reports);
     summary.max_penetration = coupler_state.max_penetration;
     summary.crossed_particles = coupler_state.crossed;
     summary.mean_pressure_final = reports[FLUID].diagnostics.pressure_mean;

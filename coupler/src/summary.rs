@@ -40,8 +40,13 @@ pub struct Summary {
     pub mass_final: f64,
     pub energy_initial: f64,
     pub energy_final: f64,
-    /// (energy_final − energy_initial) / energy_initial.
+    /// The audited drift (energy_final + damping_loss − pressure_work − energy_initial) /
+    /// energy_initial (`audit`).
     pub energy_drift: f64,
+    /// Energy removed by damping over the run, Σ of the participants' `damping_loss` [J] (≥ 0).
+    pub damping_loss: f64,
+    /// Work of a pressure load that is not part of the gas over the run, Σ `pressure_work` [J].
+    pub pressure_work: f64,
     /// Fluid particles outside the closed gas domain (tank ∪ capped tube, by generalised
     /// winding number) at the end with no penalty force holding them.
     pub leaked_particles: u64,
@@ -74,6 +79,17 @@ pub struct Summary {
     /// Fingerprint of the final state (positions, velocities, diagnostics of both participants),
     /// to compare runs bit for bit.
     pub state_hash: String,
+    /// Version of the coupler and of the exchange protocol it speaks.
+    pub coupler_version: String,
+    pub protocol_version: u32,
+    /// The structure command run in place of `struct-proc` (empty: the bundled model).
+    pub structure_command: String,
+    /// Capabilities each participant announced in its Hello.
+    pub fluid_capabilities: Vec<String>,
+    pub structure_capabilities: Vec<String>,
+    /// The step loop began (false: the run stopped at setup; nothing was audited).
+    #[serde(skip)]
+    pub started: bool,
 }
 
 impl Summary {

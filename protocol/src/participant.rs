@@ -9,8 +9,12 @@
 //! 1. after [`Participant::setup`] (n = 0) or after an advance: [`Participant::report`] fills a
 //!    [`StateReport`] with its state at t_n (positions, velocities, diagnostics);
 //! 2. the coupler runs the contact search on both reports and sends a [`StepInput`] holding the
-//!    penalty forces, held constant over [t_n, t_{n+1});
-//! 3. [`Participant::advance`] integrates to t_{n+1}; both participants do this concurrently.
+//!    penalty forces F_n computed at t_n;
+//! 3. [`Participant::advance`] applies them as one impulse at t_n (v ← v + F_n Δt/m) and then
+//!    integrates its own dynamics to t_{n+1}; both participants do this concurrently.
+//!
+//! The whole contract (forces, energy book-keeping, setup fields, the checks of the setup
+//! reply, capabilities, option keys, errors) is [`crate::contract`].
 
 use crate::geometry::{Aabb, TriMesh};
 use iceoryx2::prelude::ZeroCopySend;
@@ -34,6 +38,20 @@ pub enum ParticipantError {
     Other(String),
 }
 
+impl ParticipantError {
+    /// The error without its step number, for a message that names the step once itself (the
+    /// coupler's "… at step n: unstable: …"; the step of an error is the coupler's, the step
+    /// whose exchange failed).
+    pub fn without_step(&self) -> String {
+        match self {
+            ParticipantError::Setup(m) => format!("invalid setup: {m}"),
+            ParticipantError::Unstable { message, .. } => format!("unstable: {message}"),
+            ParticipantError::Input { message, .. } => format!("bad step input: {message}"),
+            ParticipantError::Other(m) => m.clone(),
+        }
+    }
+}
+
 /// What a participant tells the coupler after setup.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct SetupReply {
@@ -42,15 +60,17 @@ pub struct SetupReply {
     /// Fluid: fixed wall particles; structure: elements.
     pub secondary: u64,
     /// Largest stable time step of the participant alone [s] (informational; the participant
-    /// sub-cycles or refuses if the coupling step exceeds it).
+    /// sub-cycles or refuses if the coupling step exceeds it). Finite and > 0.
     pub stable_dt: f64,
-    /// Sub-steps per coupling step it will take.
+    /// Sub-steps per coupling step it will take (≥ 1).
     pub substeps: u32,
-    /// Structure: the mesh it simulates (authoritative; the coupler's contact search uses it).
+    /// Structure: the mesh it simulates, required (the coupler's contact search uses it): the
+    /// sent nodes, triangles and fixed nodes (positions may differ). Fluid: None.
     pub mesh: Option<TriMesh>,
     /// Lines for the run plan (what is on, what is skipped and why).
     pub plan: Vec<String>,
-    /// Diagnostics of the initial state.
+    /// Diagnostics of the initial state: finite, with the accumulated `external_work`,
+    /// `damping_loss` and `pressure_work` 0.
     pub initial: Diagnostics,
 }
 
@@ -71,11 +91,15 @@ pub struct Diagnostics {
     pub strain_energy: f64,
     /// Total coupler force received over the last step [N] (the reaction a rigid model reports).
     pub external_force: [f64; 3],
-    /// Work done on the participant by the coupler's forces, accumulated [J].
+    /// Work of the coupler's forces, accumulated from t = 0 [J]: the kinetic energy their
+    /// impulses added, Σ (F·v Δt + |F Δt|²/(2m)) with v the velocity before the impulse.
     pub external_work: f64,
-    /// Energy removed by damping / artificial viscosity heating is internal, not lost [J].
+    /// Energy removed by damping, accumulated from t = 0 [J], ≥ 0 (a loss is positive; the
+    /// coupler's energy audit credits it). Heating by artificial viscosity is internal energy,
+    /// not a loss.
     pub damping_loss: f64,
-    /// Work of a uniform pressure load (control-volume model), accumulated [J].
+    /// Work of a pressure load that is not part of the gas (constant or control-volume
+    /// model), accumulated from t = 0 [J] (the coupler's energy audit debits it).
     pub pressure_work: f64,
     /// Mass-weighted mean pressure, min and max [Pa].
     pub pressure_mean: f64,
@@ -145,11 +169,30 @@ impl StateReport {
     }
 }
 
+/// The capabilities a participant may announce in its Hello ([`Participant::capabilities`]).
+/// The coupler ignores names it does not know, so a participant may announce more.
+pub mod capability {
+    /// [`super::Participant::checkpoint`] and [`super::Participant::restore`] work: needed by
+    /// `coupler run --checkpoint-every K` and `coupler resume` (refused at setup without it).
+    pub const CHECKPOINT: &str = "checkpoint";
+    /// [`super::Participant::output_frame`] gives fields for ParaView. Without it the coupler
+    /// never asks for a frame and writes the reported positions and velocities instead.
+    pub const OUTPUT: &str = "output";
+    /// Fluid only: the participant builds its membrane-side boundary from
+    /// [`super::StepInput::mesh_positions`] (scene `sph.membrane_boundary = "mirror"`, refused
+    /// at setup without it). A structure participant never needs it.
+    pub const MESH_BOUNDARY: &str = "mesh-boundary";
+    /// Every capability the coupler knows.
+    pub const ALL: [&str; 3] = [CHECKPOINT, OUTPUT, MESH_BOUNDARY];
+}
+
 /// Flags of a [`StepInput`].
 pub mod flags {
-    /// With the report that follows this step, also prepare an output frame.
+    /// Reserved: an output frame will be asked for after this step (not set by this coupler,
+    /// which asks with a request instead).
     pub const OUTPUT_NEXT: u32 = 1;
-    /// This is the last step of the run.
+    /// This is the last step of the run (informational: the physics must not change with it,
+    /// since a finished run can be extended from its last checkpoint).
     pub const FINAL: u32 = 2;
 }
 
@@ -160,8 +203,8 @@ pub struct StepInput {
     pub time: f64,
     pub dt: f64,
     pub flags: u32,
-    /// Penalty forces [N]. Structure: one per node, in node order. Fluid: one per entry of
-    /// `force_ids`.
+    /// Penalty forces [N] computed at t_n, applied as one impulse F Δt at t_n. Structure: one
+    /// per node, in node order. Fluid: one per entry of `force_ids`.
     pub forces: Vec<[f64; 3]>,
     /// Fluid only: global particle indices the forces act on (sparse: only particles in contact).
     pub force_ids: Vec<u32>,
@@ -173,6 +216,22 @@ pub struct StepInput {
 }
 
 impl StepInput {
+    /// Structure: one force per node, `nodes` of them; otherwise the [`ParticipantError::Input`]
+    /// a participant answers with (an SDK checks this before handing the forces to a solver in
+    /// another language, which would read past their end).
+    pub fn check_node_forces(&self, nodes: usize) -> Result<(), ParticipantError> {
+        if self.forces.len() == nodes {
+            return Ok(());
+        }
+        Err(ParticipantError::Input {
+            step: self.step,
+            message: format!(
+                "{} forces received for {nodes} nodes (one per node expected)",
+                self.forces.len()
+            ),
+        })
+    }
+
     pub fn clear(&mut self) {
         self.forces.clear();
         self.force_ids.clear();
@@ -211,7 +270,8 @@ pub trait Participant {
     fn role(&self) -> crate::Role;
     /// Name and version of the solver, e.g. `"struct-proc membrane 0.1.0"`.
     fn solver_name(&self) -> String;
-    /// Optional features: `"checkpoint"`, `"output"`, `"mesh-boundary"`.
+    /// Optional features, names of [`capability`]: `"checkpoint"`, `"output"`,
+    /// `"mesh-boundary"` (fluid only).
     fn capabilities(&self) -> Vec<String> {
         Vec::new()
     }
@@ -220,7 +280,8 @@ pub trait Participant {
     /// Fill `out` with the state at the current time (called once after setup and once after
     /// every advance). `report_box`: report only points inside (fluid).
     fn report(&mut self, report_box: Option<&Aabb>, out: &mut StateReport);
-    /// Integrate over one coupling step with the forces of `input` held constant.
+    /// Integrate over one coupling step: apply `input.forces` as one impulse at the start of the
+    /// step (v ← v + F Δt/m on the free nodes), then the participant's own dynamics to t_{n+1}.
     fn advance(&mut self, input: &StepInput) -> Result<(), ParticipantError>;
     /// Full fields of the current state.
     fn output_frame(&self) -> OutputFrame;

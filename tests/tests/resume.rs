@@ -99,6 +99,53 @@ fn resumed_equals_uninterrupted(s: &Scratch, mode: &[&str]) {
     assert_eq!(mode_b, expected, "resume kept the mode of the run");
 }
 
+/// `--checkpoint-every K` also checkpoints the last step, so a finished run can be extended:
+/// 200 steps with K = 200 (no checkpoint but the last), then `coupler resume --steps 400`, ends
+/// bit for bit where 400 uninterrupted steps end.
+#[test]
+fn a_finished_run_is_extended_bit_identically() {
+    let _dog = Watchdog::new("resume-extend", Duration::from_secs(150));
+    let s = Scratch::new("resume-extend");
+    let scene = write_test_scene(&s.dir);
+    let scene = scene.to_str().unwrap();
+    let (a, b) = (s.path("A"), s.path("B"));
+    let (a, b) = (a.to_str().unwrap(), b.to_str().unwrap());
+    let common = ["--no-visual", "--in-process"];
+    run_ok(
+        &[
+            &["run", scene, "--out", a, "--steps", "400"][..],
+            &common[..],
+        ]
+        .concat(),
+        &s,
+        "A",
+    );
+    run_ok(
+        &[
+            &[
+                "run",
+                scene,
+                "--out",
+                b,
+                "--steps",
+                "200",
+                "--checkpoint-every",
+                "200",
+            ][..],
+            &common[..],
+        ]
+        .concat(),
+        &s,
+        "B",
+    );
+    assert!(
+        Path::new(b).join("checkpoint.bin").is_file(),
+        "no checkpoint at the last step of a finished run"
+    );
+    run_ok(&["resume", b, "--steps", "400"], &s, "extend");
+    assert_same_run(Path::new(a), Path::new(b));
+}
+
 #[test]
 fn resumed_run_in_process_is_bit_identical() {
     let _dog = Watchdog::new("resume-in-process", Duration::from_secs(150));
@@ -217,7 +264,7 @@ fn resume_without_a_valid_checkpoint_is_a_clear_error() {
             "--out",
             run.to_str().unwrap(),
             "--steps",
-            "60",
+            "50",
             "--checkpoint-every",
             "50",
             "--no-visual",
@@ -317,7 +364,7 @@ fn a_resumed_run_keeps_the_particles_it_held() {
         run_ok(&args, &s, tag);
     };
     run(a, "700", "A");
-    run(b, "494", "B");
+    run(b, "493", "B");
     run_ok(&["resume", b, "--steps", "700"], &s, "resume");
     assert_same_run(Path::new(a), Path::new(b));
     let lines = history_lines(Path::new(a));

@@ -5,19 +5,19 @@ use crate::participant::ParticipantError;
 use crate::Role;
 use std::time::Duration;
 
-/// Failure of a [`super::CouplerLink`] or [`super::ParticipantLink`] operation.
-#[derive(Debug, thiserror::Error)]
+/// Failure of a [`super::CouplerLink`] or [`super::ParticipantLink`] operation. Its message
+/// names the step where one is known; [`LinkError::without_step`] is the same message without
+/// it, for a caller that names the step itself.
+#[derive(Debug)]
 #[non_exhaustive]
 pub enum LinkError {
     /// A node, service or port could not be created or opened.
-    #[error("cannot set up the {role} channel '{what}': {detail}")]
     Create {
         role: Role,
         what: String,
         detail: String,
     },
     /// The peer did not answer in time (hung, or far too slow).
-    #[error("{peer} stopped answering{} (no {what} within {} s)", step_suffix(*step), seconds(*timeout))]
     Timeout {
         role: Role,
         /// Who did not answer: "structure participant", "coupler".
@@ -28,7 +28,6 @@ pub enum LinkError {
         timeout: Duration,
     },
     /// The peer process is gone (exited, crashed, killed).
-    #[error("{peer} died{}: {detail}", step_suffix(*step))]
     PeerDied {
         role: Role,
         peer: String,
@@ -36,7 +35,6 @@ pub enum LinkError {
         detail: String,
     },
     /// The peer speaks another protocol version.
-    #[error("{role} participant '{solver}' speaks protocol version {theirs}, this coupler speaks version {ours}")]
     Version {
         role: Role,
         solver: String,
@@ -44,27 +42,21 @@ pub enum LinkError {
         ours: u32,
     },
     /// The peer sent something that violates the protocol (wrong step, run id, lengths, order).
-    #[error("protocol violation on the {role} link{}: {message}", step_suffix(*step))]
     Protocol {
         role: Role,
         step: Option<u64>,
         message: String,
     },
     /// The participant gave up and said why.
-    #[error("{role} participant failed: {error}")]
     Participant { role: Role, error: ParticipantError },
     /// The coupler refused this participant.
-    #[error("the coupler refused the {role} participant: {reason}")]
     Refused { role: Role, reason: String },
     /// A control message could not be encoded or decoded.
-    #[error("{role} control message: {source}")]
     Codec {
         role: Role,
-        #[source]
         source: crate::codec::CodecError,
     },
     /// Sending failed (loan, shared memory exhausted, receiver not connected or not consuming).
-    #[error("cannot send the {what}{}: {detail}", step_suffix(*step))]
     Send {
         role: Role,
         /// What to whom: "step input to the fluid participant", "state to the coupler".
@@ -73,8 +65,92 @@ pub enum LinkError {
         detail: String,
     },
     /// Receiving or waiting failed inside iceoryx2.
-    #[error("cannot receive from the {role} side: {detail}")]
     Receive { role: Role, detail: String },
+}
+
+impl std::fmt::Display for LinkError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        Rendered {
+            error: self,
+            step: true,
+        }
+        .fmt(f)
+    }
+}
+
+impl std::error::Error for LinkError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            LinkError::Codec { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
+
+/// [`LinkError`]'s message, with or without the step.
+struct Rendered<'a> {
+    error: &'a LinkError,
+    step: bool,
+}
+
+impl std::fmt::Display for Rendered<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let at = |step: &Option<u64>| match (self.step, step) {
+            (true, Some(s)) => format!(" at step {s}"),
+            _ => String::new(),
+        };
+        match self.error {
+            LinkError::Create { role, what, detail } => {
+                write!(f, "cannot set up the {role} channel '{what}': {detail}")
+            }
+            LinkError::Timeout {
+                peer,
+                what,
+                step,
+                timeout,
+                ..
+            } => write!(
+                f,
+                "{peer} stopped answering{} (no {what} within {} s)",
+                at(step),
+                seconds(*timeout)
+            ),
+            LinkError::PeerDied {
+                peer, step, detail, ..
+            } => write!(f, "{peer} died{}: {detail}", at(step)),
+            LinkError::Version {
+                role,
+                solver,
+                theirs,
+                ours,
+            } => write!(
+                f,
+                "{role} participant '{solver}' speaks protocol version {theirs}, this coupler speaks version {ours}"
+            ),
+            LinkError::Protocol {
+                role,
+                step,
+                message,
+            } => write!(f, "protocol violation on the {role} link{}: {message}", at(step)),
+            LinkError::Participant { role, error } => {
+                if self.step {
+                    write!(f, "{role} participant failed: {error}")
+                } else {
+                    write!(f, "{role} participant failed: {}", error.without_step())
+                }
+            }
+            LinkError::Refused { role, reason } => {
+                write!(f, "the coupler refused the {role} participant: {reason}")
+            }
+            LinkError::Codec { role, source } => write!(f, "{role} control message: {source}"),
+            LinkError::Send {
+                what, step, detail, ..
+            } => write!(f, "cannot send the {what}{}: {detail}", at(step)),
+            LinkError::Receive { role, detail } => {
+                write!(f, "cannot receive from the {role} side: {detail}")
+            }
+        }
+    }
 }
 
 fn seconds(d: Duration) -> String {
@@ -86,14 +162,17 @@ fn seconds(d: Duration) -> String {
     }
 }
 
-fn step_suffix(step: Option<u64>) -> String {
-    match step {
-        Some(s) => format!(" at step {s}"),
-        None => String::new(),
-    }
-}
-
 impl LinkError {
+    /// The message without the step (for the coupler, whose message names the step whose
+    /// exchange failed, once).
+    pub fn without_step(&self) -> String {
+        Rendered {
+            error: self,
+            step: false,
+        }
+        .to_string()
+    }
+
     /// The role of the participant the failing link belongs to.
     pub fn role(&self) -> Role {
         match self {

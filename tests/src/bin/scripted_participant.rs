@@ -7,15 +7,25 @@
 //!     [--crash-at S] [--hang-at S] [--wrong-step-at S] [--short-at S] [--unstable-at S]
 //!     [--fail-setup] [--mode normal|wrong-version|flood] [--idle-timeout-seconds T]
 //!     [--compute-ms MS]   (busy time per step, standing in for a solver)
+//! scripted_participant --prefix P --rogue-film LIE [--no-checkpoint]
 //! ```
+//!
+//! `--rogue-film LIE` is a structure participant of the real coupler instead (it decodes the
+//! `StructureSetup`): a rigid film, truthful in everything but its setup reply, which tells the
+//! lie named: `none` (a truthful reply), `points`, `elements`, `index`, `stable-dt`,
+//! `substeps`, `no-mesh`, `energy`, `work`. `--no-checkpoint` leaves the capability
+//! "checkpoint" out of its Hello.
 
 use fsi_tests::echo::{EchoModel, ScriptSetup};
+use protocol::codec;
 use protocol::geometry::Aabb;
+use protocol::geometry::TriMesh;
 use protocol::messages::{Hello, Up};
 use protocol::participant::{
-    OutputFrame, Participant, ParticipantError, SetupReply, StateReport, StepInput,
+    Diagnostics, OutputFrame, Participant, ParticipantError, SetupReply, StateReport, StepInput,
 };
 use protocol::sdk::{main_exit_code, run_participant, usage_error, ParticipantOptions};
+use protocol::setup::StructureSetup;
 use protocol::transport::{CouplerWatch, ParticipantLink};
 use protocol::{Role, PROTOCOL_VERSION};
 use std::process::ExitCode;
@@ -132,6 +142,159 @@ impl Participant for Scripted {
     }
 }
 
+/// A rigid film that lies in its setup reply (see the module documentation).
+struct RogueFilm {
+    lie: String,
+    checkpoint: bool,
+    mesh: TriMesh,
+    mass: f64,
+    step: u64,
+    time: f64,
+    force: [f64; 3],
+}
+
+const LIES: [&str; 9] = [
+    "none",
+    "points",
+    "elements",
+    "index",
+    "stable-dt",
+    "substeps",
+    "no-mesh",
+    "energy",
+    "work",
+];
+
+impl RogueFilm {
+    fn diagnostics(&self) -> Diagnostics {
+        Diagnostics {
+            mass: self.mass,
+            external_force: self.force,
+            ..Default::default()
+        }
+    }
+}
+
+impl Participant for RogueFilm {
+    type Setup = StructureSetup;
+
+    fn role(&self) -> Role {
+        Role::Structure
+    }
+
+    fn solver_name(&self) -> String {
+        format!("rogue_film {}", env!("CARGO_PKG_VERSION"))
+    }
+
+    fn capabilities(&self) -> Vec<String> {
+        let mut c = vec!["output".to_string()];
+        if self.checkpoint {
+            c.push("checkpoint".into());
+        }
+        c
+    }
+
+    fn setup(&mut self, setup: StructureSetup) -> Result<SetupReply, ParticipantError> {
+        let m = &setup.material;
+        let p = &setup.mesh.positions;
+        self.mass = setup
+            .mesh
+            .triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| p[i as usize]);
+                let (u, v) = (
+                    [b[0] - a[0], b[1] - a[1], b[2] - a[2]],
+                    [c[0] - a[0], c[1] - a[1], c[2] - a[2]],
+                );
+                let n = [
+                    u[1] * v[2] - u[2] * v[1],
+                    u[2] * v[0] - u[0] * v[2],
+                    u[0] * v[1] - u[1] * v[0],
+                ];
+                0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt()
+            })
+            .sum::<f64>()
+            * m.density
+            * m.thickness;
+        self.mesh = setup.mesh;
+        let n = self.mesh.positions.len() as u64;
+        let mut reply = SetupReply {
+            points: n,
+            secondary: self.mesh.triangles.len() as u64,
+            stable_dt: setup.dt,
+            substeps: 1,
+            mesh: Some(self.mesh.clone()),
+            plan: vec![format!("rogue film: rigid, setup reply lie '{}'", self.lie)],
+            initial: self.diagnostics(),
+        };
+        match self.lie.as_str() {
+            "points" => reply.points = n + 1000,
+            "elements" => reply.secondary = 0,
+            "index" => {
+                if let Some(m) = reply.mesh.as_mut() {
+                    m.triangles[7][1] = n as u32;
+                }
+            }
+            "stable-dt" => reply.stable_dt = f64::NAN,
+            "substeps" => reply.substeps = 0,
+            "no-mesh" => reply.mesh = None,
+            "energy" => reply.initial.kinetic_energy = f64::NAN,
+            "work" => reply.initial.external_work = 1.0,
+            _ => {}
+        }
+        Ok(reply)
+    }
+
+    fn report(&mut self, _report_box: Option<&Aabb>, out: &mut StateReport) {
+        out.clear();
+        out.step = self.step;
+        out.time = self.time;
+        out.positions.extend_from_slice(&self.mesh.positions);
+        out.velocities.resize(self.mesh.positions.len(), [0.0; 3]);
+        out.diagnostics = self.diagnostics();
+    }
+
+    fn advance(&mut self, input: &StepInput) -> Result<(), ParticipantError> {
+        if input.forces.len() != self.mesh.positions.len() {
+            return Err(ParticipantError::Input {
+                step: input.step,
+                message: format!(
+                    "{} forces for {} nodes",
+                    input.forces.len(),
+                    self.mesh.positions.len()
+                ),
+            });
+        }
+        self.force = input
+            .forces
+            .iter()
+            .fold([0.0; 3], |s, f| [s[0] + f[0], s[1] + f[1], s[2] + f[2]]);
+        self.step = input.step + 1;
+        self.time = self.step as f64 * input.dt;
+        Ok(())
+    }
+
+    fn output_frame(&self) -> OutputFrame {
+        OutputFrame {
+            step: self.step,
+            time: self.time,
+            positions: self.mesh.positions.clone(),
+            ..Default::default()
+        }
+    }
+
+    fn checkpoint(&self) -> Option<Vec<u8>> {
+        codec::encode(&(self.step, self.time, self.force)).ok()
+    }
+
+    fn restore(&mut self, bytes: &[u8]) -> Result<(), ParticipantError> {
+        (self.step, self.time, self.force) =
+            codec::decode(bytes).map_err(|e| ParticipantError::Other(e.to_string()))?;
+        Ok(())
+    }
+}
+
 fn value(rest: &[String], i: usize, flag: &str) -> Result<String, String> {
     rest.get(i + 1)
         .cloned()
@@ -200,6 +363,8 @@ fn main() -> ExitCode {
     let mut role = Role::Structure;
     let mut mode = "normal".to_string();
     let mut faults = Faults::default();
+    let mut rogue: Option<String> = None;
+    let mut checkpoint = true;
     let mut i = 0;
     while i < rest.len() {
         let flag = rest[i].as_str();
@@ -230,6 +395,20 @@ fn main() -> ExitCode {
                     faults.fail_setup = true;
                     return Ok(1);
                 }
+                "--rogue-film" => {
+                    let lie = value(&rest, i, flag)?;
+                    if !LIES.contains(&lie.as_str()) {
+                        return Err(format!(
+                            "--rogue-film must be one of {}, got '{lie}'",
+                            LIES.join(", ")
+                        ));
+                    }
+                    rogue = Some(lie);
+                }
+                "--no-checkpoint" => {
+                    checkpoint = false;
+                    return Ok(1);
+                }
                 other => return Err(format!("unknown argument '{other}'")),
             }
             Ok(2)
@@ -238,6 +417,20 @@ fn main() -> ExitCode {
             Ok(n) => i += n,
             Err(e) => return usage_error(&e),
         }
+    }
+    if let Some(lie) = rogue {
+        return main_exit_code(run_participant(
+            RogueFilm {
+                lie,
+                checkpoint,
+                mesh: TriMesh::default(),
+                mass: 0.0,
+                step: 0,
+                time: 0.0,
+                force: [0.0; 3],
+            },
+            &options,
+        ));
     }
     match mode.as_str() {
         "normal" => main_exit_code(run_participant(
