@@ -46,3 +46,57 @@ pub fn shm_entries(fragment: &str) -> Vec<String> {
         })
         .unwrap_or_default()
 }
+
+/// The C example participant (`protocol/capi/examples/spring_net.c`), compiled with the
+/// system's `cc` against the committed header `protocol/capi/include/fsi_participant.h` and the
+/// static library cargo built (`target/<profile>/libfsi_participant.a`, from `cargo build
+/// --workspace`), warnings as errors; once per test process, into
+/// `target/<profile>/c-examples/spring_net` (written under a temporary name and renamed, so
+/// that test processes compiling at once never run a half-written program).
+pub fn c_example() -> PathBuf {
+    static BUILT: std::sync::OnceLock<Result<PathBuf, String>> = std::sync::OnceLock::new();
+    BUILT
+        .get_or_init(|| {
+            let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+            let capi = root.join("protocol/capi");
+            // Built into deps/ with the tests (a dependency of this package) and copied up by
+            // `cargo build`: the newer of the two.
+            let lib = ["libfsi_participant.a", "deps/libfsi_participant.a"]
+                .iter()
+                .map(|f| profile_dir().join(f))
+                .filter_map(|p| Some((std::fs::metadata(&p).ok()?.modified().ok()?, p)))
+                .max()
+                .map(|(_, p)| p)
+                .unwrap_or_else(|| profile_dir().join("libfsi_participant.a"));
+            if !lib.is_file() {
+                return Err(format!(
+                    "{} is missing: build it first with `cargo build --release --workspace --all-targets`",
+                    lib.display()
+                ));
+            }
+            let dir = profile_dir().join("c-examples");
+            std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+            let out = dir.join("spring_net");
+            let tmp = dir.join(format!(".spring_net.{}", std::process::id()));
+            let o = std::process::Command::new("cc")
+                .args(["-O2", "-std=c99", "-Wall", "-Wextra", "-Werror", "-I"])
+                .arg(capi.join("include"))
+                .arg(capi.join("examples/spring_net.c"))
+                .arg(&lib)
+                .args(["-lpthread", "-ldl", "-lm", "-lrt", "-o"])
+                .arg(&tmp)
+                .output()
+                .map_err(|e| format!("cannot run the system's cc: {e}"))?;
+            if !o.status.success() {
+                return Err(format!(
+                    "cc failed to build the C example ({}):\n{}",
+                    o.status,
+                    String::from_utf8_lossy(&o.stderr)
+                ));
+            }
+            std::fs::rename(&tmp, &out).map_err(|e| e.to_string())?;
+            Ok(out)
+        })
+        .clone()
+        .unwrap_or_else(|e| panic!("{e}"))
+}

@@ -5,7 +5,9 @@
 //!
 //! - `struct-proc --model membrane`, `--model rigid`, `--model mass-spring` (the bundled
 //!   solvers), and
-//! - `spring_film`, the example external solver (`protocol/examples/spring_film.rs`).
+//! - `spring_film`, the example external solver (`protocol/examples/spring_film.rs`), and
+//! - `spring_net`, the C example (`protocol/capi/examples/spring_net.c`, compiled by the suite
+//!   with the system's `cc` on the C ABI, [`fsi_tests::binaries::c_example`]).
 //!
 //! A test-side coupler (on [`CouplerLink`], the coupler's real end of the link) starts the
 //! program with `--prefix P` appended, exactly as `coupler run` does, and drives it over
@@ -31,6 +33,10 @@
 //!   reported `external_force` equals Σ f (action–reaction), and strain + kinetic energy grows
 //!   by exactly that work (no damping, no pressure load in the setup). A rigid participant does
 //!   not move at all; a deformable one must move;
+//! - the impulse form: from rest, one step so short that the film's own forces do not act
+//!   (1 ns): the reported `external_work` is ½ Σ f·Δx for a force applied as one impulse at the
+//!   start of the step (Δx = F Δt²/m, W = |F Δt|²/(2m)), where a force held over the step gives
+//!   Σ f·Δx itself;
 //! - output frames (capability "output"): one position per node, fields of nodes × components
 //!   or triangles × components;
 //! - checkpoints (capability "checkpoint"): a new process restored from a checkpoint continues
@@ -59,7 +65,7 @@
 //! `cargo build --release --workspace --all-targets` before the tests. A missing binary fails
 //! with the `cargo build` command that makes it.
 
-use fsi_tests::binaries::{profile_dir, workspace_binary};
+use fsi_tests::binaries::{c_example, profile_dir, workspace_binary};
 use fsi_tests::harness::{Peer, ShmGuard, Watchdog, ANSWER};
 use protocol::geometry::TriMesh;
 use protocol::messages::Hello;
@@ -133,6 +139,12 @@ fn subjects() -> Vec<Subject> {
         out.push(Subject {
             name: "spring_film (protocol example)".into(),
             program: workspace_binary("examples/spring_film"),
+            args: Vec::new(),
+            rigid: false,
+        });
+        out.push(Subject {
+            name: "spring_net (C example)".into(),
+            program: c_example(),
             args: Vec::new(),
             rigid: false,
         });
@@ -599,6 +611,41 @@ fn check_handshake_setup_and_shutdown(s: &Subject) {
     );
 }
 
+/// One step of 1 ns from rest: external_work / Σ f·Δx is ½ for an impulse, 1 for a held force.
+fn check_impulse_form(s: &Subject) {
+    if s.rigid {
+        return;
+    }
+    let name = &s.name;
+    let dt = 1.0e-9;
+    let setup = StructureSetup { dt, ..tube_setup() };
+    let mut run = Session::start(s);
+    let (_, first) = run.start_run(&setup);
+    let forces = test_forces(&setup.mesh, 0);
+    let r = run
+        .step(&StepInput {
+            step: 0,
+            time: 0.0,
+            dt,
+            forces: forces.clone(),
+            ..Default::default()
+        })
+        .unwrap_or_else(|e| panic!("{name}: step 0 of 1 ns: {e}"));
+    let work: f64 = (0..forces.len())
+        .map(|i| dot(forces[i], sub(r.positions[i], first.positions[i])))
+        .sum();
+    assert!(work > 0.0, "{name}: the film did not move under the forces");
+    let ratio = r.diagnostics.external_work / work;
+    assert!(
+        (ratio - 0.5).abs() < 0.05,
+        "{name}: from rest, one step: external_work {:.6e} J / Σ f·Δx {work:.6e} J = {ratio:.4}; \
+         one impulse F Δt at the start of the step gives 0.5, a force held over the step 1 \
+         (docs/structure-solver.md, \"The forces\")",
+        r.diagnostics.external_work
+    );
+    run.shutdown();
+}
+
 /// Steps under known constant forces: order, lengths, fixed nodes, work and energy balance,
 /// reaction force, rigid or moving; then an output frame.
 fn check_steps_work_and_energy(s: &Subject) {
@@ -626,7 +673,7 @@ fn check_steps_work_and_energy(s: &Subject) {
             .unwrap_or_else(|e| panic!("{name}: step {step}: {e}"));
         assert_report_shape(name, step + 1, n, &r);
         assert_fixed_held(name, &setup, &r);
-        // The coupler's view of the work of its forces, held constant over the step.
+        // The coupler's view of the work of its forces: Σ f·Δx.
         for i in 0..n {
             work += dot(forces[i], sub(r.positions[i], prev.positions[i]));
             if !fixed[i] {
@@ -642,12 +689,11 @@ fn check_steps_work_and_energy(s: &Subject) {
                 d.external_force
             );
         }
-        // A participant may hold the force as a constant acceleration over the step (its work
-        // is then Σ f·Δx exactly) or, as the bundled models do, apply it as one impulse at the
-        // start of the step (its work is the kinetic energy added, F·v Δt + |F Δt|²/(2m), which
-        // differs from Σ f·Δx by the factor N/(N+1) for a free node after N steps). Either way
-        // the reported work must match the coupler's view to that order; the exact check is the
-        // energy balance below.
+        // The force is one impulse at the start of the step (the contract; `check_impulse_form`
+        // tells it from a held force): its work is the kinetic energy added, F·v Δt +
+        // |F Δt|²/(2m), which differs from Σ f·Δx by the factor N/(N+1) for a free node after N
+        // steps. The reported work must match the coupler's view to that order; the exact check
+        // is the energy balance below.
         let tol_rel = 0.1 + 2.0 / (step as f64 + 1.0);
         assert!(
             close(d.external_work, work, tol_rel, 1e-15),
@@ -923,6 +969,11 @@ fn handshake_setup_reply_initial_state_and_clean_shutdown() {
 #[test]
 fn steps_in_order_fixed_nodes_held_work_and_energy_balance() {
     for_each_subject("steps, work and energy", check_steps_work_and_energy);
+}
+
+#[test]
+fn the_forces_are_one_impulse_at_the_start_of_the_step() {
+    for_each_subject("impulse", check_impulse_form);
 }
 
 #[test]
