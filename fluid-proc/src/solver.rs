@@ -1,7 +1,7 @@
 //! The time integration of the gas over one coupling step: classical RK4 (the paper) or
 //! kick–drift–kick leapfrog, sub-cycled when the fluid's stable step is below the coupling step.
 //!
-//! The coupler's penalty forces f_i (computed from the states at t_n and held for the step) are
+//! The coupler's penalty forces f_i (computed from the states at t_n, one set per step) are
 //! applied as an impulse at the start of the coupling step, not as a constant acceleration:
 //!
 //! ```text

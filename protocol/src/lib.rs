@@ -4,6 +4,8 @@
 //! structure solver) must agree on lives here, and only here, so that a type is never defined
 //! twice (iceoryx2 matches payload types across processes by layout and name):
 //!
+//! - [`contract`]: the participant contract (what a solver must do, what the coupler checks and
+//!   refuses), the same text as the user documentation `docs/structure-solver.md`;
 //! - [`codec`]: the one place that knows bincode; setup and control messages are bincode bytes.
 //! - [`naming`]: per-run unique service prefixes and the service names under them.
 //! - [`wire`]: the `#[repr(C)]` zero-copy headers that travel with every per-step sample.
@@ -19,6 +21,7 @@
 //! - [`geometry`]: small shared geometric types (boxes, meshes) used on both sides.
 
 pub mod codec;
+pub mod contract;
 pub mod geometry;
 pub mod messages;
 pub mod naming;
