@@ -1,7 +1,7 @@
 //! The energy audit of a run. The coupled system's energy is the sum the contract names
-//! (`summary.json` `energy_initial`/`energy_final`): gas internal + gas kinetic + membrane strain
-//! + membrane kinetic + penalty. Two flows the participants report cross its boundary: the
-//! energy damping removed (`Diagnostics::damping_loss`, ≥ 0, accumulated since t = 0) and the
+//! (`summary.json` `energy_initial`/`energy_final`): gas internal, gas kinetic, membrane strain,
+//! membrane kinetic and penalty energy. Two flows the participants report cross its boundary:
+//! the energy damping removed (`Diagnostics::damping_loss`, ≥ 0, accumulated since t = 0) and the
 //! work of a pressure load that is not part of the gas (`Diagnostics::pressure_work`, the
 //! simplified airbag models). The audited drift credits both,
 //!

@@ -646,7 +646,7 @@ fn run_inner(
         }
         if let Some(k) = opts.checkpoint_every {
             // Also at the last step: a finished run can be extended (`coupler resume`).
-            if k > 0 && step > start_step && (step % k == 0 || last) {
+            if k > 0 && step > start_step && (step.is_multiple_of(k) || last) {
                 coupler_state.step = step;
                 coupler_state.report_box = report_box;
                 write_checkpoint(
