@@ -86,3 +86,44 @@ fn the_python_example_runs_the_default_scene() {
     let s = default_scene("python-default-scene", &python_command());
     assert_eq!(s["structure_solver"], "spring_net Python example 0.1.0");
 }
+
+/// The two examples compute the same film: the Python one adds in the C one's order
+/// (`spring_sum`, `seq_add`), so 300 steps of the default scene end with the same state_hash.
+#[test]
+#[ignore = "needs the Python package (FSI_PYTHON); .ci/run installs it and runs this"]
+fn the_c_and_python_examples_compute_the_same_bits() {
+    let _dog = Watchdog::new("c-python-bits", Duration::from_secs(300));
+    let s = Scratch::new("c-python-bits");
+    let c = c_example();
+    let hash = |structure: &str, tag: &str| {
+        let out = s.path(tag);
+        let o = Command::new(workspace_binary("coupler"))
+            .args([
+                "run",
+                "--steps",
+                "300",
+                "--no-visual",
+                "--structure",
+                structure,
+            ])
+            .arg("--out")
+            .arg(&out)
+            .stdin(Stdio::null())
+            .output()
+            .expect("run the coupler");
+        assert!(
+            o.status.success(),
+            "{tag}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        read_summary(&out)["state_hash"]
+            .as_str()
+            .unwrap()
+            .to_string()
+    };
+    assert_eq!(
+        hash(c.to_str().unwrap(), "c"),
+        hash(&python_command(), "python"),
+        "the C and Python examples differ after 300 steps"
+    );
+}

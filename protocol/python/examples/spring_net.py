@@ -1,6 +1,9 @@
 #!/usr/bin/env python3
 """spring_net: a structure solver in Python (numpy) for the FSI co-simulation.
 
+It adds in the order of the C example (spring_sum, seq_add), so the two compute the same
+bits (tests/tests/other_languages.rs).
+
 The model is the one of the Rust template protocol/examples/spring_film.rs and of the C example
 protocol/capi/examples/spring_net.c: every mesh edge a tension-only linear spring, every node a
 lumped mass m_i = sum of rho t A / 3 over its triangles; spring stiffness k = E t (sum of the
@@ -30,9 +33,26 @@ def area_vectors(x, tri):
     return 0.5 * np.cross(x[tri[:, 1]] - x[tri[:, 0]], x[tri[:, 2]] - x[tri[:, 0]])
 
 
-def scatter(index, values, n):
-    """Sum of `values` (m, 3) into `n` rows by `index` (fixed order: bincount)."""
-    return np.stack([np.bincount(index, weights=values[:, k], minlength=n) for k in range(3)], 1)
+def seq_add(acc, values):
+    """acc + values[0] + values[1] + … from left to right (np.sum adds pairwise): the C
+    example's sums, bit for bit."""
+    for v in values.tolist():
+        acc += v
+    return acc
+
+
+def dot(u, w):
+    """Row-wise u·w, added as (u0 w0 + u1 w1) + u2 w2."""
+    return np.sum(u * w, axis=1)
+
+
+def spring_sum(a, b, va, vb, n):
+    """out[a_e] += va_e and out[b_e] += vb_e for the springs e in order (np.add.at adds in
+    index order), with rows of 1 or 3 values: the C example's order of additions, bit for
+    bit."""
+    out = np.zeros((n,) + va.shape[1:])
+    np.add.at(out, np.stack([a, b], 1).ravel(), np.stack([va, vb], 1).reshape((-1,) + va.shape[1:]))
+    return out
 
 
 class SpringNet:
@@ -87,9 +107,8 @@ class SpringNet:
         x0, tri = s.positions, s.triangles.astype(np.int64)
         n = len(x0)
         area = np.linalg.norm(area_vectors(x0, tri), axis=1)
-        self.mass = np.bincount(tri.ravel(), weights=np.repeat(area, 3), minlength=n) * (
-            m["density"] * m["thickness"] / 3.0
-        )
+        share = m["density"] * m["thickness"] * area / 3.0
+        self.mass = np.bincount(tri.ravel(), weights=np.repeat(share, 3), minlength=n)
         if np.any(self.mass <= 0):
             i = int(np.argmin(self.mass))
             raise fsi.SetupError(f"mesh: node {i} belongs to no triangle")
@@ -138,18 +157,18 @@ class SpringNet:
         t = self.k * delta + self.f0
         slack = t < 0.0
         t[slack] = 0.0
-        self.strain_energy = float(
-            np.sum(np.where(slack, -self.f0**2 / (2 * self.k), 0.5 * self.k * delta**2 + self.f0 * delta))
+        energy = np.where(
+            slack, -(self.f0 * self.f0) / (2.0 * self.k), 0.5 * self.k * delta * delta + self.f0 * delta
         )
-        f = d * (t / l)[:, None]
-        self.f_int = scatter(self.a, f, self.n) - scatter(self.b, f, self.n)
+        self.strain_energy = seq_add(0.0, energy)
+        f = t[:, None] * d / l[:, None]
+        self.f_int = spring_sum(self.a, self.b, f, -f, self.n)
         stiff = 2.0 * (self.k + t / l)
-        row = np.bincount(self.a, weights=stiff, minlength=self.n) + np.bincount(
-            self.b, weights=stiff, minlength=self.n
-        )
+        row = spring_sum(self.a, self.b, stiff, stiff, self.n)
         if self.pressure != 0.0:
-            fa = -self.pressure / 3.0 * area_vectors(self.x, self.tri)
-            self.f_p = sum(scatter(self.tri[:, c], fa, self.n) for c in range(3))
+            fa = -self.pressure * area_vectors(self.x, self.tri) / 3.0
+            self.f_p = np.zeros_like(self.x)
+            np.add.at(self.f_p, self.tri.ravel(), np.repeat(fa, 3, axis=0))
         else:
             self.f_p = np.zeros_like(self.x)
         omega2 = float(np.max(row * self.inv_mass))
@@ -165,12 +184,14 @@ class SpringNet:
         v[~free] = 0.0
         dx = h * v
         self.x = self.x + dx
-        w_p = 0.5 * float(np.sum(self.f_p * dx))
-        self.damping_loss += alpha * h * float(np.sum(self.mass * np.sum(v * v, axis=1) * free))
+        w_p = seq_add(0.0, (0.5 * dot(self.f_p, dx))[free])
+        loss = seq_add(0.0, (alpha * h * self.mass * dot(v, v))[free])
         self.evaluate()
-        self.v = (v + 0.5 * h * im * (self.f_int + self.f_p)) / (1.0 + 0.5 * alpha * h)
+        close = 1.0 / (1.0 + 0.5 * alpha * h)
+        self.v = close * (v + 0.5 * h * im * (self.f_int + self.f_p))
         self.v[~free] = 0.0
-        self.pressure_work += w_p + 0.5 * float(np.sum(self.f_p * dx))
+        self.pressure_work += seq_add(w_p, (0.5 * dot(self.f_p, dx))[free])
+        self.damping_loss += loss
 
     # ---- the participant ---------------------------------------------------------------------
 
@@ -183,11 +204,10 @@ class SpringNet:
             )
         # The coupler's forces: one impulse J = F dt at the start of the step.
         j = step.forces * step.dt
-        self.external_force = step.forces.sum(axis=0)
+        self.external_force = np.array([seq_add(0.0, step.forces[:, k]) for k in range(3)])
         im = self.inv_mass
-        self.external_work += float(
-            np.sum((np.sum(j * self.v, axis=1) + 0.5 * im * np.sum(j * j, axis=1))[self.free])
-        )
+        work = dot(j, self.v) + 0.5 * im * dot(j, j)
+        self.external_work = seq_add(self.external_work, work[self.free])
         self.v = self.v + j * im[:, None]
         h = step.dt / substeps
         for _ in range(substeps):
@@ -199,11 +219,11 @@ class SpringNet:
             raise fsi.UnstableError(f"non-finite position or velocity after {substeps} sub-step(s)")
 
     def diagnostics(self):
-        v2 = np.sum(self.v * self.v, axis=1)
+        mv = self.mass[:, None] * self.v
         return {
-            "mass": float(np.sum(self.mass)),
-            "momentum": (self.mass[:, None] * self.v).sum(axis=0),
-            "kinetic_energy": float(0.5 * np.sum(self.mass * v2)),
+            "mass": seq_add(0.0, self.mass),
+            "momentum": [seq_add(0.0, mv[:, k]) for k in range(3)],
+            "kinetic_energy": seq_add(0.0, 0.5 * self.mass * dot(self.v, self.v)),
             "strain_energy": self.strain_energy,
             "external_force": self.external_force,
             "external_work": self.external_work,
