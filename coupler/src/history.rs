@@ -56,6 +56,8 @@ pub const COLUMNS: &[&str] = &[
     "pressure_thermodynamic",
     "p_adiabatic_current",
     "p_isothermal_current",
+    "damping_loss",
+    "pressure_work",
 ];
 
 pub struct History {
@@ -109,11 +111,9 @@ impl History {
             + s.strain_energy
             + s.kinetic_energy
             + penalty_energy;
-        let drift = if energy_initial != 0.0 {
-            (total - energy_initial) / energy_initial
-        } else {
-            0.0
-        };
+        // Audited: damping credited, pressure-load work debited (`crate::audit`).
+        let drift = crate::audit::drift(total, reports, energy_initial);
+        let (damping, load) = crate::audit::flows(reports);
         let st = &contact.stats;
         let (adiabatic, isothermal) = self.gas.estimates(s.enclosed_volume);
         let row = vec![
@@ -164,6 +164,8 @@ impl History {
             self.gas.mean_pressure(f, s.enclosed_volume),
             adiabatic,
             isothermal,
+            damping,
+            load,
         ];
         // A failed write must not stop the physics (each row is flushed as it is written).
         let _ = self.file.row_f64(&row);

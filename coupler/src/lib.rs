@@ -7,6 +7,9 @@
 //! - [`driver`]: the one [`driver::Endpoint`] interface, and the in-process implementation;
 //! - [`remote`]: participants as processes over iceoryx2;
 //! - [`run`]: the staggered exchange loop, audit, guards, checkpoints;
+//! - [`setup_check`], [`capabilities`]: what the coupler refuses of a participant at setup;
+//! - [`audit`]: the energy audit (damping and pressure-load work credited);
+//! - [`run_folder`]: the run folder's `scene.toml` and `plan.txt`;
 //! - [`contact`]: contact search and penalty forces (SPEC §4);
 //! - [`output`], [`vtkout`], [`plots`], [`history`], [`summary`]: the run folder, with
 //!   [`pressure`]: the mean gas pressure and the estimates for the current volume;
@@ -14,8 +17,10 @@
 //! - [`bench`], [`stress`]: run time against error, and the stable envelope;
 //! - [`riemann`]: 1-D shock tubes through the gas solver, and the scan of its default scheme.
 
+pub mod audit;
 pub mod bench;
 pub mod build;
+pub mod capabilities;
 pub mod contact;
 pub mod driver;
 pub mod history;
@@ -27,7 +32,9 @@ pub mod progress;
 pub mod remote;
 pub mod riemann;
 pub mod run;
+pub mod run_folder;
 pub mod scene;
+pub mod setup_check;
 pub mod stress;
 pub mod summary;
 pub mod verify;

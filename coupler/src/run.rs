@@ -6,7 +6,8 @@
 //!  fluid ──particles near film──┘   at t_n         └──sparse forces──▶ fluid advances to t_{n+1}
 //! ```
 //!
-//! Both participants apply the step's penalty forces as one impulse at its start. When the
+//! Both participants apply the step's penalty forces as one impulse F_n Δt at t_n (v ← v +
+//! F_n Δt/m, then their own dynamics over the step; `docs/structure-solver.md`). When the
 //! states at t_{n+1} are in, the collision response (`contact::collide`) returns every particle
 //! whose path entered the film's back to the gas side: its new state and the elastic impulse's
 //! reaction on the film nodes travel with the inputs of step n+1. The loop is written once
@@ -149,13 +150,21 @@ impl Launcher for InProcessLauncher {
         command: Option<&str>,
     ) -> Result<Box<dyn Endpoint>, RunError> {
         if let Some(cmd) = command {
-            return Err(RunError::Other(format!(
-                "an external structure command ('{cmd}') cannot run --in-process; drop --in-process or the command"
+            return Err(RunError::Other(in_process_refusal(
+                cmd,
+                "the structure command",
             )));
         }
         let p = membrane::models::by_name(model).map_err(RunError::Other)?;
         Ok(Box::new(crate::driver::InProcess::new(p)))
     }
+}
+
+/// Why a run with an external structure command `cmd` (given by `from`) cannot be in-process.
+pub fn in_process_refusal(cmd: &str, from: &str) -> String {
+    format!(
+        "--in-process runs the bundled solver libraries inside the coupler; the structure program '{cmd}' ({from}) is a separate program and can only run as its own process: drop --in-process, or the command"
+    )
 }
 
 /// Runs a scene and always writes `summary.json` into `opts.out_dir` (also on failure).
@@ -176,6 +185,8 @@ pub fn run(
         },
         dt: scene.run.dt,
         tank_volume: scene.tank.volume,
+        coupler_version: env!("CARGO_PKG_VERSION").into(),
+        protocol_version: protocol::PROTOCOL_VERSION,
         ..Default::default()
     };
     let mut session = Session::default();
@@ -214,10 +225,13 @@ pub fn run(
             if !session.reports.is_empty() {
                 summary.mass_final = session.reports.iter().map(|r| r.diagnostics.mass).sum();
                 summary.energy_final = total_energy(&session.reports, session.penalty_energy);
-                if summary.energy_initial != 0.0 {
-                    summary.energy_drift =
-                        (summary.energy_final - summary.energy_initial) / summary.energy_initial;
-                }
+                summary.energy_drift = crate::audit::drift(
+                    summary.energy_final,
+                    &session.reports,
+                    summary.energy_initial,
+                );
+                (summary.damping_loss, summary.pressure_work) =
+                    crate::audit::flows(&session.reports);
                 session.gas.finish(
                     &mut summary,
                     &session.reports[FLUID].diagnostics,
@@ -352,17 +366,32 @@ fn run_inner(
     if scene.run.co_locate && fluid::solver::runs_serially(&built.fluid) {
         plan.extend(launcher.co_locate());
     }
+    let checkpoints = opts.checkpoint_every.is_some() || resume.is_some();
     session.endpoints.push(launcher.fluid()?);
+    summary.fluid_solver = session.endpoints[FLUID].solver();
+    summary.fluid_capabilities = session.endpoints[FLUID].capabilities();
+    crate::capabilities::require(
+        session.endpoints[FLUID].as_ref(),
+        &crate::capabilities::fluid_needs(checkpoints, built.fluid.mesh.is_some()),
+    )?;
     let structure_command = opts
         .structure_command
         .clone()
         .or_else(|| scene.structure.command.clone());
+    summary.structure_command = structure_command.clone().unwrap_or_default();
+    crate::run_folder::write_scene(&opts.out_dir, scene, steps, structure_command.as_deref())?;
     let mut struct_reply = None;
     if let Some(setup) = &built.structure {
         let mut ep = launcher.structure(scene.structure_model(), structure_command.as_deref())?;
+        summary.structure_solver = ep.solver();
+        summary.structure_capabilities = ep.capabilities();
+        crate::capabilities::require(
+            ep.as_ref(),
+            &crate::capabilities::needed_by_all(checkpoints),
+        )?;
         let payload = protocol::codec::encode(setup).map_err(|e| RunError::Other(e.to_string()))?;
         let reply = ep.setup(&payload, None)?;
-        summary.structure_solver = ep.solver();
+        crate::setup_check::accept(ep.as_ref(), &reply, &crate::setup_check::structure(setup))?;
         session.endpoints.push(ep);
         struct_reply = Some(reply);
     } else {
@@ -451,7 +480,11 @@ fn run_inner(
     let payload =
         protocol::codec::encode(&fluid_setup).map_err(|e| RunError::Other(e.to_string()))?;
     let fluid_reply = session.endpoints[FLUID].setup(&payload, initial_box)?;
-    summary.fluid_solver = session.endpoints[FLUID].solver();
+    crate::setup_check::accept(
+        session.endpoints[FLUID].as_ref(),
+        &fluid_reply,
+        &crate::setup_check::fluid(&fluid_setup),
+    )?;
     summary.fluid_particles = fluid_reply.points;
     summary.wall_particles = fluid_reply.secondary;
     summary.stable_dt_fluid = fluid_reply.stable_dt;
@@ -501,6 +534,7 @@ fn run_inner(
             eprintln!("plan: {line}");
         }
     }
+    crate::run_folder::write_plan(&opts.out_dir, &plan)?;
     summary.plan = plan;
 
     let mut start_step = 0u64;
@@ -544,6 +578,7 @@ fn run_inner(
     }
     summary.mass_initial = coupler_state.mass_initial;
     summary.energy_initial = coupler_state.energy_initial;
+    summary.started = true;
     let mut vtk = if opts.visual_output {
         Some(crate::vtkout::VtkOutput::new(
             &opts.out_dir,
@@ -633,7 +668,8 @@ fn run_inner(
                 let mut frames: Vec<OutputFrame> = session
                     .endpoints
                     .iter_mut()
-                    .map(|ep| ep.output_frame(step))
+                    .zip(&reports)
+                    .map(|(ep, r)| crate::capabilities::frame(ep.as_mut(), step, r))
                     .collect::<Result<_, _>>()?;
                 apply_collisions_to_frame(&collisions, &mut frames[FLUID]);
                 v.write(step, step as f64 * dt, &frames)
@@ -641,7 +677,8 @@ fn run_inner(
             }
         }
         if let Some(k) = opts.checkpoint_every {
-            if k > 0 && step > start_step && step % k == 0 && !last {
+            // Also at the last step: a finished run can be extended (`coupler resume`).
+            if k > 0 && step > start_step && (step.is_multiple_of(k) || last) {
                 coupler_state.step = step;
                 coupler_state.report_box = report_box;
                 coupler_state.pending.clone_from(&collisions);
@@ -765,11 +802,9 @@ fn run_inner(
     // Final audit.
     summary.mass_final = reports.iter().map(|r| r.diagnostics.mass).sum::<f64>();
     summary.energy_final = total_energy(&reports, penalty_energy);
-    summary.energy_drift = if summary.energy_initial != 0.0 {
-        (summary.energy_final - summary.energy_initial) / summary.energy_initial
-    } else {
-        0.0
-    };
+    summary.energy_drift =
+        crate::audit::drift(summary.energy_final, &reports, summary.energy_initial);
+    (summary.damping_loss, summary.pressure_work) = crate::audit::flows(&reports);
     summary.max_penetration = coupler_state.max_penetration;
     summary.collisions = coupler_state.collisions.returned;
     summary.unresolved_crossings = coupler_state.collisions.unresolved;
