@@ -94,6 +94,8 @@ fn the_gas_solvers_kick_is_the_cases_kick() {
     let phase = 0.37;
     let patch = flat_patch(8, 20e-3, 0.0);
     let params = ContactParams {
+        model: coupler::contact::ContactModel::Paper,
+        restitution: 1.0,
         penalty: eps,
         offset: 0.0,
         max_depth: ContactParams::depth_for(vn, m, eps),

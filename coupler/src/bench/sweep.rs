@@ -30,7 +30,7 @@ pub const CASES: &[(&str, &str)] = &[
     ("cylinder-inflation", "closed-end tube under pressure vs thin-shell Δr: mesh resolution"),
     ("penalty-bounce", "particle rebound off a penalty patch, energy error: dt, integrator"),
     ("paper", "the paper scene vs its own finest run (+ energy, mass): dt, integrator, kernel, h mode, viscosity, boundary, exchange mode, resolution"),
-    ("pressure", "the paper scene at 100× its tank pressure (stiff penalty, held, self-contact, swept guard) vs its own finest run: a coupling step that follows the penalty (run.dt_scale) against fixed steps"),
+    ("pressure", "the paper scene at 100× its tank pressure with the default numerics vs its own finest run: coupling steps from 0.125 to 1 µs"),
     ("skip", "saving of each optional stage of the run plan (energy equation, wall layers, structure, boundary, output)"),
     ("overhead", "co-simulation overhead: three processes vs in-process, small (paper) and large (20³ tank) run"),
     ("dead-peer", "three-process paper run: seconds from a participant's death (SIGKILL of fluid-proc, of struct-proc) or stop (SIGSTOP of fluid-proc, found by a 1 s step deadline) to the coupler's exit, which must report it and leave nothing in /dev/shm"),
@@ -389,29 +389,17 @@ fn paper(quick: bool) -> Vec<Config> {
     v
 }
 
-/// The paper scene at 100× its tank pressure with the settings of the stress axis
-/// `pressure-ratio-folded`: the coupling step following the penalty's predicted step
-/// (`run.dt_scale`, ω Δt = s) and fixed steps, each against the first run (s = 0.125, quick
-/// 0.25) by the final mean pressure; the energy drift is in the row too.
+/// The paper scene at 100× its tank pressure with the default numerics, at coupling steps
+/// halving from 1 µs (the derived penalty follows each step), each against the first (the
+/// finest) by the final mean pressure; the energy drift is in the row too.
 fn pressure(quick: bool) -> Vec<Config> {
     let t_end = if quick { 0.1e-3 } else { 3e-3 };
-    let base = crate::stress::folded_overrides(100.0);
+    let base = [format!("gas.pressure={:e}", 1e7)];
     let base_refs: Vec<&str> = base.iter().map(|o| o.as_str()).collect();
-    let scaled = |label: &str, scale: f64| {
-        let mut ov = base.clone();
-        ov.push(format!("run.dt_scale={scale:e}"));
-        ov.push(format!("run.end_time={t_end:e}"));
-        let refs: Vec<&str> = ov.iter().map(|o| o.as_str()).collect();
-        // dt and steps 0: the scene's, as the control resolves them.
-        let mut c = Config::scene("pressure", label, "paper", &refs);
-        c.resolution = 6;
-        scene_labels(&mut c, "paper");
-        c
-    };
-    let fixed = |dt: f64| {
+    let run = |label: &str, dt: f64| {
         scene_cfg(
             "pressure",
-            "pressure 100× fixed dt",
+            label,
             "paper",
             &base_refs,
             dt,
@@ -419,21 +407,24 @@ fn pressure(quick: bool) -> Vec<Config> {
             "in-process",
         )
     };
-    if quick {
-        return vec![
-            scaled("pressure 100× reference (dt_scale 0.25)", 0.25),
-            scaled("pressure 100× dt_scale", 0.5),
-            fixed(1e-6),
-        ];
-    }
-    let mut v = vec![scaled("pressure 100× reference (dt_scale 0.125)", 0.125)];
-    for s in [0.25, 0.5, 1.0] {
-        v.push(scaled("pressure 100× dt_scale", s));
-    }
-    for dt in [0.25e-6, 0.5e-6, 1e-6] {
-        v.push(fixed(dt));
-    }
-    v
+    let dts: &[f64] = if quick {
+        &[0.5e-6, 1e-6]
+    } else {
+        &[0.125e-6, 0.25e-6, 0.5e-6, 1e-6]
+    };
+    dts.iter()
+        .enumerate()
+        .map(|(k, &dt)| {
+            run(
+                if k == 0 {
+                    "pressure 100× reference (finest dt)"
+                } else {
+                    "pressure 100× dt"
+                },
+                dt,
+            )
+        })
+        .collect()
 }
 
 /// Pairs of runs of the paper scene that differ in one optional stage; the first is the

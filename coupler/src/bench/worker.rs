@@ -332,10 +332,12 @@ pub fn scene_with(base: &str, overrides: &[String]) -> Result<(Scene, String), S
 /// A coupled run of a scene; error: free expansion against p0 V0/V1 (late mean), otherwise
 /// filled in by the parent (against the sweep's finest run).
 fn scene_run(c: &Config) -> Result<Outcome, String> {
-    let (mut scene, src) = scene_with(&c.scene, &c.overrides)?;
+    // The step as a key of the scene, so that the numerics derived from it follow.
+    let mut overrides = c.overrides.clone();
     if c.dt > 0.0 {
-        scene.run.dt = c.dt;
+        overrides.push(format!("run.dt={:e}", c.dt));
     }
+    let (scene, src) = scene_with(&c.scene, &overrides)?;
     let out = PathBuf::from(&c.out_dir);
     let mut opts = RunOptions::new(out.clone());
     opts.steps = (c.steps > 0).then_some(c.steps);

@@ -20,23 +20,19 @@ use std::time::Duration;
 
 /// The axes, in the order they run: (name, what is varied).
 pub const AXES: &[(&str, &str)] = &[
-    ("pressure-ratio", "paper scene, tank pressure 100 kPa × r into the evacuated tube (penalty fixed at 7000 N/m: a penetration budget that stiffens it with the particle mass was measured to fail earlier, see the prediction note)"),
-    ("pressure-ratio-folded", "as pressure-ratio, with the penalty stiffened with the particle mass (contact.penetration_budget = 5 mm), crossed particles held (contact.hold_crossed), film self-contact (film.self_contact = 1.5e-3 m) and the swept guard (contact.swept_guard)"),
-    ("pressure-ratio-controlled", "as pressure-ratio-folded, with the coupling step following the penalty's predicted stable step (run.dt_scale = 0.5: ω Δt = 0.5 against the lightest film node) over the same 3 ms (run.end_time)"),
-    ("tube-gas", "paper scene with gas in the tube: tank 100 kPa, tube 100 kPa / r at the tank's temperature (tube.gas_pressure, sph.formulation = multiphase with sph.volume_cap = 1.75: particles on one lattice, the tube's about r times lighter; contact.hold_crossed = true and contact.swept_guard = true, as in the shipped tube-gas scene); r = ∞ is the evacuated tube, the paper's scene"),
+    ("pressure-ratio", "paper scene, tank pressure 100 kPa × r into the evacuated tube, the default numerics (the penalty derived with the particle mass)"),
+    ("tube-gas", "paper scene with gas in the tube: tank 100 kPa, tube 100 kPa / r at the tank's temperature (tube.gas_pressure, sph.formulation = multiphase with sph.volume_cap = 1.75: particles on one lattice, the tube's about r times lighter, as in the shipped tube-gas scene); r = ∞ is the evacuated tube, the paper's scene"),
     ("dt-coupled", "paper scene, coupling dt (both participants sub-cycle; the penalty impulse F(t_n)·dt is given at the start of the step)"),
     ("dt-fluid-cfl", "rest tank alone, dt as a multiple k of the fluid's predicted CFL step (courant 0.3), no sub-cycling"),
     ("dt-membrane", "paper scene, membrane sub-step as a multiple (structure option safety=) of its predicted stable step"),
     ("dt-penalty", "particle bounce off a fixed patch with the penalty force applied as an impulse each step (as the coupler does), dt as a multiple of 2√(m/ε)"),
-    ("penalty", "paper scene, penalty constant ε over four decades at dt = 1 µs"),
+    ("penalty", "paper scene with the penalty band of half a spacing (contact.offset = dx/2), penalty constant ε over four decades at dt = 1 µs"),
     ("jitter", "rest tank, lattice jittered by ±a·dx per axis"),
     ("clump", "rest tank, lattice pairs pulled together by a·dx"),
     ("jitter-wendland", "as jitter, Wendland C2 at h = 2 dx (its transverse lattice mode is neutral)"),
     ("clump-wendland", "as clump, Wendland C2 at h = 2 dx"),
     ("long-run", "closed tank at rest (tube.enabled=false), three processes, number of steps"),
     ("film-thickness", "paper scene, film thickness 50 µm × f"),
-    ("film-thickness-held", "as film-thickness, with particles that crossed a triangle held by its penalty (contact.hold_crossed = true)"),
-    ("film-thickness-folded", "as film-thickness-held, with film self-contact (film.self_contact = 1.5e-3 m: the film's folds are kept that far apart) and the swept guard (contact.swept_guard = true), as in the shipped thin-film scene"),
     ("film-young", "paper scene, Young's modulus 3 GPa × f"),
 ];
 
@@ -121,10 +117,6 @@ fn penalty_critical(m: f64, eps: f64) -> f64 {
     2.0 * (m / eps).sqrt()
 }
 
-/// Penetration budget [m] tried on the pressure-ratio axis (half the paper's tube radius); the
-/// axis does not use it (measured: stable only to r = 2.28 with it, 17.3 without).
-pub const PRESSURE_AXIS_BUDGET: f64 = 5e-3;
-
 /// The penalty oscillator of a paper-scene run with `overrides`: (particle mass, lightest free
 /// film node, reduced mass μ, ε in force, ω Δt = Δt √(ε/μ)), the worst case of a contact at a
 /// node (a contact inside a face sees a heavier target, [`crate::contact::penalty_step::target_mass`]).
@@ -147,19 +139,6 @@ pub fn penalty_oscillator(overrides: &[String], dt: Option<f64>) -> Option<[f64;
     let eps = scene.contact.penalty;
     let dt = dt.unwrap_or(scene.run.dt);
     Some([m_p, m_node, mu, eps, dt * (eps / mu).sqrt()])
-}
-
-/// The paper scene at `r` × its tank pressure with the settings that hold heavy particles and
-/// the folds they make (axis `pressure-ratio-folded`): the penalty to a penetration budget,
-/// crossed particles held, film self-contact, the swept guard.
-pub fn folded_overrides(r: f64) -> Vec<String> {
-    vec![
-        format!("gas.pressure={:e}", 1e5 * r),
-        format!("contact.penetration_budget={PRESSURE_AXIS_BUDGET:e}"),
-        "contact.hold_crossed=true".into(),
-        "film.self_contact=1.5e-3".into(),
-        "contact.swept_guard=true".into(),
-    ]
 }
 
 struct AxisPlan {
@@ -222,46 +201,11 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
             bisect: if quick { 0 } else { 2 },
             past_failure: false,
             make: Box::new(move |r| {
-                // The paper's fixed ε: raising it with the particle mass (contact.
-                // penetration_budget) makes the film fail earlier (prediction note).
                 paper(
                     "pressure-ratio",
                     steps,
                     vec![format!("gas.pressure={:e}", 1e5 * r)],
                 )
-            }),
-        },
-        "pressure-ratio-folded" => AxisPlan {
-            unit: "× 100 kPa",
-            direction: "up",
-            values: if quick {
-                vec![1.0, 10.0]
-            } else {
-                vec![1.0, 3.0, 10.0, 17.3, 30.0, 50.0, 100.0]
-            },
-            bisect: if quick { 0 } else { 2 },
-            past_failure: false,
-            make: Box::new(move |r| paper("pressure-ratio-folded", steps, folded_overrides(r))),
-        },
-        "pressure-ratio-controlled" => AxisPlan {
-            unit: "× 100 kPa",
-            direction: "up",
-            values: if quick {
-                vec![1.0, 100.0]
-            } else {
-                vec![1.0, 10.0, 34.0, 100.0, 300.0, 1000.0, 3000.0]
-            },
-            bisect: if quick { 0 } else { 2 },
-            past_failure: false,
-            make: Box::new(move |r| {
-                // steps 0: the scene's, ⌈end_time/dt⌉ for the step the control picks.
-                let mut o = folded_overrides(r);
-                o.push("run.dt_scale=0.5".into());
-                o.push(format!(
-                    "run.end_time={:e}",
-                    if quick { 1e-4 } else { 3e-3 }
-                ));
-                paper("pressure-ratio-controlled", 0, o)
             }),
         },
         "tube-gas" => AxisPlan {
@@ -282,8 +226,6 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                         format!("tube.gas_pressure={:e}", 1e5 / r),
                         "sph.formulation=\"multiphase\"".into(),
                         format!("sph.volume_cap={}", fluid::setup::TUBE_GAS_VOLUME_CAP),
-                        "contact.hold_crossed=true".into(),
-                        "contact.swept_guard=true".into(),
                     ],
                 )
             }),
@@ -373,7 +315,14 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
             bisect: if quick { 0 } else { 2 },
             past_failure: true,
             make: Box::new(move |eps| {
-                paper("penalty", steps, vec![format!("contact.penalty={eps:e}")])
+                paper(
+                    "penalty",
+                    steps,
+                    vec![
+                        format!("contact.penalty={eps:e}"),
+                        format!("contact.offset={:e}", 0.5 * 27.008e-3 / 6.0),
+                    ],
+                )
             }),
         },
         "jitter" | "jitter-wendland" => AxisPlan {
@@ -441,30 +390,6 @@ fn plan(axis: &str, quick: bool) -> AxisPlan {
                 vec![1.0, 0.3, 0.1, 0.03, 0.01, 0.003]
             },
             &[],
-        ),
-        "film-thickness-held" => film_thickness(
-            axis,
-            steps,
-            if quick {
-                vec![1.0, 0.1]
-            } else {
-                vec![1.0, 0.3, 0.15, 0.1, 0.03, 0.01]
-            },
-            &["contact.hold_crossed=true"],
-        ),
-        "film-thickness-folded" => film_thickness(
-            axis,
-            steps,
-            if quick {
-                vec![1.0, 0.1]
-            } else {
-                vec![1.0, 0.3, 0.15, 0.1, 0.06, 0.04, 0.02]
-            },
-            &[
-                "contact.hold_crossed=true",
-                "film.self_contact=1.5e-3",
-                "contact.swept_guard=true",
-            ],
         ),
         "film-young" => AxisPlan {
             unit: "× 3 GPa",
@@ -860,26 +785,14 @@ fn predicted(axis: &str, trials: &[Trial]) -> (Option<f64>, String) {
         }
         "pressure-ratio" => (
             None,
-            format!(
-                "no closed-form limit. c0 does not depend on p; the particle mass (∝ p) lengthens the penalty period and deepens the penetration (details: max_penetration, ≈ tube radius at the limit). Bounding the penetration by stiffening ε with the mass (contact.penetration_budget = {PRESSURE_AXIS_BUDGET} m) was measured to make it worse alone (stable only to r = 2.28): particles as heavy as the film's nodes, stopped hard, fold the slack end cap; with crossed particles held and film self-contact as well (axis pressure-ratio-folded) it holds to 34, and with the step following the penalty (pressure-ratio-controlled) further. With the fixed ε the failure at 22.8 is a heavy particle sunk millimetres into the side wall's soft penalty, not the penalty step (details: omega_dt_penalty, reduced_mass)"
-            ),
-        ),
-        "pressure-ratio-folded" => (
-            None,
-            format!(
-                "no closed-form limit. The budget stops a particle arriving at the escape speed v_max within δ = {PRESSURE_AXIS_BUDGET} m whatever its mass; against the film the oscillator's mass is the reduced mass of particle and node, so ω Δt = (v_max Δt/δ) √(m/μ) grows with the particle mass and passes 1 at ≈ 31× at dt = 1 µs (details: omega_dt_penalty; the drift follows it, details: energy_drift; axis pressure-ratio-controlled lets the step follow it); the heavy particles it stops hard fold the end cap, whose folds the self-contact keeps open, and particles seen crossing are held"
-            ),
-        ),
-        "pressure-ratio-controlled" => (
-            None,
-            "no closed-form limit: the step keeps ω Δt = 0.5 of the penalty oscillator at every pressure (details: omega_dt_penalty), so a failure is not the coupling step. Against loads ∝ p the film's self-contact (stiffness fixed by the film's node masses and sub-step) and the film itself are what give way; the steps grow as √p (details: steps)".into(),
+            "no closed-form limit. c0 does not depend on p; the particle mass (∝ p) sets the derived penalty (the same ω Δt at every pressure) and the collision response keeps every particle inside whatever its speed; against loads ∝ p the film's self-contact and the film itself are what give way (details: omega_dt_penalty, reduced_mass)".into(),
         ),
         "tube-gas" => (
             None,
             "no closed-form limit; the evacuated tube (r = ∞) is the paper's scene and runs. With fixed h the front of the tank's gas expands into the light gas ahead of it far past what its kernel resolves (≈ 500 lattice volumes measured at 1000:1); sph.volume_cap bounds the volume it counts with (uncapped the scene stopped from 31.6:1). Higher ratios make the tube's gas lighter and, behind the jet's shock, hotter: its sound speed sets the fluid's sub-steps (details: fluid_substeps_max against max_substeps)".into(),
         ),
         "long-run" => (None, "a conservative scheme has none; measured drift in details (energy_drift, mass_error)".into()),
-        "film-thickness" | "film-thickness-held" | "film-thickness-folded" => {
+        "film-thickness" => {
             // The node mass ∝ thickness: the penalty oscillator reaches ω Δt = 1 when
             // μ = ε Δt², i.e. at m_node = μ m_p/(m_p − μ).
             let note = match (
