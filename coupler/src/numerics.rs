@@ -119,8 +119,12 @@ pub fn self_contact_gap(clearance: f64) -> f64 {
 }
 
 /// Fills every numerical key `given` does not hold with its derived value; returns the
-/// derivations in the order they were made (later rules use earlier results).
-pub fn resolve(scene: &mut Scene, given: &dyn Given) -> Result<Vec<Derivation>, String> {
+/// derivations in the order they were made (later rules use earlier results). An error names
+/// the key (`section.key`, empty for the scene as a whole) and why.
+pub fn resolve(
+    scene: &mut Scene,
+    given: &dyn Given,
+) -> Result<Vec<Derivation>, (&'static str, String)> {
     let mut out = Vec::new();
     let d = scene.derived();
     let tube = scene.tube.enabled;
@@ -186,9 +190,12 @@ pub fn resolve(scene: &mut Scene, given: &dyn Given) -> Result<Vec<Derivation>, 
     if let Some(t) = scene.run.end_time {
         let n = crate::scene::steps_to_reach(t, scene.run.dt);
         if n > 1e9 {
-            return Err(format!(
-                "run.end_time {t} s needs {n:.3e} steps of {:.3e} s; allowed at most 1e9 steps",
-                scene.run.dt
+            return Err((
+                "run.end_time",
+                format!(
+                    "value {t} s needs {n:.3e} steps of {:.3e} s; allowed at most 1e9 steps",
+                    scene.run.dt
+                ),
             ));
         }
         scene.run.steps = n as u64;
@@ -201,7 +208,13 @@ pub fn resolve(scene: &mut Scene, given: &dyn Given) -> Result<Vec<Derivation>, 
     if !tube {
         return Ok(out);
     }
-    let mesh = crate::build::tube_mesh(scene)?;
+    let mesh = crate::build::tube_mesh(scene).map_err(|e| match &scene.tube.mesh_file {
+        Some(_) => (
+            "tube.mesh_file",
+            e.strip_prefix("tube.mesh_file ").unwrap_or(&e).to_string(),
+        ),
+        None => ("", e),
+    })?;
     if !given.has("contact", "penalty") {
         let f = &scene.film;
         let mu = penalty_step::mesh_reduced_mass(&mesh, f.thickness, f.density, d.particle_mass);

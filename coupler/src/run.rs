@@ -190,6 +190,20 @@ pub fn run(
         ..Default::default()
     };
     let mut session = Session::default();
+    // A structure solver named on the command line takes its own options: the built-in film's
+    // derived self-contact gap is not passed to it.
+    let external;
+    let scene = if opts.structure_command.is_some()
+        && scene.derivations.iter().any(|d| d.key == "film.self_contact")
+    {
+        let mut s = scene.clone();
+        s.film.self_contact = 0.0;
+        s.derivations.retain(|d| d.key != "film.self_contact");
+        external = s;
+        &external
+    } else {
+        scene
+    };
     let result = run_inner(
         scene,
         scene_source,
@@ -307,13 +321,14 @@ pub fn tube_gas_plan(scene: &Scene, built: &Built) -> Vec<String> {
         ));
     }
     let pressure_ratio = scene.gas.pressure / scene.tube.gas_pressure;
-    if scene.sph.formulation == "multiphase" && pressure_ratio > 25.0 {
-        if scene.sph.volume_cap == f64::INFINITY {
-            lines.push(format!(
-                "WARNING: tank : tube pressure {pressure_ratio:.0}:1 with the multiphase sums uncapped: the paper's scene stops from about 30:1 (the jet's front outruns its kernel); set sph.volume_cap = {} as the tube-gas scene does",
-                fluid::setup::TUBE_GAS_VOLUME_CAP
-            ));
-        }
+    if scene.sph.formulation == "multiphase"
+        && pressure_ratio > 25.0
+        && scene.sph.volume_cap == f64::INFINITY
+    {
+        lines.push(format!(
+            "note: tank : tube pressure {pressure_ratio:.0}:1 with the multiphase sums uncapped: the jet's front runs far past what its fixed-h kernel resolves and a light particle there counts with its whole, growing volume; sph.volume_cap = {} (the tube-gas scene's) bounds that",
+            fluid::setup::TUBE_GAS_VOLUME_CAP
+        ));
     }
     lines
 }

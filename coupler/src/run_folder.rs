@@ -17,6 +17,11 @@ pub fn resolved(scene: &Scene, steps: u64, structure_command: Option<&str>) -> S
     if s.structure.command.is_none() || structure_command.is_some() {
         s.structure.command = structure_command.map(str::to_string);
     }
+    if s.structure.command.is_some() {
+        // An external solver takes its own options; the gap derived for the built-in film
+        // is not its key.
+        s.film.self_contact = 0.0;
+    }
     s
 }
 
@@ -67,6 +72,12 @@ mod tests {
             let text = scene_toml(&scene).unwrap();
             let again =
                 Scene::parse(&text, "scene.toml").unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));
+            // Every key is explicit in the file: nothing is derived when it is read back.
+            assert!(again.derivations.is_empty(), "{name}");
+            let scene = Scene {
+                derivations: Vec::new(),
+                ..scene
+            };
             assert_eq!(again, scene, "{name}:\n{text}");
         }
     }
@@ -90,6 +101,7 @@ mod tests {
                     end_time: None,
                     ..scene.run.clone()
                 },
+                derivations: Vec::new(),
                 ..scene
             }
         );

@@ -385,11 +385,14 @@ impl Scene {
         // The keys the file gives: a table parse of the same source (it parsed above).
         let given: toml::Table = toml::from_str(source).unwrap_or_default();
         scene.derivations =
-            crate::numerics::resolve(&mut scene, &given).map_err(|message| SceneError {
-                file: file.to_string(),
-                line: None,
-                key: String::new(),
-                message,
+            crate::numerics::resolve(&mut scene, &given).map_err(|(key, message)| {
+                let (section, name) = key.split_once('.').unwrap_or(("", key));
+                SceneError {
+                    file: file.to_string(),
+                    line: line_of_key(source, section, name),
+                    key: key.to_string(),
+                    message,
+                }
             })?;
         // The derived values are checked as given ones are.
         scene.validate(source, file)?;

@@ -78,7 +78,11 @@ fn a_particle_that_jumps_through_the_membrane_is_returned() {
         "mirrored ≈ 6 mm inside: {:?}",
         x[2]
     );
-    assert!(v[2][1] < -6900.0, "{:?}", v[2]);
+    // Elastic on a fixed film: the speed is kept; reflected about the facet it entered (an
+    // icosphere's facet is tilted from the axis: the tangential part stays).
+    let speed = (v[2][0].powi(2) + v[2][1].powi(2) + v[2][2].powi(2)).sqrt();
+    assert!((speed - 7000.0).abs() < 1e-9 * 7000.0, "{:?}", v[2]);
+    assert!(v[2][1] < -0.9 * 7000.0, "{:?}", v[2]);
     assert_eq!(x[1], [0.0, 0.0, 9.8e-3], "inside: untouched");
     let d = GasDomain::new(Aabb::EMPTY, &m.triangles, &[]).unwrap();
     assert_eq!(d.count_outside(&m.positions, &x).unwrap(), 0);

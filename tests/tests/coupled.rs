@@ -264,10 +264,10 @@ fn a_run_writes_every_promised_output() {
     }
 }
 
-/// A penalty a thousand times too soft (7 N/m) lets gas through the film: after 150 steps
-/// (measured: 12 particles outside, status ok, before any leaves the fluid's bounding box)
-/// the total mass is unchanged, as it always is (particle masses are constant), but the gas
-/// mass inside the closed domain is smaller by the leaked particles' mass.
+/// The paper's contact model (`contact.model = "paper"`: its signed penalty, no collision
+/// response) with a penalty a thousand times too soft (7 N/m) lets gas through the film: after
+/// 150 steps the total mass is unchanged, as it always is (particle masses are constant), but
+/// the gas mass inside the closed domain is smaller by the leaked particles' mass.
 #[test]
 fn gas_that_leaves_the_domain_is_missing_from_its_mass() {
     let _w = Watchdog::new(
@@ -275,8 +275,8 @@ fn gas_that_leaves_the_domain_is_missing_from_its_mass() {
         Duration::from_secs(120),
     );
     let d = scratch_dir("soft-penalty");
-    let soft = with_lines(&paper_scene(), &[("penalty", "penalty = 7.0")]);
-    let (out, s) = run_variant(&d, "soft", &soft, "150", &["--in-process"]);
+    let soft = "name = \"soft\"\n[contact]\nmodel = \"paper\"\npenalty = 7.0\noffset = 0.0\n";
+    let (out, s) = run_variant(&d, "soft", soft, "150", &["--in-process"]);
     assert!(out.status.success(), "{s}");
     assert_eq!(s["status"], "ok", "{s}");
     let leaked = s["leaked_particles"].as_u64().unwrap();
@@ -295,9 +295,9 @@ fn gas_that_leaves_the_domain_is_missing_from_its_mass() {
 }
 
 /// The tube at a thousandth of the tank's pressure (the shipped `tube-gas` scene at 100 Pa):
-/// the tank's gas runs ahead into the light gas far past what its fixed-h kernel resolves. With
-/// the multiphase volume cap the run is sound; without it (`sph.volume_cap = inf`) the guard
-/// stops it (measured: step 208, the fluid's stable step down to 1/29 of the coupling step).
+/// the tank's gas runs ahead into the light gas far past what its fixed-h kernel resolves; the
+/// multiphase volume cap bounds the volume a light particle counts with, and the run is sound
+/// and the same bits as processes and in-process. Uncapped, the plan notes it.
 #[test]
 fn a_thousandfold_lighter_tube_gas_runs_with_the_volume_cap() {
     let _w = Watchdog::new(
@@ -315,40 +315,30 @@ fn a_thousandfold_lighter_tube_gas_runs_with_the_volume_cap() {
     let plan = a["plan"].to_string();
     assert!(plan.contains("multiphase volume cap"), "{plan}");
     assert!(plan.contains("0 start above it"), "{plan}");
+    assert!(a["energy_drift"].as_f64().unwrap().abs() < 1e-2, "{a}");
     let (_, c) = run_variant(&d, "capped-in-process", &capped, "300", &["--in-process"]);
     assert!(a["state_hash"].is_string(), "{a}");
     assert_eq!(a["state_hash"], c["state_hash"], "the two modes differ");
     let without = with_lines(&capped, &[("volume_cap", "volume_cap = inf")]);
-    let (_, b) = run_variant(&d, "uncapped", &without, "300", &[]);
-    assert_eq!(b["status"], "unstable", "{b}");
-    let uncapped = b["plan"].to_string();
-    assert!(!uncapped.contains("multiphase volume cap"), "{uncapped}");
-    // The plans say what was measured: uncapped it warns, capped it notes the film's limit.
-    assert!(
-        uncapped.contains("WARNING: tank : tube pressure 1000:1")
-            && uncapped.contains("volume_cap = 1.75"),
-        "{uncapped}"
-    );
-    assert!(!plan.contains("note: tank : tube pressure"), "{plan}");
-    let unheld = with_lines(&capped, &[("hold_crossed", "hold_crossed = false")]);
-    let unheld_file = d.join("unheld.toml");
-    std::fs::write(&unheld_file, &unheld).unwrap();
-    let out = run_coupler(&["run", "--check", unheld_file.to_str().unwrap()]);
+    let file = d.join("uncapped.toml");
+    std::fs::write(&file, &without).unwrap();
+    let out = run_coupler(&["run", "--check", file.to_str().unwrap()]);
     let check = String::from_utf8_lossy(&out.stdout);
     assert!(
-        check.contains("note: tank : tube pressure 1000:1 without contact.hold_crossed"),
+        check.contains("note: tank : tube pressure 1000:1 with the multiphase sums uncapped")
+            && !check.contains("multiphase volume cap"),
         "{check}"
     );
 }
 
 /// Gas in the tube at a tenth of the tank's pressure (`tube.gas_pressure`): with the
 /// multiphase formulation the run is sound and the same bits as processes and in-process;
-/// with the paper's standard formulation the plan warns and the guard stops the run with a
-/// named particle and quantity, summary.json written.
+/// the paper's standard formulation (its densities of light particles beside heavy ones too
+/// large, held by the continuity floor) runs too, and the plan notes what it weighs wrong.
 #[test]
-fn gas_in_the_tube_needs_the_multiphase_formulation() {
+fn gas_in_the_tube_runs_with_either_formulation() {
     let _w = Watchdog::new(
-        "gas_in_the_tube_needs_the_multiphase_formulation",
+        "gas_in_the_tube_runs_with_either_formulation",
         Duration::from_secs(180),
     );
     let d = scratch_dir("tube-gas");
@@ -394,45 +384,41 @@ fn gas_in_the_tube_needs_the_multiphase_formulation() {
     }
 
     let (_, s) = run("standard", &with("formulation = \"standard\""), &[]);
-    assert_eq!(s["status"], "unstable", "{s}");
-    let m = s["message"].as_str().unwrap();
-    assert!(
-        m.contains("particle") && (m.contains("density") || m.contains("energy")),
-        "{m}"
-    );
+    assert_eq!(s["status"], "ok", "{s}");
+    assert_eq!(s["leaked_particles"], 0);
+    assert!(s["energy_drift"].as_f64().unwrap().abs() < 1e-2, "{s}");
     assert!(
         s["plan"]
             .to_string()
-            .contains("WARNING: sph.formulation = \\\"standard\\\""),
+            .contains("note: sph.formulation = \\\"standard\\\" weighs neighbours by mass"),
         "{}",
         s["plan"]
     );
 }
 
-/// A 15 µm film (the paper's is 50 µm): its folds defeat the closest-feature sign and a
-/// particle leaves through the film (step 580 measured); with `contact.hold_crossed = true` the
-/// particles the crossing guard saw pass a triangle are held, none crosses, and the run goes on.
+/// A 15 µm film (the shipped `thin-film` scene): the jet folds and crumples it, and the
+/// collision response keeps every particle inside (no particle ends a step behind the film, none
+/// unresolved), the energy accounted. The paper's contact model (its signed penalty alone) on
+/// the same film loses a particle through a fold.
 #[test]
-fn a_thin_film_holds_its_gas_with_crossed_particles_held() {
-    let _w = Watchdog::new(
-        "a_thin_film_holds_its_gas_with_crossed_particles_held",
-        Duration::from_secs(180),
-    );
+fn a_thin_film_holds_its_gas() {
+    let _w = Watchdog::new("a_thin_film_holds_its_gas", Duration::from_secs(180));
     let d = scratch_dir("thin-film");
-    let paper = paper_scene();
-    let with = |hold: bool| {
-        let held = format!("hold_crossed = {hold}");
-        with_lines(
-            &paper,
-            &[
-                ("thickness", "thickness = 15.0e-6"),
-                ("hold_crossed", &held),
-            ],
-        )
-    };
+    let thin = shipped_scene("thin-film");
     let run = |name: &str, text: &str| run_variant(&d, name, text, "800", &["--in-process"]);
-    let (out, plain) = run("plain", &with(false));
-    assert!(!out.status.success());
+    let held = run_sound(&d, "held", &thin, "800", &["--in-process"]);
+    assert_eq!(held["steps"], 800);
+    assert!(held["collisions"].as_u64().unwrap() > 0, "{held}");
+    assert_eq!(held["unresolved_crossings"], 0, "{held}");
+    assert!(
+        held["energy_drift"].as_f64().unwrap().abs() < 1e-2,
+        "{held}"
+    );
+    let paper_contact = format!(
+        "{thin}\n[contact]\nmodel = \"paper\"\npenalty = 7000.0\noffset = 0.0\n"
+    );
+    let (out, plain) = run("paper-contact", &paper_contact);
+    assert!(!out.status.success(), "{plain}");
     assert_eq!(plain["status"], "unstable", "{plain}");
     assert!(
         plain["message"]
@@ -441,28 +427,12 @@ fn a_thin_film_holds_its_gas_with_crossed_particles_held() {
             .contains("left the domain"),
         "{plain}"
     );
-    let (out, held) = run("held", &with(true));
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert_eq!(held["status"], "ok", "{held}");
-    assert_eq!(held["steps"], 800);
-    assert_eq!(held["leaked_particles"], 0);
-    assert_eq!(held["crossed_particles"], 0);
-    assert!(
-        held["energy_drift"].as_f64().unwrap().abs() < 1e-2,
-        "{held}"
-    );
-    assert!(held["plan"].to_string().contains("hold_crossed = true"));
 }
 
-/// Film self-contact (`film.self_contact`): the thin-film scene at 5 µm (crossed particles held,
-/// swept guard) without it loses a particle at step 387 where its end cap crumples (the path
-/// guard: step 393); with the film's folds kept 1.5 mm
-/// apart it runs, the contact at work (summary and history say how much), and gives the same
-/// bits as three processes and in-process (the structure's new diagnostics cross the wire).
+/// Film self-contact (`film.self_contact`, derived from the mesh: half the film's clearance at
+/// rest): the thin-film scene at 5 µm crumples at its end cap, the contact keeps its folds
+/// apart (summary and history say how much), and the run gives the same bits as three
+/// processes and in-process (the structure's diagnostics cross the wire).
 #[test]
 fn a_five_micron_film_runs_with_its_folds_kept_apart() {
     let _w = Watchdog::new(
@@ -474,26 +444,22 @@ fn a_five_micron_film_runs_with_its_folds_kept_apart() {
         &shipped_scene("thin-film"),
         &[("thickness", "thickness = 5.0e-6")],
     );
-    assert!(thin.contains("\nhold_crossed = true "), "{thin}");
-    let plain = with_lines(&thin, &[("self_contact", "self_contact = 0.0")]);
-    let (out, plain) = run_variant(&d, "plain", &plain, "800", &["--in-process"]);
-    assert!(!out.status.success());
-    assert_eq!(plain["status"], "unstable", "{plain}");
-    assert!(
-        plain["message"]
-            .as_str()
-            .unwrap()
-            .contains("left the domain"),
-        "{plain}"
-    );
-    assert_eq!(plain["self_contacts_max"], 0, "{plain}");
-    let folded = with_lines(&thin, &[("self_contact", "self_contact = 1.5e-3")]);
-    let a = run_sound(&d, "folded", &folded, "800", &[]);
+    assert!(thin.contains("\nthickness = 5.0e-6\n"), "{thin}");
+    let a = run_sound(&d, "folded", &thin, "800", &[]);
+    let plan = a["plan"].to_string();
+    assert!(plan.contains("film.self_contact"), "{plan}");
+    let gap = a["plan"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|l| l.as_str())
+        .find_map(|l| l.split("film.self_contact = ").nth(1))
+        .and_then(|v| v.split(' ').next())
+        .and_then(|v| v.parse::<f64>().ok())
+        .unwrap_or_else(|| panic!("no derived gap in {plan}"));
     assert!(a["self_contacts_max"].as_u64().unwrap() > 0, "{a}");
     let closest = a["self_contact_closest"].as_f64().unwrap();
-    assert!(closest > 0.0 && closest < 1.5e-3, "{a}");
-    let plan = a["plan"].to_string();
-    assert!(plan.contains("film self-contact: gap 1.5e-3 m"), "{plan}");
+    assert!(closest > 0.0 && closest < gap, "{a}");
     let history = std::fs::read_to_string(d.join("folded").join("history.csv")).unwrap();
     let header: Vec<&str> = history.lines().next().unwrap().split(',').collect();
     let k = header.iter().position(|c| *c == "self_contacts").unwrap();
@@ -503,54 +469,30 @@ fn a_five_micron_film_runs_with_its_folds_kept_apart() {
         .map(|l| l.split(',').nth(k).unwrap().parse::<f64>().unwrap())
         .fold(0.0, f64::max);
     assert!(most > 0.0 && most <= a["self_contacts_max"].as_f64().unwrap());
-    let (_, b) = run_variant(&d, "folded-in-process", &folded, "800", &["--in-process"]);
+    let (_, b) = run_variant(&d, "folded-in-process", &thin, "800", &["--in-process"]);
     assert!(a["state_hash"].is_string(), "{a}");
     assert_eq!(a["state_hash"], b["state_hash"], "the two modes differ");
     assert_eq!(a["self_contacts_max"], b["self_contacts_max"]);
 }
 
-/// 300 times the paper's tank pressure (penalty to a penetration budget, crossed particles held,
-/// film self-contact, swept guard): the fixed 1 µs step blows up (ω Δt ≈ 3 of the penalty
-/// against the lightest film node), the step that follows the penalty (`run.dt_scale = 0.5`)
-/// runs the same 0.25 ms (`run.end_time`) sound.
+/// 300 times the paper's tank pressure, only the physical input changed: the penalty derived
+/// from the particle mass (300 times the paper's) keeps ω Δt where it is, and the run of
+/// 0.25 ms is sound at the paper's step; the plan gives the derivations.
 #[test]
-fn a_step_following_the_penalty_runs_a_pressure_the_fixed_step_blows_up_at() {
+fn three_hundred_times_the_pressure_runs_with_the_derived_numerics() {
     let _w = Watchdog::new(
-        "a_step_following_the_penalty_runs_a_pressure_the_fixed_step_blows_up_at",
+        "three_hundred_times_the_pressure_runs_with_the_derived_numerics",
         Duration::from_secs(180),
     );
-    let d = scratch_dir("dt-scale");
-    let controlled = with_lines(
-        &shipped_scene("paper"),
-        &[
-            ("steps", "end_time = 2.5e-4"),
-            ("# dt_scale", "dt_scale = 0.5"),
-            ("pressure", "pressure = 3.0e7"),
-            ("# penetration_budget", "penetration_budget = 5.0e-3"),
-            ("hold_crossed", "hold_crossed = true"),
-            ("self_contact", "self_contact = 1.5e-3"),
-            ("swept_guard", "swept_guard = true"),
-        ],
-    );
-    assert!(controlled.contains("\ndt_scale = 0.5\n"), "{controlled}");
-    let fixed = with_lines(&controlled, &[("dt_scale", "")]);
-    let (out, f) = run_variant(&d, "fixed", &fixed, "", &["--in-process"]);
-    assert!(!out.status.success());
-    assert_eq!(f["status"], "unstable", "{f}");
-    assert!(
-        f["message"].as_str().unwrap().contains("total energy grew"),
-        "{f}"
-    );
-    assert_eq!(f["dt"], 1e-6);
-    let a = run_sound(&d, "controlled", &controlled, "", &[]);
-    let dt = a["dt"].as_f64().unwrap();
-    assert!(dt > 1e-7 && dt < 3e-7, "{a}");
-    assert_eq!(a["steps"].as_f64().unwrap(), (2.5e-4 / dt).ceil(), "{a}");
+    let d = scratch_dir("high-pressure");
+    let text = "name = \"p300\"\n[run]\nend_time = 2.5e-4\n[gas]\npressure = 3.0e7\n";
+    let a = run_sound(&d, "p300", text, "", &["--in-process"]);
+    assert_eq!(a["dt"], 1e-6, "{a}");
+    assert_eq!(a["steps"], 250, "{a}");
+    assert_eq!(a["unresolved_crossings"], 0, "{a}");
+    assert!(a["energy_drift"].as_f64().unwrap().abs() < 1e-2, "{a}");
     let plan = a["plan"].to_string();
-    assert!(
-        plan.contains("= run.dt_scale 0.5 × the penalty's stable step"),
-        "{plan}"
-    );
-    assert!(plan.contains("(ω dt = 0.50;"), "{plan}");
-    assert!(plan.contains("time: run.end_time 2.5e-4 s in"), "{plan}");
+    for key in ["contact.penalty", "run.dt", "tube.segments_around", "film.self_contact"] {
+        assert!(plan.contains(key), "{key} not derived in the plan: {plan}");
+    }
 }

@@ -325,12 +325,12 @@ fn resume_without_a_valid_checkpoint_is_a_clear_error() {
     );
 }
 
-/// With `contact.hold_crossed` the contact search remembers which particles are behind the
-/// film; that memory is in the checkpoint. A 15 µm film holds a particle at steps 492–495
-/// (measured): checkpointed at step 493 and resumed, the run ends bit for bit where the
-/// uninterrupted one does (without the guard in the checkpoint it diverges from step 494).
+/// The collision response remembers where every particle was at the end of the previous step
+/// (its test is continuous in time over the step); that memory is in the checkpoint. A 15 µm
+/// film, checkpointed at step 493 while particles collide with it, and resumed: the run ends
+/// bit for bit where the uninterrupted one does.
 #[test]
-fn a_resumed_run_keeps_the_particles_it_held() {
+fn a_resumed_run_keeps_the_collision_response_state() {
     let _dog = Watchdog::new("resume-held", Duration::from_secs(150));
     let s = Scratch::new("resume-held");
     let (status, paper, stderr) = CouplerProc::run(&["scene", "paper"], &s.dir, "scene", LIMIT);
@@ -339,7 +339,6 @@ fn a_resumed_run_keeps_the_particles_it_held() {
         &paper,
         &[
             ("thickness", "thickness = 15.0e-6"),
-            ("hold_crossed", "hold_crossed = true"),
             ("history_every", "history_every = 1"),
         ],
     );
@@ -370,21 +369,23 @@ fn a_resumed_run_keeps_the_particles_it_held() {
     let lines = history_lines(Path::new(a));
     let col = lines[0]
         .split(',')
-        .position(|c| c == "held_crossed")
-        .expect("history.csv has held_crossed");
-    let held: f64 = lines
+        .position(|c| c == "collisions")
+        .expect("history.csv has collisions");
+    let around: f64 = lines
         .iter()
-        .skip(1)
+        .skip(480)
+        .take(30)
         .filter_map(|l| l.split(',').nth(col)?.parse::<f64>().ok())
         .sum();
-    assert!(held > 0.0, "no particle was held in the run");
+    assert!(around > 0.0, "no collision near the checkpoint");
     let (sa, sb) = (read_summary(Path::new(a)), read_summary(Path::new(b)));
-    assert_eq!(sa["crossed_particles"], sb["crossed_particles"]);
+    assert_eq!(sa["collisions"], sb["collisions"]);
+    assert_eq!(sb["unresolved_crossings"], 0);
 }
 
-/// A run whose step follows the penalty (`run.dt_scale`, `run.end_time`: the shipped
-/// `high-pressure` scene) resumes to the same bits: the checkpoint's copy of the scene gives
-/// the same step and steps.
+/// A helium tank: its escape speed makes the derived coupling step shorter than 1 µs, and the
+/// run resumes to the same bits (the checkpoint's copy of the scene gives the same step and
+/// the same derived penalty).
 #[test]
 fn a_resumed_run_keeps_the_step_its_scene_resolved() {
     let _dog = Watchdog::new("resume-dt-scale", Duration::from_secs(120));
@@ -392,13 +393,24 @@ fn a_resumed_run_keeps_the_step_its_scene_resolved() {
     let (a, b) = (s.path("A"), s.path("B"));
     let (a, b) = (a.to_str().unwrap(), b.to_str().unwrap());
     let mode = ["--in-process"];
-    run_scene(&s, "high-pressure", a, "300", &mode, "A");
-    run_scene(&s, "high-pressure", b, "200", &mode, "B");
+    let scene = s.path("helium.toml");
+    std::fs::write(
+        &scene,
+        "name = \"helium\"\n[gas]\nkappa = 1.667\ngas_constant = 2077.0\n",
+    )
+    .unwrap();
+    let scene = scene.to_str().unwrap();
+    run_scene(&s, scene, a, "300", &mode, "A");
+    run_scene(&s, scene, b, "200", &mode, "B");
     run_ok(&["resume", b, "--steps", "300"], &s, "resume");
     assert_same_run(Path::new(a), Path::new(b));
     let dt = read_summary(Path::new(b))["dt"].as_f64().unwrap();
+    // 0.5 × min(dx, radius) / (2 c₀/(κ − 1)) for helium at 293.15 K in the paper's tank.
+    let c0 = (1.667f64 * 2077.0 * 293.15).sqrt();
+    let dx = (19.7e-6f64).cbrt() / 6.0;
+    let expected = 0.5 * dx / (2.0 * c0 / 0.667);
     assert!(
-        dt > 2.9e-7 && dt < 2.91e-7,
-        "the step dt_scale resolved: {dt}"
+        (dt - expected).abs() < 1e-12 * expected,
+        "the derived step {dt} ≠ {expected}"
     );
 }

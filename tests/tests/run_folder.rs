@@ -22,11 +22,12 @@ fn run_ok(args: &[&str], s: &Scratch, tag: &str) {
 fn a_run_is_reproduced_from_its_folder() {
     let _dog = Watchdog::new("run-folder", Duration::from_secs(120));
     let s = Scratch::new("run-folder");
-    // A scene that resolves values (dt from dt_scale, steps from end_time), run with --steps.
+    // A scene that resolves values (dt, penalty, mesh and gap derived, steps from end_time),
+    // run with --steps.
     let scene = s.path("resolving.toml");
     std::fs::write(
         &scene,
-        "name = \"resolving\"\n[run]\ndt = 1.0e-6\ndt_scale = 0.5\nend_time = 1.0e-3\nhistory_every = 7\n",
+        "name = \"resolving\"\n[run]\nend_time = 1.0e-3\nhistory_every = 7\n[gas]\nkappa = 1.667\ngas_constant = 2077.0\n",
     )
     .unwrap();
     let (a, b) = (s.path("A"), s.path("B"));
@@ -53,6 +54,8 @@ fn a_run_is_reproduced_from_its_folder() {
         "[sph]",
         "[contact]",
         "penalty = ",
+        "self_contact = ",
+        "segments_around = ",
     ] {
         assert!(text.contains(key), "scene.toml lacks {key:?}:\n{text}");
     }
