@@ -13,18 +13,25 @@
 //! | `run.dt` | [`DT_MAX`], or less where a particle at the escape speed v_max = 2c₀/(κ−1) would travel more than [`TRAVEL_PER_STEP`] × min(dx, tube radius) per step |
 //! | `run.steps` | the steps that reach [`END_TIME`] |
 //! | `contact.penalty` | ε = μ (Ω/Δt)²/3, Ω = [`PENALTY_OMEGA_DT`], μ the reduced mass of a particle and the lightest film node (the band's stiffness peaks at 3ε) |
-//! | `contact.offset` | the band δ = min([`BAND_PER_SPACING`] dx, [`BAND_PER_RADIUS`] × radius) |
+//! | `contact.offset` | 0: no penalty band, the collision response alone |
 //! | `film.self_contact` | [`GAP_PER_CLEARANCE`] × the film's clearance at rest (the nearest node to a triangle not its own) |
 //!
 //! Why these: the collision response (`contact::collide`) keeps every particle on the gas side
-//! whatever its speed, and its elastic impulse conserves energy exactly, so the penalty band
-//! only smooths the resting load on the film and is chosen for the accuracy of the kick–drift
-//! oscillator: an impact through the band gains energy on average, ≈ 6·10⁻⁶ of the particle's
-//! kinetic energy at Ω = ω Δt = 0.1, 1–5·10⁻⁴ at 0.3, up to 1.4·10⁻² at 0.6 (over entry phases,
-//! 100 to 3000 m/s), and a light film in contact with the gas meets the band thousands of times
-//! a millisecond. Its band is the half spacing a particle's volume reaches, as the tank's first
-//! wall layer lies half a spacing behind the wall (capped at a quarter of a narrow tube's
-//! radius). The step bound keeps a particle's travel per step well inside the
+//! whatever its speed, and accounts every joule: its impulse conserves momentum, and the
+//! kinetic energy it takes from the normal motion (restitution `contact.restitution`, default
+//! 0: a parcel of gas does not bounce off a wall, its velocity normal to the film becomes the
+//! film's) is the particle's heat. The gas presses on the film through those impulses alone,
+//! so no penalty band is needed (`contact.offset` = 0); a band δ > 0 given in the scene adds a
+//! smooth penalty on the gas side, whose stiffness `contact.penalty` is derived for the accuracy
+//! of the kick–drift oscillator: an impact through the band gains energy on average,
+//! ≈ 6·10⁻⁶ of the particle's kinetic energy at Ω = ω Δt = 0.1, 1–5·10⁻⁴ at 0.3, up to
+//! 1.4·10⁻² at 0.6 (over entry phases, 100 to 3000 m/s). The defaults were chosen over six
+//! scenes spanning the family of `docs/physics.md` (the paper's scene; 5 bar; a 15 µm film; a
+//! 4 mm tube; a 100 ml tank; helium), 10 ms each: with the band of half a spacing and elastic
+//! impacts the helium tank drifts +3.3 % and the Joule expansion keeps 2.7 % of its energy as
+//! particle motion (its pressure that much low); with no band and elastic impacts the gas keeps
+//! its motion as well; with no band and parcels that stop at the film all six finish within
+//! 8·10⁻⁴ of their energy. The step bound keeps a particle's travel per step well inside the
 //! spacing and the tube, so that one response per step suffices almost always; the paper's
 //! 1 µs is the largest step (its scene travels 0.38 dx per step at the escape speed).
 
@@ -39,9 +46,6 @@ pub const END_TIME: f64 = 1.0e-2;
 pub const TRAVEL_PER_STEP: f64 = 0.5;
 /// ω Δt of the penalty oscillator (particle against the lightest film node).
 pub const PENALTY_OMEGA_DT: f64 = 0.1;
-/// The penalty band in particle spacings, and at most this fraction of the tube's radius.
-pub const BAND_PER_SPACING: f64 = 0.5;
-pub const BAND_PER_RADIUS: f64 = 0.25;
 /// Mesh edge around the tube in particle spacings (the paper's tube: 3.1 mm for 4.5 mm).
 pub const EDGE_PER_SPACING: f64 = 0.7;
 /// Ring spacing along the tube in edge lengths (near-equilateral staggered rings).
@@ -106,11 +110,6 @@ pub fn coupling_dt(dx: f64, radius: f64, v_max: f64) -> f64 {
 /// is 3ε (`contact::search`, the band contact), so ε = μ (Ω/Δt)²/3 gives ω Δt = Ω there.
 pub fn penalty(mu: f64, dt: f64) -> f64 {
     mu * (PENALTY_OMEGA_DT / dt).powi(2) / 3.0
-}
-
-/// Penalty band for particle spacing `dx` and tube radius `radius`.
-pub fn band(dx: f64, radius: f64) -> f64 {
-    (BAND_PER_SPACING * dx).min(BAND_PER_RADIUS * radius)
 }
 
 /// Self-contact gap of a film whose clearance at rest is `clearance`.
@@ -190,13 +189,24 @@ pub fn resolve(
     if let Some(t) = scene.run.end_time {
         let n = crate::scene::steps_to_reach(t, scene.run.dt);
         if n > 1e9 {
-            return Err((
-                "run.end_time",
-                format!(
-                    "value {t} s needs {n:.3e} steps of {:.3e} s; allowed at most 1e9 steps",
-                    scene.run.dt
-                ),
-            ));
+            // The key the file gives is the one to change.
+            return Err(if given.has("run", "end_time") {
+                (
+                    "run.end_time",
+                    format!(
+                        "value {t} s needs {n:.3e} steps of {:.3e} s; allowed at most 1e9 steps",
+                        scene.run.dt
+                    ),
+                )
+            } else {
+                (
+                    "run.dt",
+                    format!(
+                        "value {:e} s needs {n:.3e} steps to reach the default end time {t} s; allowed at most 1e9 steps (or give run.steps)",
+                        scene.run.dt
+                    ),
+                )
+            });
         }
         scene.run.steps = n as u64;
         out.push(Derivation {
@@ -231,15 +241,11 @@ pub fn resolve(
     }
     if !given.has("contact", "offset") && scene.contact.model == crate::scene::ContactModelKey::Band
     {
-        let delta = band(d.dx, r);
-        scene.contact.offset = delta;
+        scene.contact.offset = 0.0;
         out.push(Derivation {
             key: "contact.offset",
-            value: format!("{delta:.4e} m"),
-            reason: format!(
-                "the penalty band: min({BAND_PER_SPACING} × the spacing {:.3e} m, {BAND_PER_RADIUS} × the radius {r} m)",
-                d.dx
-            ),
+            value: "0 m".into(),
+            reason: "no penalty band: the collision response alone keeps the gas on its side and carries its load to the film".into(),
         });
     }
     let deformable = scene.structure.command.is_none() && scene.structure_model() != "rigid";
@@ -310,9 +316,26 @@ mod tests {
     }
 
     #[test]
-    fn the_band_is_half_a_spacing_at_most_a_quarter_radius() {
-        assert_eq!(band(4.5e-3, 10e-3), 0.5 * 4.5e-3);
-        assert_eq!(band(4.5e-3, 3e-3), 0.25 * 3e-3);
+    fn the_self_contact_gap_is_half_the_clearance() {
         assert_eq!(self_contact_gap(2e-3), GAP_PER_CLEARANCE * 2e-3);
+    }
+
+    /// A scene of physical inputs only gets no band and the collision response with parcels
+    /// that stop at the film; a band the scene gives stands.
+    #[test]
+    fn no_band_unless_the_scene_gives_one() {
+        let s = crate::scene::Scene::parse("name = \"x\"\n", "x.toml").unwrap();
+        assert_eq!(s.contact.offset, 0.0);
+        assert_eq!(s.contact.restitution, 0.0);
+        let d = s
+            .derivations
+            .iter()
+            .find(|d| d.key == "contact.offset")
+            .unwrap();
+        assert!(d.reason.contains("collision response"), "{d:?}");
+        let s = crate::scene::Scene::parse("name = \"x\"\n[contact]\noffset = 1e-3\n", "x.toml")
+            .unwrap();
+        assert_eq!(s.contact.offset, 1e-3);
+        assert!(s.derivations.iter().all(|d| d.key != "contact.offset"));
     }
 }

@@ -194,7 +194,10 @@ pub fn run(
     // derived self-contact gap is not passed to it.
     let external;
     let scene = if opts.structure_command.is_some()
-        && scene.derivations.iter().any(|d| d.key == "film.self_contact")
+        && scene
+            .derivations
+            .iter()
+            .any(|d| d.key == "film.self_contact")
     {
         let mut s = scene.clone();
         s.film.self_contact = 0.0;
@@ -513,21 +516,30 @@ fn run_inner(
         let eps = scene.contact.penalty;
         let mu = penalty_mu.unwrap_or(m);
         summary.stable_dt_penalty = penalty_step::stable_dt(mu, eps);
-        plan.push(format!(
+        // The penalty acts with the paper's model, or in a band the scene gives.
+        let penalty_acts = !respond || scene.contact.offset > 0.0;
+        if penalty_acts {
+            plan.push(format!(
             "contact: penalty ε = {eps} N/m against reduced mass μ = {mu:.3e} kg (particle {m:.3e} kg, lightest film node): stable coupling dt √(μ/ε) = {:.3e} s vs dt {dt:.3e} s (ω dt = {:.2}; one-sided contact: ≤ 1 keeps an impact within 1.5 % of elastic, beyond √2 it gains without bound)",
             summary.stable_dt_penalty,
             dt * (eps / mu).sqrt()
         ));
-        if dt * (eps / mu).sqrt() > penalty_step::OMEGA_DT {
-            plan.push(format!(
-                "contact: WARNING dt {dt:.3e} s exceeds the penalty's stable step {:.3e} s: rebounds will gain energy (lower run.dt or contact.penalty, or set run.dt_scale = 0.5 for a step that follows it)",
+            if dt * (eps / mu).sqrt() > penalty_step::OMEGA_DT {
+                plan.push(format!(
+                "contact: WARNING dt {dt:.3e} s exceeds the penalty's stable step {:.3e} s: rebounds will gain energy (lower run.dt or contact.penalty)",
                 summary.stable_dt_penalty
             ));
+            }
         }
         plan.push(if respond {
             format!(
-                "contact: band model: the penalty acts within {:.3e} m of the film on its gas side; every particle whose path over a step enters the film's back (a test continuous in time against the moving film) is returned to the gas side by an elastic impulse, its reaction on the film nodes",
-                scene.contact.offset
+                "contact: every particle whose path over a step enters the film's back (a test continuous in time against the moving film) is returned to the gas side by an impulse of restitution {} (the kinetic energy it takes becomes the particle's heat), its reaction on the film nodes; {}",
+                scene.contact.restitution,
+                if scene.contact.offset > 0.0 {
+                    format!("a penalty band acts within {:.3e} m of the film on its gas side", scene.contact.offset)
+                } else {
+                    "no penalty band".to_string()
+                }
             )
         } else {
             "contact: the paper's signed penalty below the film, no collision response (particles that go through the film are counted as unresolved crossings)".to_string()

@@ -274,13 +274,13 @@ pub struct ContactSection {
     /// Penalty constant ε [N/m]. Derived where not given (`numerics::penalty`): ω Δt = 0.3 for
     /// the reduced mass of a particle and the lightest film node.
     pub penalty: f64,
-    /// Band contact: the band δ [m] on the gas side in which the penalty acts, derived where not
-    /// given (`numerics::band`: half a particle spacing, at most a quarter of the tube's
-    /// radius). Paper contact: the surface offset (a particle radius, the paper's 0).
+    /// Band contact: the band δ [m] on the gas side in which the penalty acts (0 where not
+    /// given: the collision response alone). Paper contact: the surface offset (a particle
+    /// radius, the paper's 0).
     pub offset: f64,
-    /// Band contact: restitution of the collision response, 0 to 1. 1 (default): elastic, as
-    /// the tank's wall guard is; below 1 the kinetic energy the impact takes turns into the
-    /// particle's heat (0: its velocity normal to the film becomes the film's).
+    /// Band contact: restitution of the collision response, 0 to 1. 0 (default): a parcel of gas
+    /// does not bounce, its velocity normal to the film becomes the film's; the kinetic energy
+    /// the impact takes turns into the particle's heat (momentum and energy exact). 1: elastic.
     pub restitution: f64,
     /// Only particles inside the membrane's box (grown by 2h) are reported by the fluid and
     /// searched; `false` sends and searches every particle (to measure what the box saves).
@@ -293,7 +293,7 @@ impl Default for ContactSection {
             model: ContactModelKey::Band,
             penalty: 7000.0,
             offset: 0.0,
-            restitution: 1.0,
+            restitution: 0.0,
             restrict_to_membrane_box: true,
         }
     }

@@ -414,9 +414,8 @@ fn a_thin_film_holds_its_gas() {
         held["energy_drift"].as_f64().unwrap().abs() < 1e-2,
         "{held}"
     );
-    let paper_contact = format!(
-        "{thin}\n[contact]\nmodel = \"paper\"\npenalty = 7000.0\noffset = 0.0\n"
-    );
+    let paper_contact =
+        format!("{thin}\n[contact]\nmodel = \"paper\"\npenalty = 7000.0\noffset = 0.0\n");
     let (out, plain) = run("paper-contact", &paper_contact);
     assert!(!out.status.success(), "{plain}");
     assert_eq!(plain["status"], "unstable", "{plain}");
@@ -492,7 +491,12 @@ fn three_hundred_times_the_pressure_runs_with_the_derived_numerics() {
     assert_eq!(a["unresolved_crossings"], 0, "{a}");
     assert!(a["energy_drift"].as_f64().unwrap().abs() < 1e-2, "{a}");
     let plan = a["plan"].to_string();
-    for key in ["contact.penalty", "run.dt", "tube.segments_around", "film.self_contact"] {
+    for key in [
+        "contact.penalty",
+        "run.dt",
+        "tube.segments_around",
+        "film.self_contact",
+    ] {
         assert!(plan.contains(key), "{key} not derived in the plan: {plan}");
     }
 }

@@ -25,17 +25,20 @@
 //!   d behind it ends d in front, at least a separation σ), or, where it ends in front of that
 //!   plane beside t (and at the last pass), put σ in front of the crossing point carried to
 //!   t_{n+1} with the triangle;
-//! - *velocity*: an elastic impulse J n̂ along t's unit normal n̂ (t_{n+1}) between the particle
+//! - *velocity*: an impulse J n̂ along t's unit normal n̂ (t_{n+1}) between the particle
 //!   (mass m_p) and the contact point, whose velocity is u = Σ λ_k v_k and whose inverse mass
 //!   is Σ λ_k²/m_k (m_k the film's lumped node masses, fixed nodes infinite): with the normal
-//!   relative velocity w = (v_p − u)·n̂ < 0,
+//!   relative velocity w = (v_p − u)·n̂ < 0 and the restitution r,
 //!
 //!   ```text
-//!   J = −2 w / (1/m_p + Σ λ_k²/m_k),   v_p ← v_p + J n̂/m_p,   v_k ← v_k − λ_k J n̂/m_k,
+//!   J = −(1 + r) w / (1/m_p + Σ λ_k²/m_k),   v_p ← v_p + J n̂/m_p,   v_k ← v_k − λ_k J n̂/m_k,
 //!   ```
 //!
-//!   which conserves momentum exactly and kinetic energy exactly (the normal relative velocity
-//!   is reversed; w ≥ 0, already separating, gets no impulse). The node impulses reach the
+//!   which conserves momentum exactly; the normal relative velocity becomes −r w, and the
+//!   kinetic energy the impact takes, ½ (1 − r²) w² / (1/m_p + Σ λ_k²/m_k), is given to the
+//!   particle as heat, so that the total energy is exact too (w ≥ 0, already separating, gets
+//!   no impulse). r = 0 (the default): a parcel of gas does not bounce off a wall; r = 1:
+//!   elastic. The node impulses reach the
 //!   structure as forces −λ_k J n̂/Δt of the next step (applied as one impulse at its start), the
 //!   particle's state as a set position and velocity.
 //!
@@ -388,11 +391,12 @@ impl Collider {
             }
             passes += 1;
             out.stats.impacts += 1;
-            // Position: mirrored across the plane with the restitution (r d in front of it, at
-            // least σ); or, ending in front of the plane beside the triangle, σ in front of the
-            // crossing point.
+            // Position: mirrored across the plane (d in front of it, at least σ), whatever the
+            // restitution: a parcel that stops at the film would sit on it, and the next fold to
+            // close would find it there; or, ending in front of the plane beside the triangle,
+            // σ in front of the crossing point.
             *p1 = if depth > 0.0 {
-                axpy(*p1, depth + (r * depth).max(film.separation), nh)
+                axpy(*p1, depth + depth.max(film.separation), nh)
             } else {
                 axpy(point_at(x, bary), film.separation, nh)
             };
