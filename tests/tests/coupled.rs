@@ -398,14 +398,13 @@ fn gas_in_the_tube_runs_with_either_formulation() {
 
 /// A 15 µm film (the shipped `thin-film` scene): the jet folds and crumples it, and the
 /// collision response keeps every particle inside (no particle ends a step behind the film, none
-/// unresolved), the energy accounted. The paper's contact model (its signed penalty alone) on
-/// the same film loses a particle through a fold.
+/// unresolved), the energy accounted (`coupler/tests/collision.rs` shows a particle crossing a
+/// folded film without the response).
 #[test]
 fn a_thin_film_holds_its_gas() {
     let _w = Watchdog::new("a_thin_film_holds_its_gas", Duration::from_secs(180));
     let d = scratch_dir("thin-film");
     let thin = shipped_scene("thin-film");
-    let run = |name: &str, text: &str| run_variant(&d, name, text, "800", &["--in-process"]);
     let held = run_sound(&d, "held", &thin, "800", &["--in-process"]);
     assert_eq!(held["steps"], 800);
     assert!(held["collisions"].as_u64().unwrap() > 0, "{held}");
@@ -413,18 +412,6 @@ fn a_thin_film_holds_its_gas() {
     assert!(
         held["energy_drift"].as_f64().unwrap().abs() < 1e-2,
         "{held}"
-    );
-    let paper_contact =
-        format!("{thin}\n[contact]\nmodel = \"paper\"\npenalty = 7000.0\noffset = 0.0\n");
-    let (out, plain) = run("paper-contact", &paper_contact);
-    assert!(!out.status.success(), "{plain}");
-    assert_eq!(plain["status"], "unstable", "{plain}");
-    assert!(
-        plain["message"]
-            .as_str()
-            .unwrap()
-            .contains("left the domain"),
-        "{plain}"
     );
 }
 

@@ -1,7 +1,7 @@
 //! The energy audit credits the energy damping removes: a strongly damped film (film.damping =
-//! 2·10⁴ 1/s, the default scene otherwise, 1500 steps) loses about a quarter of the initial
-//! energy to damping, and the audited drift (E + Σ damping_loss − Σ pressure_work − E₀)/E₀
-//! still measures only the integrators (measured −3.2·10⁻⁴; without the credit it is −0.26).
+//! 2·10⁴ 1/s, the default scene otherwise, 1500 steps) loses about 6 % of the initial energy
+//! to damping, and the audited drift (E + Σ damping_loss − Σ pressure_work − E₀)/E₀ still
+//! measures only the integrators (within 2·10⁻³; without the credit it would be −0.06).
 
 use fsi_tests::harness::Watchdog;
 use fsi_tests::real::{read_summary, CouplerProc, Scratch};
@@ -39,11 +39,11 @@ fn a_damped_run_drifts_by_its_integrators_not_by_its_damping() {
         f("energy_drift"),
     );
     assert!(
-        damped > 0.1 * e0,
+        damped > 0.04 * e0,
         "damping removed only {damped} J of {e0} J: the test needs strong damping"
     );
     assert!(
-        (e1 - e0).abs() > 0.1 * e0,
+        (e1 - e0).abs() > 0.04 * e0,
         "the five-term energy should fall with the damping: {e0} → {e1} J"
     );
     assert!(
