@@ -1,4 +1,4 @@
-//! Contact search time per step (SPEC §4): 10⁵ particles against a 10⁴-node closed tube, and
+//! Contact search time per step (docs/physics.md, "Contact"): 10⁵ particles against a 10⁴-node closed tube, and
 //! 10³ particles near a 10⁵-node tube. Each iteration is one step: the element grid is rebuilt
 //! from the node positions and every reported particle is resolved; particles alternate
 //! between two positions 0.3 mm apart (≈ 300 m/s at dt = 1 µs), so the reach bound sees a

@@ -244,7 +244,7 @@ pub fn build(scene: &Scene) -> Result<Built, String> {
 /// - adiabatic: both gases change reversibly until their pressures are equal,
 ///   p0 (v0/v0')^κ = p1 (v1/v1')^κ = p with v0' + v1' = v0 + v1, so
 ///   p = ((p0^(1/κ) v0 + p1^(1/κ) v1)/(v0 + v1))^κ;
-/// - isothermal (the equilibrium of a free expansion, SPEC §5): p = (p0 v0 + p1 v1)/(v0 + v1).
+/// - isothermal (the equilibrium of a free expansion, docs/physics.md, "The reference scene"): p = (p0 v0 + p1 v1)/(v0 + v1).
 ///
 /// An evacuated tube (p1 = 0) gives p0 (v0/(v0 + v1))^κ and p0 v0/(v0 + v1).
 pub fn estimates(p0: f64, v0: f64, p1: f64, v1: f64, kappa: f64) -> (f64, f64) {

@@ -1,4 +1,4 @@
-//! `summary.json`: written at the end of every run, also a failed one (CONTRACT.md).
+//! `summary.json`: written at the end of every run, also a failed one (docs/outputs.md).
 
 use serde::Serialize;
 

@@ -1,4 +1,4 @@
-//! `coupler verify`: every verification case of SPEC §6 against its exact answer.
+//! `coupler verify`: every verification case of docs/verification.md against its exact answer.
 
 use crate::run::{self, InProcessLauncher, Mode, RunOptions};
 use crate::scene::Scene;

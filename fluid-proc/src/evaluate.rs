@@ -1,4 +1,4 @@
-//! One evaluation of the SPH equations at a stage (SPEC §1): neighbour search, wall
+//! One evaluation of the SPH equations at a stage (docs/physics.md, "Gas"): neighbour search, wall
 //! extrapolation, images, density pass, force pass.
 //!
 //! Density (summation, fixed h):  ρ_i = Σ_j m_j W_ij(h)
@@ -7,8 +7,8 @@
 //!   Ω_i = 1 + h_i/(d ρ_i) Σ_j m_j ∂W_ij(h_i)/∂h_i.
 //! Continuity: dρ_i/dt = Σ_j m_j v_ij·∇_i W_ij.
 //! Momentum: dv_i/dt = −Σ_j m_j [P_i ∇_iW_ij(h_i) + P_j ∇_iW_ij(h_j) + Π_ij ∇̄W_ij],
-//!   P = p/(Ω ρ²) (Ω = 1, fixed h: the SPEC form with one kernel).
-//! Energy: fixed h   de_i/dt = ½ Σ_j m_j (P_i + P_j + Π_ij) v_ij·∇_iW_ij  (SPEC form),
+//!   P = p/(Ω ρ²) (Ω = 1, fixed h: the form of docs/physics.md with one kernel).
+//! Energy: fixed h   de_i/dt = ½ Σ_j m_j (P_i + P_j + Π_ij) v_ij·∇_iW_ij  (docs/physics.md),
 //!         variable  de_i/dt = Σ_j m_j [P_i v_ij·∇_iW_ij(h_i) + ½ Π_ij v_ij·∇̄W_ij],
 //!   plus Price (2008) conductivity Σ_j m_j α_u v_u (e_i − e_j)/ρ̄ ∇̄W·r̂, v_u = √(|p_i−p_j|/ρ̄).
 //! Monaghan viscosity: for v_ij·r_ij < 0, μ = h̄ v_ij·r_ij/(r² + 0.01h̄²),

@@ -1,4 +1,4 @@
-//! Initial particle lattices and the fixed wall particles of a rectangular tank (SPEC §2, §5).
+//! Initial particle lattices and the fixed wall particles of a rectangular tank (docs/physics.md, "Tank walls", "The reference scene").
 
 /// Cell centres of an `n[0] × n[1] × n[2]` cubic lattice of spacing `dx` whose first cell
 /// starts at `min`: x = min + (i + ½) dx, x fastest, then y, then z.

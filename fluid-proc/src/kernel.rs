@@ -3,7 +3,7 @@
 //! Both kernels are written as W = σ_d / h^d · f(q), q = r/h, so that
 //! ∇_i W = (σ_d / h^{d+2}) f'(q)/q · r_ij  and  ∂W/∂h = −σ_d / h^{d+1} · (d f + q f').
 //! The cubic spline is evaluated branch-free, f = ¼(2−q)₊³ − (1−q)₊³, which equals the
-//! textbook 1 − 1.5q² + 0.75q³ on [0,1) and ¼(2−q)³ on [1,2) (SPEC §1; the paper's missing ¼
+//! textbook 1 − 1.5q² + 0.75q³ on [0,1) and ¼(2−q)³ on [1,2) (docs/physics.md, "Gas"; the paper's missing ¼
 //! is a typo, W must be continuous at q = 1).
 
 use crate::setup::KernelKind;

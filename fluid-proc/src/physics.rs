@@ -1,5 +1,5 @@
 //! The fixed part of a run, derived once from a validated [`FluidSetup`]: kernel, gas, scheme
-//! switches, particle masses, and the wall particles that can matter (SPEC §2).
+//! switches, particle masses, and the wall particles that can matter (docs/physics.md, "Tank walls").
 
 use crate::grid::Grid;
 use crate::kernel::{Kernel, SUPPORT};

@@ -1,5 +1,5 @@
 //! The fluid participant's part of the scene, built by the coupler from the scene file and sent
-//! as bincode bytes. Every physics option of SPEC §1–2 is a field here, so that the `paper`
+//! as bincode bytes. Every physics option of docs/physics.md ("Gas", "Tank walls") is a field here, so that the `paper`
 //! configuration and the improved ones can be compared run against run.
 
 use protocol::geometry::{Aabb, TriMesh};
@@ -77,7 +77,7 @@ pub enum MembraneBoundary {
 /// How the pair sums weigh a neighbour (fixed h, continuity density).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub enum Formulation {
-    /// The paper's (SPEC §1): dρ_i/dt = Σ m_j v_ij·∇W, a_i = −Σ m_j (p_i/ρ_i² + p_j/ρ_j² + Π_ij)∇W,
+    /// The paper's (docs/physics.md, "Gas"): dρ_i/dt = Σ m_j v_ij·∇W, a_i = −Σ m_j (p_i/ρ_i² + p_j/ρ_j² + Π_ij)∇W,
     /// de_i/dt = ½ Σ m_j (p_i/ρ_i² + p_j/ρ_j² + Π_ij) v_ij·∇W. A neighbour counts by its mass, so
     /// a light particle beside heavy ones (gases of very different densities on one lattice)
     /// gets a density and energy rate too large by their mass ratio.
@@ -159,7 +159,7 @@ pub struct ParticleInit {
     pub internal_energy: f64,
 }
 
-/// One fixed wall particle (SPEC §2): it never moves; velocity and pressure are extrapolated.
+/// One fixed wall particle (docs/physics.md, "Tank walls"): it never moves; velocity and pressure are extrapolated.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct WallParticle {
     pub position: [f64; 3],

@@ -2,7 +2,7 @@
 //! wall surface during a sub-step.
 //!
 //! Wall particles act on the gas only through pressure forces, extrapolated from the fluid
-//! (SPEC §2). A single fast particle (e.g. one thrown back from the membrane by the jet) meets a
+//! (docs/physics.md, "Tank walls"). A single fast particle (e.g. one thrown back from the membrane by the jet) meets a
 //! wall whose extrapolated pressure is its own, low one, and the repulsion over the 2h of wall
 //! support is too weak to stop it: it passes through the layers and leaves the domain. The
 //! slip wall is impermeable, so the guard enforces that directly: when a particle ends a

@@ -1,4 +1,4 @@
-//! Slip condition at the fixed wall particles by Shepard extrapolation (SPEC §2).
+//! Slip condition at the fixed wall particles by Shepard extrapolation (docs/physics.md, "Tank walls").
 //!
 //! For every wall particle R that a fluid particle can reach, from its fluid neighbours L
 //! (weights V_L W(r_RL, h_L), V_L = m_L/ρ_L) and, for the outer layers, from the already known

@@ -1,5 +1,5 @@
 //! With no walls and no external force the discrete equations conserve momentum and total
-//! energy exactly (SPEC §1): Σ m_i a_i = 0 and Σ m_i (v_i·a_i + ė_i) = 0 to round-off at every
+//! energy exactly (docs/physics.md, "Gas"): Σ m_i a_i = 0 and Σ m_i (v_i·a_i + ė_i) = 0 to round-off at every
 //! evaluation, for the paper scheme and for the improved one (grad-h, viscosity, conductivity).
 
 mod common;

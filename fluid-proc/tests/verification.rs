@@ -1,4 +1,4 @@
-//! The SPEC §6 cases of the gas solver, each against its exact answer and tolerance: `sod-1d`
+//! The cases of docs/verification.md of the gas solver, each against its exact answer and tolerance: `sod-1d`
 //! (one size), `energy-conservation` at the full size `coupler verify` runs, the others at
 //! their quick sizes (the full ones take minutes; `coupler verify --quick` runs every case
 //! again in `coupler/tests/verify.rs`).

@@ -48,7 +48,7 @@ impl Aabb {
 /// A triangle surface mesh: node positions, triangles (node indices) and fixed nodes.
 ///
 /// Convention: triangles are wound counter-clockwise seen from the gas side, so the normal
-/// `(x2 − x1) × (x3 − x1)` points into the gas (SPEC §4, ζ).
+/// `(x2 − x1) × (x3 − x1)` points into the gas (docs/physics.md, "Contact": ζ).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct TriMesh {
     pub positions: Vec<[f64; 3]>,

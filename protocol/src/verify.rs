@@ -1,4 +1,4 @@
-//! The result of one verification case (SPEC §6), shared by the solver libraries that implement
+//! The result of one verification case (docs/verification.md), shared by the solver libraries that implement
 //! the cases and the coupler that prints them and writes `verify.json`.
 
 use serde::{Deserialize, Serialize};
@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 /// One row of `verify.json`: `passed` is `value <= tolerance`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CaseResult {
-    /// Stable case name (CONTRACT.md), e.g. `"sod-1d"`.
+    /// Stable case name (docs/verification.md), e.g. `"sod-1d"`.
     pub name: String,
     /// What `value` measures, e.g. `"L1 density error (volume-weighted, |x|<0.4)"`.
     pub metric: String,

@@ -1,5 +1,5 @@
 //! `membrane`: the nonlinear membrane finite-element library of the FSI co-simulation
-//! (SPEC §3), and the structure models the `struct-proc` binary offers.
+//! (docs/physics.md, "Membrane"), and the structure models the `struct-proc` binary offers.
 //!
 //! Pipeline of one step, by module:
 //! - [`mesh`]: the membrane geometry (generators, Gmsh/OBJ readers, orientation, volume);
@@ -12,7 +12,7 @@
 //! - [`dynamics`]: explicit central-difference integration with lumped mass, damping, fixed
 //!   nodes and sub-cycling; [`relax`]: dynamic relaxation to static equilibrium;
 //! - [`models`]: the participants (`membrane`, `rigid`, `mass-spring`) the coupler drives;
-//! - [`verification`]: the membrane cases of SPEC §6 against their exact answers.
+//! - [`verification`]: the membrane cases of docs/verification.md against their exact answers.
 //!
 //! No IO except the mesh readers; no IPC (that is `main.rs` and `protocol`).
 

@@ -3,7 +3,7 @@
 //! - The three-process run and the `--in-process` run of the same scene agree bit for bit
 //!   (final state fingerprint, audit figures and every row of history.csv): the strongest test
 //!   that the exchange loses nothing.
-//! - A run leaves every output CONTRACT.md promises, and nothing in shared memory.
+//! - A run leaves every output docs/outputs.md lists, and nothing in shared memory.
 
 use fsi_tests::binaries::{scratch_dir, shm_entries, workspace_binary};
 use fsi_tests::harness::Watchdog;
@@ -213,7 +213,7 @@ fn a_run_writes_every_promised_output() {
         (Some(1), Some(0))
     );
     assert_gas_in_domain(&s);
-    // The closed-form estimates of the scene (SPEC §5): about 40 and 52 kPa.
+    // The closed-form estimates of the scene (docs/physics.md, "The reference scene"): about 40 and 52 kPa.
     let pa = s["p_adiabatic"].as_f64().unwrap();
     let pi = s["p_isothermal"].as_f64().unwrap();
     assert!(

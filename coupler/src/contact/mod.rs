@@ -1,4 +1,4 @@
-//! Contact search and penalty coupling between fluid particles and the membrane mesh (SPEC §4).
+//! Contact search and penalty coupling between fluid particles and the membrane mesh (docs/physics.md, "Contact").
 //!
 //! A fluid particle S (the contactor) must not cross the membrane (the target). The search
 //! ([`search`]) follows the paper's steps with two corrections that make it leak-proof and its

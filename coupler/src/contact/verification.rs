@@ -1,4 +1,4 @@
-//! Verification cases of the penalty contact (SPEC §6, CONTRACT.md `verify.json`):
+//! Verification cases of the penalty contact (docs/verification.md, `verify.json`):
 //! `penalty-bounce` and `closed-mesh-leak`.
 
 use super::collide::Collisions;

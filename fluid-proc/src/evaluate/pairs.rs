@@ -3,7 +3,7 @@
 //! candidates to test and half the kernels and pair terms to compute. Walls and ghosts act on
 //! fluid particles only, so a fluid particle still gathers those itself.
 //!
-//! The pair terms are those of the gather passes (SPEC §1, see the module above), with
+//! The pair terms are those of the gather passes (docs/physics.md, "Gas"; see the module above), with
 //! F = ∂W/∂r / r at the one h and x_ij = x_i − x_j:
 //!   ρ_i += m_j W,  ρ_j += m_i W,  (∇·v) and (∇×v) sums likewise (both keep their sign);
 //!   B = P_i F + P_j F + Π_ij F:  a_i −= m_j B x_ij,  a_j += m_i B x_ij,

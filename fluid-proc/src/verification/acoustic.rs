@@ -1,4 +1,4 @@
-//! Standing acoustic wave (SPEC §6). A closed box of length L has the fundamental c/(2L); the
+//! Standing acoustic wave (docs/verification.md). A closed box of length L has the fundamental c/(2L); the
 //! same mode lives in a periodic box of length 2L: v(x, t) = A c sin(πx/L) cos(ωt), ω = πc/L.
 //! The modal amplitude a(t) = Σ m_i v_i sin(πx_i/L) is tracked; its zero crossings (linearly
 //! interpolated) give the period. Metric: |f − c/(2L)| / (c/(2L)), c = √(γ p/ρ).

@@ -1,4 +1,4 @@
-//! Total-energy conservation of an isolated gas (SPEC §6): a periodic box with a smooth velocity
+//! Total-energy conservation of an isolated gas (docs/verification.md): a periodic box with a smooth velocity
 //! field v = 0.1 c (sin 2πy/L, sin 2πz/L, sin 2πx/L), integrated with RK4 and the improved
 //! scheme (variable h with grad-h, viscosity switch, conductivity: every term is conservative).
 //! Metric: |E(T) − E(0)| / E(0), E = Σ m (e + ½v²).

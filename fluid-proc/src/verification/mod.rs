@@ -1,4 +1,4 @@
-//! Verification cases of SPEC §6 for the gas solver, each against an exact answer, and the
+//! Verification cases of docs/verification.md for the gas solver, each against an exact answer, and the
 //! generic driver [`run_isolated`] that runs a [`FluidSetup`] without coupler forces.
 
 pub mod acoustic;

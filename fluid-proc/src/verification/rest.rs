@@ -1,4 +1,4 @@
-//! Gas at rest in a closed walled box (SPEC §6): it must stay at rest, pressure uniform, number
+//! Gas at rest in a closed walled box (docs/verification.md): it must stay at rest, pressure uniform, number
 //! density steady. Metric: max speed / c after the run; the number-density drift
 //! max_i |n_i(T)/n_i(0) − 1| must stay ≤ 1 %.
 //!

@@ -56,7 +56,7 @@ impl SchemeChoice {
     }
 }
 
-/// The paper's tank at rest (SPEC §5): 6×6×6 particles at dx = 4.501 mm in the 27.01 mm cube,
+/// The paper's tank at rest (docs/physics.md, "The reference scene"): 6×6×6 particles at dx = 4.501 mm in the 27.01 mm cube,
 /// h = 1.2 dx, 3 wall layers, 100 kPa, 293.15 K, air; e0 = p/((κ − 1) ρ0).
 pub fn paper_tank(integrator: Integrator) -> FluidSetup {
     rest_tank(integrator, KernelKind::CubicSpline, 1.2)

@@ -1,4 +1,4 @@
-//! Sod's shock tube (SPEC §6): ρ, v, p = 1, 0, 1 left and 0.125, 0, 0.1 right of x = 0,
+//! Sod's shock tube (docs/verification.md): ρ, v, p = 1, 0, 1 left and 0.125, 0, 0.1 right of x = 0,
 //! γ = 1.4, t = 0.15 on x ∈ [−0.5, 0.5], equal-mass particles (640 + 80 at full size). The ends
 //! are closed by three layers of fixed wall particles carrying the end states (the waves do not
 //! reach them by t = 0.15). Metric: L1 density error, volume-weighted over |x| < 0.4,

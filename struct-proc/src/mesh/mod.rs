@@ -3,7 +3,7 @@
 //!
 //! Every mesh is a [`protocol::geometry::TriMesh`] whose triangles are wound counter-clockwise
 //! seen from the gas side, so that the area vector `(x2 − x1) × (x3 − x1)` points into the gas
-//! (SPEC §4, ζ). A uniform gas pressure therefore pushes each triangle along `−ζ`.
+//! (docs/physics.md, "Contact": ζ). A uniform gas pressure therefore pushes each triangle along `−ζ`.
 
 mod generators;
 mod msh;

@@ -1,4 +1,4 @@
-//! The membrane verification cases of SPEC §6, each against its exact answer.
+//! The membrane verification cases of docs/verification.md, each against its exact answer.
 //!
 //! Every case returns a [`CaseResult`] whose `value` is the measured relative error. `quick`
 //! uses coarser meshes that still meet the tolerance (seconds in release); the full variants
