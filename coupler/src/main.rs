@@ -50,13 +50,16 @@ enum Command {
         #[arg(long, default_value_t = 30.0)]
         step_timeout: f64,
     },
-    /// Print a shipped scene as TOML (the default without NAME).
+    /// Print a shipped scene as TOML (the default without NAME), or the reference of every key.
     Scene {
         /// One of: paper, improved, paper-inviscid, free-expansion, tube-gas, thin-film,
         /// high-pressure.
         name: Option<String>,
+        /// Print the reference of every scene key as Markdown (docs/scene-reference.md).
+        #[arg(long, conflicts_with = "name")]
+        reference: bool,
     },
-    /// Run the verification cases of SPEC §6 and write DIR/verify.json.
+    /// Run the verification cases of docs/verification.md and write DIR/verify.json.
     Verify {
         /// Smaller cases, about a minute in all (same tolerances).
         #[arg(long)]
@@ -179,8 +182,12 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     install_signal_handlers();
     match cli.command {
-        Command::Scene { name } => {
+        Command::Scene { name, reference } => {
             quiet_on_closed_stdout();
+            if reference {
+                print!("{}", coupler::scene_reference::markdown());
+                return ExitCode::SUCCESS;
+            }
             let name = name.unwrap_or_else(|| scene::SHIPPED[0].0.to_string());
             match scene::shipped(&name) {
                 Some(src) => {

@@ -1,6 +1,6 @@
 //! Scene files (TOML): the paper's reference scene and variations of it.
 //!
-//! Every section may be omitted and then takes the paper scene's values (SPEC §5); unknown keys
+//! Every section may be omitted and then takes the paper scene's values (docs/physics.md, "The reference scene"); unknown keys
 //! are errors; every value is range-checked and an error names the file, the line, the key and
 //! the allowed range. The shipped scenes live in `coupler/scenes/` and are embedded in the binary.
 
@@ -341,7 +341,7 @@ pub struct Scene {
     pub derivations: Vec<crate::numerics::Derivation>,
 }
 
-/// Quantities derived from a scene (SPEC §5 "Derived").
+/// Quantities derived from a scene (docs/physics.md, "The reference scene").
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Derived {
     /// Tank edge [m].
