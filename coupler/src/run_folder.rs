@@ -26,8 +26,8 @@ pub fn resolved(scene: &Scene, steps: u64, structure_command: Option<&str>) -> S
 }
 
 /// The TOML text of `scene.toml`: a comment, then every key of the resolved scene. Parsing it
-/// gives `scene` again, value for value (the resolution of `run.dt_scale` and
-/// `contact.penetration_budget` finds the values in force already in place).
+/// gives `scene` again, value for value (every derived key is written, so the derivations of
+/// `numerics::resolve` find the values in force already in place).
 pub fn scene_toml(scene: &Scene) -> Result<String, String> {
     let body = toml::to_string(scene).map_err(|e| format!("cannot write the scene: {e}"))?;
     Ok(format!(

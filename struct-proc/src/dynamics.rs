@@ -152,9 +152,9 @@ impl<M: FilmForces> ExplicitSolver<M> {
 
     /// [`ExplicitSolver::enable_self_contact`] for coupling steps of `dt`: where `dt` is shorter
     /// than the sub-step limit, the sub-step is `dt` and the stiffness follows it (k ∝ 1/h²,
-    /// ω h ≤ ½ still). A coupling step that shrinks as the loads grow (the coupler's
-    /// `run.dt_scale` follows the penalty, Δt ∝ 1/√p) so gives a contact as much stiffer as
-    /// the loads are higher.
+    /// ω h ≤ ½ still). A coupling step that shrinks as the loads grow (the coupler's derived
+    /// `run.dt` follows the gas's escape speed) so gives a contact as much stiffer as the loads
+    /// are higher.
     pub fn enable_self_contact_within(&mut self, gap: f64, dt: f64) -> Result<(), String> {
         let h = (self.safety * self.film.stable_dt()).min(dt);
         self.self_contact = Some(SelfContact::new(

@@ -1,7 +1,7 @@
 //! `coupler resume`: a run continued from its checkpoint ends bit for bit where the
 //! uninterrupted run ends (summary.json state_hash, mass_final, energy_final; history.csv row
 //! for row), through processes and in-process, also after the coupler was killed (-9) at a
-//! random time, and with a step the scene resolved (`run.dt_scale`); resuming a folder without a
+//! random time, and with a step the scene derived (`run.dt`); resuming a folder without a
 //! (valid) checkpoint is a clear error.
 
 use fsi_tests::harness::Watchdog;
