@@ -371,7 +371,7 @@ fn run_inner(
     let steps = opts.steps.unwrap_or(scene.run.steps);
     let dt = scene.run.dt;
     // The penalty oscillator's reduced mass: a particle against the lightest film node (the
-    // prediction `Scene::parse` resolved `run.dt_scale` with).
+    // mass `numerics::resolve` derived the penalty from).
     let penalty_mu = built
         .structure
         .as_ref()
@@ -959,7 +959,7 @@ fn guard(step: u64, reports: &[StateReport], penalty: f64, e0: f64) -> Result<()
         return Err(RunError::Unstable {
             step,
             message: format!(
-                "total energy grew to {:.3}× its initial value (penalty energy {penalty:.3e} J): reduce run.dt or the penalty constant, or set run.dt_scale (a step that follows the penalty)",
+                "total energy grew to {:.3}× its initial value (penalty energy {penalty:.3e} J): reduce run.dt or contact.penalty (the derived penalty follows run.dt)",
                 e / e0
             ),
         });
