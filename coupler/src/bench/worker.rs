@@ -293,9 +293,27 @@ pub fn penalty_bounce(c: &Config) -> Outcome {
     o
 }
 
-/// A shipped scene with `section.key=value` overrides (values in TOML syntax).
+/// A shipped scene with `section.key=value` overrides (values in TOML syntax). `base` "" is no
+/// shipped scene: a scene file holding only the overrides (every key they do not give is the
+/// default scene's, and the numerical keys are derived from the physics they set).
 pub fn scene_with(base: &str, overrides: &[String]) -> Result<(Scene, String), String> {
-    let src = crate::scene::shipped(base).ok_or_else(|| format!("no shipped scene '{base}'"))?;
+    let text = scene_source(base, overrides)?;
+    let file = if base.is_empty() {
+        "scene of overrides".to_string()
+    } else {
+        format!("{base} (bench overrides)")
+    };
+    let scene = Scene::parse(&text, &file).map_err(|e| e.to_string())?;
+    Ok((scene, text))
+}
+
+/// The TOML source of [`scene_with`] (not yet validated).
+pub fn scene_source(base: &str, overrides: &[String]) -> Result<String, String> {
+    let src = if base.is_empty() {
+        ""
+    } else {
+        crate::scene::shipped(base).ok_or_else(|| format!("no shipped scene '{base}'"))?
+    };
     let mut table: toml::Table = toml::from_str(src).map_err(|e| e.to_string())?;
     for o in overrides {
         let (key, value) = o
@@ -323,10 +341,7 @@ pub fn scene_with(base: &str, overrides: &[String]) -> Result<(Scene, String), S
             }
         }
     }
-    let text = toml::to_string(&table).map_err(|e| e.to_string())?;
-    let file = format!("{base} (bench overrides)");
-    let scene = Scene::parse(&text, &file).map_err(|e| e.to_string())?;
-    Ok((scene, text))
+    toml::to_string(&table).map_err(|e| e.to_string())
 }
 
 /// A coupled run of a scene; error: free expansion against p0 V0/V1 (late mean), otherwise
@@ -347,7 +362,14 @@ fn scene_run(c: &Config) -> Result<Outcome, String> {
     } else {
         Mode::InProcess
     };
-    let file = format!("{} (bench)", c.scene);
+    let file = format!(
+        "{} (bench)",
+        if c.scene.is_empty() {
+            &scene.name
+        } else {
+            &c.scene
+        }
+    );
     let s = match opts.mode {
         Mode::InProcess => run::run(&scene, &src, &file, &opts, &mut InProcessLauncher, None),
         Mode::Processes => {

@@ -472,24 +472,7 @@ fn trial(o: &StressOptions, axis: &str, value: f64, k: usize, cfg: Config) -> Tr
     } else {
         o.budget
     };
-    let r = run_child::<_, Outcome>(&o.exe, "bench-worker", &cfg, budget);
-    let out = r.result.unwrap_or_else(|m| {
-        Outcome::failed(if r.timed_out { "timeout" } else { "failed" }, m, "-")
-    });
-    let mut out = out;
-    if r.timed_out {
-        out.status = "timeout".into();
-        out.message = format!(
-            "wall-clock budget of {:.0} s exceeded, stopped ({})",
-            budget.as_secs_f64(),
-            out.message
-        );
-    }
-    if out.status == "failed" && out.message.contains("interrupted by a signal") {
-        // Stopped from outside (the trial's process group was signalled), not by the scheme:
-        // no verdict, as a timeout.
-        out.status = "interrupted".into();
-    }
+    let (out, wall_s, _) = run_worker(&o.exe, &cfg, budget);
     let nan = cfg.kind == "scene" && nan_in_outputs(&dir);
     let leaked = out.get("leaked_particles");
     let mut message = out.message.clone();
@@ -558,10 +541,33 @@ fn trial(o: &StressOptions, axis: &str, value: f64, k: usize, cfg: Config) -> Tr
         stable,
         status: out.status.clone(),
         message,
-        wall_s: r.wall_s,
+        wall_s,
         details,
         nan_in_output: nan,
     }
+}
+
+/// Runs `cfg` in a `bench-worker` child under `budget`: its outcome (status "timeout" past the
+/// budget, "interrupted" when stopped from outside), the child's wall and CPU time [s].
+pub(crate) fn run_worker(exe: &Path, cfg: &Config, budget: Duration) -> (Outcome, f64, f64) {
+    let r = run_child::<_, Outcome>(exe, "bench-worker", cfg, budget);
+    let mut out = r.result.unwrap_or_else(|m| {
+        Outcome::failed(if r.timed_out { "timeout" } else { "failed" }, m, "-")
+    });
+    if r.timed_out {
+        out.status = "timeout".into();
+        out.message = format!(
+            "wall-clock budget of {:.0} s exceeded, stopped ({})",
+            budget.as_secs_f64(),
+            out.message
+        );
+    }
+    if out.status == "failed" && out.message.contains("interrupted by a signal") {
+        // Stopped from outside (the trial's process group was signalled), not by the scheme:
+        // no verdict, as a timeout.
+        out.status = "interrupted".into();
+    }
+    (out, r.wall_s, r.cpu_s)
 }
 
 /// Runs one axis: the geometric sweep, then bisection between the last stable and the first
