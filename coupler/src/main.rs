@@ -82,8 +82,10 @@ enum Command {
     },
     /// Drive scenes toward instability (pressure ratio, dt/CFL, penalty stiffness, lattices,
     /// long runs, films); writes DIR/stress.json with the stable envelope found.
-    #[command(after_help = coupler::stress::help())]
+    #[command(after_help = coupler::stress::help(), args_conflicts_with_subcommands = true)]
     Stress {
+        #[command(subcommand)]
+        family: Option<StressCommand>,
         /// Axes to run (default: all; listed below).
         axes: Vec<String>,
         /// Fewer values per axis and shorter runs, about a minute in all (for CI).
@@ -111,6 +113,47 @@ enum Command {
         #[arg(long)]
         steps: Option<u64>,
     },
+}
+
+#[derive(Subcommand)]
+enum StressCommand {
+    /// Run N scenes drawn from the scene family (Latin hypercube, seeded) with the default
+    /// numerics, each in its own child process; writes DIR/stress-family.json and
+    /// DIR/stress-family.md and prints the pass table.
+    #[command(after_help = coupler::stress::family::help())]
+    Family(FamilyArgs),
+}
+
+#[derive(clap::Args)]
+struct FamilyArgs {
+    /// Scenes to draw.
+    #[arg(long, value_name = "N", default_value_t = 64, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    samples: u64,
+    /// Seed of the sampler: the same seed and N give the same scenes on any machine.
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    seed: u64,
+    /// Run each scene for at most K steps (default: its own, 10 ms simulated).
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(1..))]
+    steps: Option<u64>,
+    /// 4 scenes of at most 2000 steps (for CI).
+    #[arg(long, conflicts_with_all = ["samples", "steps"])]
+    quick: bool,
+    /// Output folder (default: a new folder runs/stress-family-<timestamp>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Wall-clock budget of one scene in seconds (default: 120 s + 50 µs per particle and
+    /// step, about ten times what a scene costs).
+    #[arg(long, value_name = "SECONDS")]
+    budget: Option<f64>,
+    /// Scenes run at once (each a child process; the wall times then share the cores).
+    #[arg(long, value_name = "J", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=64))]
+    jobs: u64,
+    /// Exit with status 1 when fewer than this fraction of the scenes pass (0 to 1).
+    #[arg(long, value_name = "P")]
+    require: Option<f64>,
+    /// Print the tables as Markdown (as DIR/stress-family.md) instead of aligned text.
+    #[arg(long)]
+    markdown: bool,
 }
 
 #[derive(clap::Args)]
@@ -344,6 +387,11 @@ fn main() -> ExitCode {
             }
         }
         Command::Stress {
+            family: Some(StressCommand::Family(a)),
+            ..
+        } => family(a),
+        Command::Stress {
+            family: None,
             axes,
             quick,
             out,
@@ -392,6 +440,72 @@ fn main() -> ExitCode {
             } else {
                 ExitCode::FAILURE
             }
+        }
+    }
+}
+
+fn family(a: FamilyArgs) -> ExitCode {
+    use coupler::stress::family as fam;
+    if let Some(p) = a.require {
+        if !(0.0..=1.0).contains(&p) {
+            eprintln!("coupler: --require {p}: allowed a fraction from 0 to 1");
+            return ExitCode::from(2);
+        }
+    }
+    if let Some(b) = a.budget {
+        if !(b.is_finite() && b > 0.0) {
+            eprintln!("coupler: --budget {b}: allowed a number of seconds > 0");
+            return ExitCode::from(2);
+        }
+    }
+    let Some(exe) = self_exe() else {
+        return ExitCode::from(2);
+    };
+    let opts = fam::FamilyOptions {
+        samples: if a.quick {
+            fam::QUICK_SAMPLES
+        } else {
+            a.samples as usize
+        },
+        seed: a.seed,
+        steps: if a.quick {
+            Some(fam::QUICK_STEPS)
+        } else {
+            a.steps
+        },
+        quick: a.quick,
+        out_dir: a.out.unwrap_or_else(|| default_out("stress-family")),
+        exe,
+        budget: a.budget.map(std::time::Duration::from_secs_f64),
+        jobs: a.jobs as usize,
+    };
+    match fam::run_family(&opts) {
+        Ok(results) => {
+            let refs: Vec<&fam::SceneResult> = results.iter().collect();
+            if a.markdown {
+                print!("{}", fam::markdown(&opts, opts.samples, &refs));
+            } else {
+                print!("{}", fam::plain(opts.samples, &refs));
+            }
+            println!(
+                "wrote {}",
+                opts.out_dir.join("stress-family.json").display()
+            );
+            let passed = results.iter().filter(|r| r.passed).count();
+            match a.require {
+                Some(p) if (passed as f64) < p * opts.samples as f64 => {
+                    eprintln!(
+                        "coupler: {passed} of {} scenes passed, fewer than --require {p}",
+                        opts.samples
+                    );
+                    ExitCode::FAILURE
+                }
+                _ => ExitCode::SUCCESS,
+            }
+        }
+        Err(e) => {
+            eprintln!("coupler: {e}");
+            ExitCode::from(2)
         }
     }
 }

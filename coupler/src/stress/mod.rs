@@ -10,6 +10,8 @@
 //! stability guard gave (status "unstable" and message), or "failed"/"timeout" when no guard
 //! caught it — which is itself a finding.
 
+pub mod family;
+
 use crate::bench::child::run_child;
 use crate::bench::config::{Config, Outcome};
 use crate::contact::penalty_step::{stable_dt, stable_penalty, HARD_OMEGA_DT, OMEGA_DT};
@@ -915,7 +917,8 @@ pub fn help() -> String {
     s.push_str(
         "\nEvery run is a child process under a wall-clock budget. DIR/stress.json: {\"axes\": [{axis, \
          values_tried, largest_stable, predicted_limit, first_unstable, stable_beyond, first_unstable_reason, \
-         guard_stopped, trials, …}]}.",
+         guard_stopped, trials, …}]}.\n\n`coupler stress family` runs scenes drawn from the scene family with the \
+         default numerics instead (its own --help).",
     );
     s
 }
