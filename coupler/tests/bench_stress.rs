@@ -293,6 +293,8 @@ fn unknown_names_are_clear_errors() {
     assert!(e.contains("nope") && e.contains("sod-1d"), "{e}");
     let e = stress::select_axes(&["nope".into()]).unwrap_err();
     assert!(e.contains("nope") && e.contains("dt-coupled"), "{e}");
+    let e = stress::select_axes(&["family".into()]).unwrap_err();
+    assert!(e.contains("coupler stress family --quick"), "{e}");
 }
 
 #[test]

@@ -102,6 +102,12 @@ pub fn select_axes(names: &[String]) -> Result<Vec<String>, String> {
         return Ok(all.iter().map(|s| s.to_string()).collect());
     }
     for n in names {
+        if n == "family" {
+            return Err(
+                "'family' is a command of its own: its options go after it (`coupler stress family --quick`)"
+                    .into(),
+            );
+        }
         if !all.contains(&n.as_str()) {
             return Err(format!(
                 "unknown stress axis '{n}'; choose from {}",
