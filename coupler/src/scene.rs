@@ -536,14 +536,18 @@ impl Scene {
         let edge = t.volume.cbrt();
         let tb = &self.tube;
         if tb.enabled {
-            open_low(
-                "tank",
-                "outlet_radius",
-                t.outlet_radius,
-                0.0,
-                0.5 * edge,
-                " m (half the tank edge)",
-            )?;
+            // Not given, the outlet is the tube's (`numerics::resolve`), checked as the tube's.
+            let given = line_of_key(source, "tank", "outlet_radius").is_some();
+            if given {
+                open_low(
+                    "tank",
+                    "outlet_radius",
+                    t.outlet_radius,
+                    0.0,
+                    0.5 * edge,
+                    " m (half the tank edge)",
+                )?;
+            }
             open_low(
                 "tube",
                 "radius",
@@ -552,8 +556,6 @@ impl Scene {
                 0.5 * edge,
                 " m (half the tank edge)",
             )?;
-            // Not given, the outlet is the tube's (`numerics::resolve`).
-            let given = line_of_key(source, "tank", "outlet_radius").is_some();
             if given && (tb.radius - t.outlet_radius).abs() > 1e-9 * edge {
                 return Err(err(
                     "tube",
@@ -950,6 +952,21 @@ mod tests {
         let e = Scene::parse(src, "s.toml").unwrap_err();
         assert_eq!(e.line, Some(3));
         assert!(e.to_string().contains("presure"), "{e}");
+    }
+
+    /// A small tank with a narrow tube: the outlet not given is the tube's, and the default
+    /// outlet (10 mm, wider than this tank's half edge) is not what is checked.
+    #[test]
+    fn an_outlet_not_given_follows_the_tube_in_a_small_tank() {
+        let src = "name = \"x\"\n[tank]\nvolume = 6.235e-6\n[tube]\nradius = 8.66e-3\n";
+        let s = Scene::parse(src, "s.toml").unwrap();
+        assert_eq!(s.tank.outlet_radius, 8.66e-3);
+        let wide = "name = \"x\"\n[tank]\nvolume = 6.235e-6\n[tube]\nradius = 9.5e-3\n";
+        let m = Scene::parse(wide, "s.toml").unwrap_err().to_string();
+        assert!(
+            m.contains("key 'tube.radius'") && m.contains("half the tank edge"),
+            "{m}"
+        );
     }
 
     #[test]
