@@ -88,7 +88,10 @@ fn the_python_example_runs_the_default_scene() {
 }
 
 /// The two examples compute the same film: the Python one adds in the C one's order
-/// (`spring_sum`, `seq_add`), so 300 steps of the default scene end with the same state_hash.
+/// (`spring_sum`, `seq_add`), so 300 steps of the default scene give the same history (every
+/// diagnostic of both participants, every 10 steps) and the same final figures, bit for bit.
+/// (Not the state_hash: it covers each participant's checkpoint bytes, whose encoding is each
+/// example's own.)
 #[test]
 #[ignore = "needs the Python package (FSI_PYTHON); .ci/run installs it and runs this"]
 fn the_c_and_python_examples_compute_the_same_bits() {
@@ -116,10 +119,19 @@ fn the_c_and_python_examples_compute_the_same_bits() {
             "{tag}: {}",
             String::from_utf8_lossy(&o.stderr)
         );
-        read_summary(&out)["state_hash"]
-            .as_str()
-            .unwrap()
-            .to_string()
+        let summary = read_summary(&out);
+        let finals: Vec<String> = [
+            "energy_final",
+            "mass_final",
+            "mean_pressure_final",
+            "max_penetration",
+            "collisions",
+        ]
+        .iter()
+        .map(|k| summary[*k].to_string())
+        .collect();
+        let history = std::fs::read_to_string(out.join("history.csv")).expect("history.csv");
+        (finals, history)
     };
     assert_eq!(
         hash(c.to_str().unwrap(), "c"),
