@@ -66,7 +66,7 @@ fn the_crate_docs_are_the_user_docs() {
     let module = read("protocol/src/contract.rs");
     assert!(
         module.contains("#![doc = include_str!(\"../../docs/structure-solver.md\")]"),
-        "protocol::contract no longer includes docs/structure-solver.md:\n{module}"
+        "protocol::contract does not include docs/structure-solver.md:\n{module}"
     );
     let lib = read("protocol/src/lib.rs");
     assert!(
@@ -189,7 +189,7 @@ fn the_setup_check_refuses_what_the_doc_says() {
         "pressure_work",
         "momentum",
     ] {
-        assert!(src.contains(field), "setup_check no longer checks {field}");
+        assert!(src.contains(field), "setup_check does not check {field}");
         assert!(
             table.contains(&format!("`{field}`")),
             "the reply table lacks {field}"
